@@ -1,0 +1,25 @@
+"""Blender operators: thin — gather data, call ``stc_core``, write results."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import import_strokes
+
+CLASSES: tuple[type, ...] = (import_strokes.STC_OT_import_strokes,)
+
+
+def _menu_import(self: bpy.types.Menu, context: bpy.types.Context) -> None:
+    self.layout.operator(import_strokes.STC_OT_import_strokes.bl_idname, text="Space-Time Strokes")
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+
+
+def unregister() -> None:
+    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
