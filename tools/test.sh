@@ -13,7 +13,7 @@ export BLENDER_USER_RESOURCES
 trap 'rm -rf "$BLENDER_USER_RESOURCES"' EXIT
 
 echo "== ruff"
-.venv/bin/ruff check .
+.venv/bin/ruff check --output-format concise .
 echo "== mypy"
 .venv/bin/mypy stc_core
 .venv/bin/mypy addon operators panels tools

@@ -23,18 +23,21 @@ def test_user_config_is_temp(user_dir: Path) -> None:
 
 def test_register_unregister_leaves_nothing(empty_scene: bpy.types.Scene) -> None:
     import space_time_sketch
+    from space_time_sketch.addon import preferences
 
     before_types = _ours()
     before_menu = _import_menu_draw_count()
     assert not before_types
     space_time_sketch.register()
     try:
-        assert {"STC_OT_import_strokes", "STC_PT_main", "STC_AddonPreferences"} <= _ours()
+        assert {"STC_OT_import_strokes", "STC_PT_main"} <= _ours()
+        assert all(cls.is_registered for cls in preferences.CLASSES)
         assert hasattr(bpy.ops.stc, "import_strokes")
         assert _import_menu_draw_count() == before_menu + 1
     finally:
         space_time_sketch.unregister()
     assert _ours() == before_types
+    assert not any(cls.is_registered for cls in preferences.CLASSES)
     assert _import_menu_draw_count() == before_menu
 
 
