@@ -15,8 +15,7 @@ trap 'rm -rf "$BLENDER_USER_RESOURCES"' EXIT
 echo "== ruff"
 .venv/bin/ruff check --output-format concise .
 echo "== mypy"
-.venv/bin/mypy stc_core
-.venv/bin/mypy addon operators panels tools
+tools/mypy.sh
 
 # pytest exits 5 when it collected no test: that is a failure here too (set -e).
 echo "== core tests (Python 3.11)"

@@ -32,7 +32,12 @@ from space_time_sketch.stc_core.stroke_file import (
     write_stroke_file,
 )
 
-EXAMPLES = sorted(package_data_path("strokes").glob("*.json"))
+# Bundled stroke files (shot files, "format": "stc-shot", have their own tests).
+EXAMPLES = sorted(
+    p
+    for p in package_data_path("strokes").glob("*.json")
+    if json.loads(p.read_text(encoding="utf-8")).get("format") == "stc-stroke"
+)
 
 
 def base_doc() -> dict[str, Any]:
