@@ -1,0 +1,229 @@
+"""Classification of space-time curves and the synthesise() entry point."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from space_time_sketch.stc_core.bouncing import BouncingDloa
+from space_time_sketch.stc_core.classify import (
+    MODES,
+    Classification,
+    LoopParams,
+    classify,
+    find_loops,
+    roll_parameters,
+    synthesise,
+)
+from space_time_sketch.stc_core.errors import DloaError
+from space_time_sketch.stc_core.keyframes import KeyframedDloa
+from space_time_sketch.stc_core.path_following import PathFollowingDloa
+from space_time_sketch.stc_core.rolling import RollingDloa
+from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.stroke_file import package_data_path, read_stroke_file
+from test_dloa_strokes import (
+    VARIANTS,
+    cycloid_bounce,
+    make,
+    omniglot_strokes,
+    s_curve,
+    trochoid_loop,
+)
+
+CASES = [
+    ("bounce-1", cycloid_bounce(1), "bounce", 1),
+    ("bounce-3", cycloid_bounce(3), "bounce", 3),
+    ("roll-1", trochoid_loop(), "roll", 0),
+    ("roll-2", trochoid_loop(n=900, loops=2), "roll", 0),
+    ("path", s_curve(), "path", 0),
+]
+SG = np.linspace(0, 1, 17)
+TG = np.linspace(0, 1, 60)
+
+
+@pytest.mark.parametrize(("name", "raw", "kind", "n_singular"), CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("times", [True, False], ids=["timed", "untimed"])
+def test_synthetic_kinds_survive_raw_input(name, raw, kind, n_singular, variant, times) -> None:  # type: ignore[no-untyped-def]
+    for seed in range(2):
+        s = make(raw, variant, seed, times=times)
+        c = classify(s)
+        assert c.kind == kind, (name, variant, seed, c.reason)
+        if kind == "bounce":
+            assert len(c.singular_points) == n_singular
+        if kind == "roll":
+            assert len(c.loops) >= 1
+        d, c2 = synthesise(s, body_length=0.1 * s.length)
+        assert c2.kind == kind
+        x = d.evaluate(SG, TG)
+        assert np.all(np.isfinite(x))
+
+
+def test_kinds_build_the_matching_dloa() -> None:
+    types = {"path": PathFollowingDloa, "bounce": BouncingDloa, "roll": RollingDloa}
+    for _, raw, kind, _ in CASES:
+        d, _ = synthesise(make(raw))
+        assert isinstance(d, types[kind])
+
+
+@pytest.mark.parametrize("mode", [m for m in MODES if m != "auto"])
+@pytest.mark.parametrize(("name", "raw", "kind", "n_singular"), CASES, ids=[c[0] for c in CASES])
+def test_mode_override_always_wins(mode, name, raw, kind, n_singular) -> None:  # type: ignore[no-untyped-def]
+    s = make(raw, "noise")
+    c = classify(s, mode=mode)
+    assert c.kind == mode
+    assert c.mode == mode
+    assert "override" in c.reason
+    if mode == "roll" and not c.loops:
+        with pytest.raises(DloaError, match="needs a self-intersection loop"):
+            synthesise(s, mode=mode)
+        return
+    d, c2 = synthesise(s, mode=mode)
+    assert c2.kind == mode
+    assert np.all(np.isfinite(d.evaluate(SG, TG)))
+
+
+def test_keys_mode_is_the_stroke_as_a_static_line() -> None:
+    s = make(s_curve())
+    d, _ = synthesise(s, mode="keys")
+    assert isinstance(d, KeyframedDloa)
+    x = d.evaluate(SG, [0.0, 0.5, 1.0])
+    assert_allclose(x[0], x[2], atol=1e-12)
+    assert_allclose(x[0, [0, -1]], s.points[[0, -1]], atol=1e-9)
+
+
+def test_to_dict_is_plain_json() -> None:
+    c = classify(make(cycloid_bounce(2), "all"))
+    d = c.to_dict()
+    back = json.loads(json.dumps(d))
+    assert back == d
+    assert back["kind"] == "bounce"
+    assert len(back["singular_points"]) == 2
+    sp = back["singular_points"][0]
+    assert set(sp) >= {"u", "position", "dwell", "turn_deg"}
+    assert back["thresholds"]["singular.min_turn_deg"] == pytest.approx(115.0)
+    assert "loop.min_arc" in back["thresholds"]
+    roll = classify(make(trochoid_loop())).to_dict()
+    assert roll["loops"][0]["u"][0] < roll["loops"][0]["u"][1]
+    assert roll["intersections"]["count"] >= 1
+
+
+def test_classification_is_frozen() -> None:
+    c = classify(make(s_curve()))
+    assert isinstance(c, Classification)
+    with pytest.raises(AttributeError):
+        c.kind = "roll"  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        c.thresholds["x"] = 1.0  # type: ignore[index]
+
+
+def test_thin_retrace_is_not_a_loop() -> None:
+    # Down and back up the same line with a tiny sideways offset: crosses, encloses ~nothing.
+    y = np.linspace(1, 0, 200)
+    down = np.stack([0.002 * np.sin(40 * y), y], -1)
+    up = np.stack([-0.002 * np.sin(40 * y[::-1]) + 0.001, y[::-1]], -1)
+    s = Stroke(np.concatenate([down, up[1:]]))
+    c = classify(s)
+    assert c.intersections  # it does cross itself
+    assert c.loops == ()
+    assert find_loops(s, c.intersections, LoopParams(min_roundness=0.0))  # only roundness says no
+
+
+def test_roll_parameters_use_contacts_around_the_loop() -> None:
+    # A hop, a tall arch with a loop at its top, a hop: cusps at both junctions.
+    th = np.linspace(0, 2 * np.pi, 300)
+    hop = np.stack([th - np.sin(th), 1 - np.cos(th)], -1)
+    arch = 1.5 * np.stack(
+        [th - np.sin(th) + 1.5 * (1 - np.cos(th)) * np.sin(th), 5 * (1 - np.cos(th))], -1
+    )
+    pts = np.concatenate([hop, arch[1:] + hop[-1], hop[1:] + hop[-1] + arch[-1]])
+    s = Stroke(pts, times=np.arange(len(pts)) / 100)
+    c = classify(s)
+    assert c.kind == "roll"
+    assert len(c.singular_points) == 2
+    arc = s.parameters("arc_length")
+    assert_allclose([p.u for p in c.singular_points], arc[[299, 598]], atol=0.01)
+    u0, u1, u2, u3 = roll_parameters(c)
+    assert (u0, u3) == (c.singular_points[0].u, c.singular_points[1].u)
+    assert u0 < u1 < u2 < u3
+
+
+def test_loop_closing_at_the_stroke_end_still_rolls() -> None:
+    # An "o" drawn from the top: the last sample lands on the first segment.
+    a = np.linspace(0, 2 * np.pi, 200)
+    pts = np.stack([np.sin(a), np.cos(a)], -1)
+    pts[-1] = [0.005, 1.0]
+    s = Stroke(pts, times=a)
+    c = classify(s)
+    assert c.kind == "roll"
+    u = roll_parameters(c)
+    assert 0.0 <= u[0] < u[1] < u[2] < u[3] <= 1.0
+    d, _ = synthesise(s)
+    assert np.all(np.isfinite(d.evaluate(SG, TG)))
+
+
+@pytest.mark.parametrize("name", ["path", "bounce", "roll"])
+def test_bundled_examples_classify_as_their_name(name: str) -> None:
+    sf = read_stroke_file(package_data_path("strokes", f"{name}.json"))
+    (rec,) = sf.strokes
+    s = rec.stroke
+    assert 200 <= s.n_points <= 600
+    assert s.times is not None
+    d, c = synthesise(s, body_length=1.0)
+    assert c.kind == name
+    assert np.all(np.isfinite(d.evaluate(SG, TG)))
+    if name == "path":
+        assert 5.5 < s.length < 7.5
+    if name == "bounce":
+        assert len(c.singular_points) == 2  # three hops
+        assert all(p.slow_ratio is not None and p.slow_ratio > 3 for p in c.singular_points)
+    if name == "roll":
+        assert len(c.loops) == 1
+
+
+def _abs_turning_deg(p: np.ndarray, n: int = 21) -> float:
+    """Total absolute turning of the stroke seen as n - 1 equal-arc chords."""
+    seg = np.hypot(*np.diff(p, axis=0).T)
+    cum = np.concatenate([[0], np.cumsum(seg)])
+    x = np.linspace(0, cum[-1], n)
+    q = np.stack([np.interp(x, cum, p[:, 0]), np.interp(x, cum, p[:, 1])], -1)
+    a = np.arctan2(*np.diff(q, axis=0).T[::-1])
+    return float(np.degrees(np.abs(np.angle(np.exp(1j * np.diff(a)))).sum()))
+
+
+def test_smooth_omniglot_strokes_are_not_bounces_and_all_synthesise() -> None:
+    """Smooth: no self-intersection and total absolute turning below 150°."""
+    kinds: dict[str, int] = {}
+    n_smooth = n_flights = 0
+    for s in omniglot_strokes():
+        c = classify(s)
+        kinds[c.kind] = kinds.get(c.kind, 0) + 1
+        if not c.intersections and _abs_turning_deg(s.points) < 150.0:
+            n_smooth += 1
+            assert c.kind != "bounce", (s.label, c.to_dict()["singular_points"])
+        d, _ = synthesise(s)
+        assert np.all(np.isfinite(d.evaluate(SG, np.linspace(0, 1, 12)))), s.label
+        if isinstance(d, BouncingDloa):  # C1 in t inside every flight
+            for hop in d.hops:
+                n_flights += 1
+                tm, h = 0.5 * (hop.t_takeoff + hop.t_landing), 1e-6
+                x = d.evaluate(SG, [tm - h, tm, tm + h])
+                left, right = (x[1] - x[0]) / h, (x[2] - x[1]) / h
+                assert np.max(np.abs(right - left)) < 1e-3 * max(np.max(np.abs(right)), s.length)
+    assert n_smooth > 100
+    assert n_flights > 100
+    assert set(kinds) == {"path", "bounce", "roll"}  # real strokes give all three
+
+
+def test_bad_mode_and_parameterisation() -> None:
+    s = make(s_curve())
+    with pytest.raises(DloaError, match="unknown mode 'jump'"):
+        classify(s, mode="jump")
+    with pytest.raises(DloaError, match="unknown mode"):
+        synthesise(s, mode="jump")
+    with pytest.raises(DloaError, match="unknown parameterisation"):
+        synthesise(s, parameterisation="speed")  # type: ignore[arg-type]
+    with pytest.raises(DloaError, match="not both"):
+        synthesise(s, b=0.2, body_length=1.0)

@@ -1,0 +1,133 @@
+"""Singular points (cusps/contacts) of raw strokes (stc_core/singular_points.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from space_time_sketch.stc_core.singular_points import (
+    SingularParams,
+    clock,
+    detect_singular_points,
+)
+from space_time_sketch.stc_core.stroke import Stroke
+from test_dloa_strokes import (
+    VARIANTS,
+    cycloid_bounce,
+    cycloid_cusps,
+    expected_points,
+    make,
+    s_curve,
+    trochoid_loop,
+)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("times", [True, False])
+def test_cycloid_with_k_cusps_has_k_singular_points(k: int, variant: str, times: bool) -> None:
+    for seed in range(3):
+        s = make(cycloid_bounce(k), variant, seed, times=times)
+        sp = detect_singular_points(s)
+        assert len(sp) == k, (seed, [p.u for p in sp])
+        # Each found where the cusp is: within 5% of a hop (hop 2, scaled like the stroke).
+        want = expected_points(cycloid_cusps(k), variant, seed)
+        scale = 37.0 if variant in ("similarity", "all") else 1.0
+        got = np.array([p.position for p in sp])
+        assert np.max(np.hypot(*(got - want).T)) < 0.1 * scale
+        for p in sp:
+            assert p.turn_deg >= SingularParams().min_turn_deg
+            assert p.speed <= SingularParams().max_speed
+            assert_allclose(p.position, s.points[p.index])
+            assert (p.dwell is None) == (not times)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("raw", [trochoid_loop(), trochoid_loop(n=900, loops=2), s_curve()])
+def test_loops_and_smooth_curves_have_none(
+    variant: str, raw: tuple[np.ndarray, np.ndarray]
+) -> None:
+    for seed in range(3):
+        for times in (True, False):
+            assert detect_singular_points(make(raw, variant, seed, times=times)) == ()
+
+
+def test_cusp_tip_is_located_on_the_raw_samples() -> None:
+    pts, t = cycloid_bounce(2)  # samples 200 and 400 are the exact cusps
+    sp = detect_singular_points(Stroke(pts, times=t))
+    assert [p.index for p in sp] == [200, 400]
+
+
+def _v_stroke(times_profile: str) -> Stroke:
+    """A sharp V (a contact drawn as a corner), at constant or slowing pen speed."""
+    n = 301
+    u = np.linspace(-1, 1, n)
+    pts = np.stack([u, 3.0 * np.abs(u)], -1)  # turn of 143° at the corner
+    if times_profile == "constant":
+        t = np.linspace(0, 1, n)
+    else:  # slows to a near stop at the corner
+        t = np.cumsum(np.concatenate([[0], 0.001 + 0.05 * np.exp(-((u[1:] / 0.05) ** 2))]))
+    return Stroke(pts, times=t)
+
+
+def test_time_evidence_decides_for_a_corner() -> None:
+    slowing = detect_singular_points(_v_stroke("slowing"))
+    assert len(slowing) == 1
+    assert slowing[0].slow_ratio is not None
+    assert slowing[0].slow_ratio >= SingularParams().slow_ratio
+    # Same geometry at constant pen speed: the pen did not slow, so no contact.
+    assert detect_singular_points(_v_stroke("constant")) == ()
+    # Without times only geometry speaks.
+    geom = _v_stroke("constant")
+    assert len(detect_singular_points(Stroke(geom.points))) == 1
+
+
+def test_a_rest_at_the_contact_is_measured_as_dwell() -> None:
+    pts, t = cycloid_bounce(1, n=401)
+    base = detect_singular_points(Stroke(pts, times=t))[0]
+    pause = 0.4
+    reps = np.ones(len(pts), dtype=int)
+    reps[200] = 11  # the pen rests on the cusp sample
+    t2 = np.repeat(t, reps).astype(float)
+    t2[201:] += np.linspace(0, pause, 10).tolist() + [pause] * (len(t2) - 211)
+    rested = Stroke(np.repeat(pts, reps, axis=0), times=t2)
+    assert rested.dwell[200] == pytest.approx(pause)
+    got = detect_singular_points(rested)[0]
+    assert got.index == base.index
+    assert got.dwell == pytest.approx(base.dwell + pause, rel=1e-9)
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e4])
+def test_scale_does_not_matter(scale: float) -> None:
+    pts, t = cycloid_bounce(3)
+    ref = detect_singular_points(Stroke(pts, times=t))
+    got = detect_singular_points(Stroke(pts * scale, times=t))
+    assert [p.index for p in got] == [p.index for p in ref]
+    assert_allclose([p.turn_deg for p in got], [p.turn_deg for p in ref], rtol=1e-6)
+
+
+def test_ends_are_not_singular() -> None:
+    # A stroke that starts and ends with hooks (as pens do when they land and lift).
+    u = np.linspace(0, 1, 400)
+    pts = np.stack([6 * u, 0.5 * np.sin(2 * np.pi * u)], -1)
+    hook = np.array([[0.05, 0.05], [0.02, 0.0]])
+    pts = np.concatenate([hook[::-1] + pts[0], pts, pts[-1] - hook])
+    assert detect_singular_points(Stroke(pts)) == ()
+
+
+def test_clock() -> None:
+    s = Stroke([[0, 0], [1, 0], [1, 0], [2, 0]], times=[0.0, 1.0, 2.0, 3.0])
+    # The rest at x = 1 (from 1 s to 2 s) is counted before leaving the sample.
+    assert_allclose(
+        clock(s, np.array([0.0, 0.25, 0.5, 0.75, 1.0])), [0, 0.5 / 3, 2 / 3, 2.5 / 3, 1]
+    )
+    assert_allclose(clock(s, np.array([0.3]), use_times=False), [0.3])
+    assert_allclose(clock(Stroke([[0, 0], [1, 0]]), np.array([0.4])), [0.4])
+
+
+def test_params_round_trip() -> None:
+    d = SingularParams().to_dict()
+    assert set(d) >= {"smoothing", "window", "min_turn_deg", "slow_ratio", "end_margin"}
+    assert all(isinstance(v, float) for v in d.values())
+    strict = SingularParams(min_turn_deg=179.9)
+    assert detect_singular_points(make(cycloid_bounce(2), "noise"), strict) == ()
