@@ -12,7 +12,15 @@ from typing import Any
 __all__ = ["register", "unregister"]
 
 # The bpy-facing Python API (see addon/api.py), loaded on first use only.
-_API_NAMES: tuple[str, ...] = ()
+_API_NAMES: tuple[str, ...] = (
+    "BakeSettings",
+    "ConvertOptions",
+    "bake",
+    "convert_file",
+    "convert_files",
+    "load_shot",
+    "solve",
+)
 
 
 def register() -> None:

@@ -75,11 +75,18 @@ def _validate_arrays(
     frames: ArrayLike,
     rotations: ArrayLike,
     scales: ArrayLike | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
+    locations: ArrayLike | None = None,
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64] | None,
+    NDArray[np.float64] | None,
+]:
     try:
         f = np.asarray(frames, dtype=np.float64)
         r = np.asarray(rotations, dtype=np.float64)
         s = None if scales is None else np.asarray(scales, dtype=np.float64)
+        loc = None if locations is None else np.asarray(locations, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise KeyWriteError(f"{ob_name}: keys are not numbers ({exc})") from None
     if f.ndim != 1 or f.shape[0] == 0:
@@ -93,7 +100,12 @@ def _validate_arrays(
         raise KeyWriteError(
             f"{ob_name}: scales must have shape (F, B, 3) = {(n_f, n_bones, 3)}, got {s.shape}"
         )
-    for label, arr in (("frames", f), ("rotations", r), ("scales", s)):
+    if loc is not None and loc.shape != (n_f, n_bones, 3):
+        raise KeyWriteError(
+            f"{ob_name}: locations must have shape (F, B, 3) = {(n_f, n_bones, 3)}, "
+            f"got {loc.shape}"
+        )
+    for label, arr in (("frames", f), ("rotations", r), ("scales", s), ("locations", loc)):
         if arr is not None and not np.all(np.isfinite(arr)):
             bad_rows = (~np.isfinite(arr.reshape(n_f, -1))).any(axis=1)
             bad = int(np.flatnonzero(bad_rows)[0])
@@ -103,7 +115,7 @@ def _validate_arrays(
         raise KeyWriteError(
             f"{ob_name}: frames must increase strictly (index {i}: {f[i - 1]} -> {f[i]})"
         )
-    return f, r, s
+    return f, r, s, loc
 
 
 def _write_curve(cb: Any, path: str, index: int, group: str, frames: Any, values: Any) -> None:
@@ -150,6 +162,7 @@ def write_pose_action(
     rotations: ArrayLike,
     scales: ArrayLike | None = None,
     *,
+    locations: ArrayLike | None = None,
     action_name: str = "STC",
     binding: str = "stc",
     replace: bool | None = None,
@@ -168,6 +181,9 @@ def write_pose_action(
         ``rotation_quaternion`` values, w x y z, written as given.
     scales : array_like, shape (F, B, 3), optional
         ``scale`` values; no scale curves when omitted.
+    locations : array_like, shape (F, B, 3), optional
+        ``location`` values; curves are written only for bones whose location
+        is not zero on every frame (the matcher moves just the line's root).
     action_name : str
         Name of a newly created action (Blender may add a ``.001`` suffix).
     binding : str
@@ -208,7 +224,7 @@ def write_pose_action(
         raise KeyWriteError(f"{ob.name}: no pose bone named {missing[0]!r}")
     if not isinstance(binding, str) or not binding:
         raise KeyWriteError(f"{ob.name}: binding id must be a non-empty string")
-    f, r, s = _validate_arrays(ob.name, len(names), frames, rotations, scales)
+    f, r, s, loc = _validate_arrays(ob.name, len(names), frames, rotations, scales, locations)
 
     ad = ob.animation_data
     if ad is not None and ad.use_tweak_mode:
@@ -252,6 +268,9 @@ def write_pose_action(
         if s is not None:
             for i in range(3):
                 _write_curve(cb, f"{pb_path}.scale", i, name, f, s[:, b, i])
+        if loc is not None and np.any(loc[:, b] != 0.0):
+            for i in range(3):
+                _write_curve(cb, f"{pb_path}.location", i, name, f, loc[:, b, i])
     act[MARKER_KEY] = 1
     act[BINDING_KEY] = binding
 

@@ -9,11 +9,18 @@ from __future__ import annotations
 
 from typing import Any
 
+from .classify import classify
 from .stroke_file import StrokeFile, StrokeRecord
 
 
-def summarise_stroke(rec: StrokeRecord) -> dict[str, Any]:
+def summarise_stroke(rec: StrokeRecord, *, mode: str = "auto") -> dict[str, Any]:
     """Per-stroke figures: counts, duration, length, dwell and parameterisation.
+
+    A space-time curve (role ``stc``) also gets its ``classification``: the kind
+    of motion (path, bounce, roll) and the evidence for it — singular points (u,
+    position, dwell), self-intersections (u pairs, position), loops and the
+    thresholds used (see :func:`.classify.classify`). *mode* overrides the
+    automatic choice, as ``stc convert --mode`` does.
 
     ``point_count`` counts samples after collapsing duplicates,
     ``raw_sample_count`` the samples as drawn (sum of multiplicities);
@@ -41,10 +48,13 @@ def summarise_stroke(rec: StrokeRecord) -> dict[str, Any]:
         "has_times": s.times is not None,
         "has_pressure": s.pressure is not None,
         "total_dwell": float(s.dwell.sum()),
+        "classification": (
+            classify(s, mode=mode).to_dict() if rec.role == "stc" else None
+        ),
     }
 
 
-def summarise_stroke_file(sf: StrokeFile) -> dict[str, Any]:
+def summarise_stroke_file(sf: StrokeFile, *, mode: str = "auto") -> dict[str, Any]:
     """Summary of a whole file: placement, timing fields and one dict per stroke.
 
     Examples
@@ -66,5 +76,5 @@ def summarise_stroke_file(sf: StrokeFile) -> dict[str, Any]:
         "fps": sf.fps,
         "frame_range": None if sf.frame_range is None else list(sf.frame_range),
         "stroke_count": len(sf.strokes),
-        "strokes": [summarise_stroke(r) for r in sf.strokes],
+        "strokes": [summarise_stroke(r, mode=mode) for r in sf.strokes],
     }

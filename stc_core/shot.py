@@ -276,7 +276,7 @@ class SnappedDloa(GridDloa):
 class EvaluatedShot:
     """The final DLOA, twist field and plane of every body line of a shot."""
 
-    dloas: dict[str, GridDloa]
+    dloas: dict[str, Dloa]
     twist: dict[str, TwistField]
     planes: dict[str, Plane | None]
     classification: Any = None
@@ -428,7 +428,7 @@ class Shot:
                 dloas[sec.name] = inner
             planes[sec.name] = sec.plane
         twist = {name: self._twist(name) for name in self.body_lines}
-        return EvaluatedShot(dloas, twist, planes, cls)
+        return EvaluatedShot(dict[str, Dloa](dloas), twist, planes, cls)
 
     def _shape_layers(self, body_line: str) -> tuple[KeyLayer | WaveLayer, ...]:
         return tuple(

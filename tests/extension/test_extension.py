@@ -76,7 +76,7 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     assert user_dir in repo_dir.parents, "extension went outside the temp user dir"
     assert (repo_dir / PKG_ID / "blender_manifest.toml").is_file()
 
-    assert MODULE in bpy.context.preferences.addons.keys()
+    assert MODULE in bpy.context.preferences.addons
     assert MODULE in sys.modules
     for name in OUR_CLASSES:
         assert hasattr(bpy.types, name), name
@@ -88,7 +88,7 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     assert bpy.context.preferences.addons[MODULE].preferences is not None
 
     addon_utils.disable(MODULE, default_set=True)
-    assert MODULE not in bpy.context.preferences.addons.keys()
+    assert MODULE not in bpy.context.preferences.addons
     assert not _is_registered()
 
     repo_index = next(
@@ -99,4 +99,4 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     assert result == {"FINISHED"}
     assert not (repo_dir / PKG_ID).exists()
     assert not _is_registered()
-    assert MODULE not in bpy.context.preferences.addons.keys()
+    assert MODULE not in bpy.context.preferences.addons

@@ -1,0 +1,250 @@
+"""Benchmarks: solve, key writing, end-to-end conversion and scaling, against Blender's own bake.
+
+Run::
+
+    .venv/bin/python bench/bench_convert.py [--quick] [--markdown]
+
+Prints one table. The *peer* is the same path-following job done the way a
+Blender user does it today: a Follow Path constraint per bone with an animated
+offset, baked with ``bpy.ops.nla.bake(visual_keying=True)``, timed in the same
+process on the same frames × bones. Not part of the test run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-bench-user-"))
+
+import bpy
+import numpy as np
+from space_time_sketch.addon import keys, rig_io, view_io
+from space_time_sketch.addon.convert import ConvertOptions, convert_file
+from space_time_sketch.stc_core.classify import classify
+from space_time_sketch.stc_core.pipeline import BakeSettings, solve_stroke_file
+from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.stroke_file import (
+    DEFAULT_PLANE,
+    StrokeFile,
+    StrokeRecord,
+    write_stroke_file,
+)
+
+SIZES = ((250, 32), (1000, 128), (4000, 256))
+GOALS = {
+    "speedup_1000x128": 20.0,
+    "solve_250x32_ms": 5.0,
+    "solve_1000x128_ms": 40.0,
+    "keys_per_s": 5e6,
+    "analysis_100k_s": 0.5,
+    "batch_100_s": 20.0,
+}
+
+
+def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
+    """Best wall time of *repeat* runs (the least disturbed by the shared machine)."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def path_stroke(n: int = 600, length: float = 40.0, seed: int = 0) -> Stroke:
+    """A long S-shaped flight path with varying pen speed, on the XZ plane."""
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0.0, 1.0, n)
+    w = u + 0.05 * np.sin(2 * np.pi * u)
+    pts = np.c_[length * w, 2.0 * np.sin(3 * np.pi * w)] + rng.normal(0, 1e-3, (n, 2))
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.006, 0.012, n - 1)])
+    return Stroke(pts, times=t)
+
+
+def chain_rig(n_bones: int, bone_length: float = 0.1) -> bpy.types.Object:
+    """A connected chain along +X on the XZ plane (the stroke's plane)."""
+    arm = bpy.data.armatures.new(f"Chain{n_bones}")
+    ob = bpy.data.objects.new(f"Chain{n_bones}", arm)
+    bpy.context.scene.collection.objects.link(ob)
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.object.mode_set(mode="EDIT")
+    parent = None
+    for i in range(n_bones):
+        eb = arm.edit_bones.new(f"b{i:03d}")
+        eb.head = (i * bone_length, 0.0, 0.0)
+        eb.tail = ((i + 1) * bone_length, 0.0, 0.0)
+        if parent is not None:
+            eb.parent = parent
+            eb.use_connect = True
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return ob
+
+
+def peer_bake(ob: bpy.types.Object, stroke: Stroke, frames: int) -> float:
+    """Follow Path per bone with an animated offset, baked with visual keying."""
+    pts3 = DEFAULT_PLANE.to_world(stroke.points)
+    cu = bpy.data.curves.new("Path", "CURVE")
+    cu.dimensions = "3D"
+    sp = cu.splines.new("POLY")
+    sp.points.add(len(pts3) - 1)
+    sp.points.foreach_set("co", np.c_[pts3, np.ones(len(pts3))].ravel().astype(np.float32))
+    path_ob = bpy.data.objects.new("Path", cu)
+    bpy.context.scene.collection.objects.link(path_ob)
+    n = len(ob.pose.bones)
+    for i, pb in enumerate(ob.pose.bones):
+        c = pb.constraints.new("FOLLOW_PATH")
+        c.target = path_ob
+        c.use_curve_follow = True
+        c.use_fixed_location = True
+        c.forward_axis = "FORWARD_Y"
+        c.offset_factor = 0.0
+        c.keyframe_insert("offset_factor", frame=1)
+        c.offset_factor = min(1.0, 0.7 + 0.3 * i / n)
+        c.keyframe_insert("offset_factor", frame=frames)
+    bpy.context.view_layer.objects.active = ob
+    ob.select_set(True)
+    bpy.ops.object.mode_set(mode="POSE")
+    from space_time_sketch.addon import compat
+
+    for pb in ob.pose.bones:
+        compat.bone_select_set(ob, pb.name, True)
+    t0 = time.perf_counter()
+    bpy.ops.nla.bake(
+        frame_start=1, frame_end=frames, only_selected=True, visual_keying=True,
+        clear_constraints=False, bake_types={"POSE"},
+    )
+    dt = time.perf_counter() - t0
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return dt
+
+
+def our_solve_and_write(ob: bpy.types.Object, sf: StrokeFile, frames: int) -> tuple[float, float]:
+    """(solve seconds, key-writing seconds) for our path-following conversion."""
+    rest = rig_io.rest_pose_from_armature(ob)
+    view = view_io.plane_view(DEFAULT_PLANE.origin, DEFAULT_PLANE.u, DEFAULT_PLANE.v)
+    names = [b.name for b in ob.data.bones]
+    settings = BakeSettings(frames=(1, frames), mode="path")
+    sol = None
+
+    def solve() -> None:
+        nonlocal sol
+        sol = solve_stroke_file(sf, rest, (names[0], names[-1]), view, settings)
+
+    t_solve = best_of(solve)
+    assert sol is not None
+    t0 = time.perf_counter()
+    keys.write_pose_action(ob, sol.bone_names, sol.frames, sol.rotations, sol.scales)
+    return t_solve, time.perf_counter() - t0
+
+
+def foreach_set_floor(n_keys_per_curve: int, n_curves: int) -> float:
+    """Raw ``keyframe_points.add`` + ``foreach_set`` on bare fcurves: the floor for writing keys."""
+    act = bpy.data.actions.new("floor")
+    from space_time_sketch.addon import compat
+
+    ob = bpy.data.objects.new("floor_ob", None)
+    bpy.context.scene.collection.objects.link(ob)
+    ob.animation_data_create()
+    slot = act.slots.new(id_type="OBJECT", name=ob.name)
+    ob.animation_data.action = act
+    ob.animation_data.action_slot = slot
+    cb = compat.ensure_channelbag(act, slot)
+    co = np.c_[np.arange(n_keys_per_curve), np.zeros(n_keys_per_curve)].astype(np.float32).ravel()
+    t0 = time.perf_counter()
+    for i in range(n_curves):
+        fc = cb.fcurves.new(f'["p{i}"]', index=0)
+        fc.keyframe_points.add(n_keys_per_curve)
+        fc.keyframe_points.foreach_set("co", co)
+        fc.update()
+    return time.perf_counter() - t0
+
+
+def analysis_growth() -> list[tuple[int, float]]:
+    out = []
+    for n in (1_000, 10_000, 100_000):
+        s = path_stroke(n=n, length=40.0)
+        out.append((n, best_of(lambda s=s: classify(s), repeat=3)))
+    return out
+
+
+def batch_100(tmp: Path) -> float:
+    bpy.ops.wm.read_homefile(use_empty=True)
+    ob = chain_rig(32)
+    rig = tmp / "rig.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(rig), check_existing=False)
+    files = []
+    for i in range(100):
+        p = tmp / f"in{i:03d}.json"
+        rec = StrokeRecord(path_stroke(n=300, seed=i))
+        sf = StrokeFile((rec,), plane=DEFAULT_PLANE, source=str(p))
+        write_stroke_file(sf, p)
+        files.append(p)
+    del ob
+    opts = ConvertOptions(rig=rig, line=("b000", "b031"), frames=(1, 250), force=True)
+    t0 = time.perf_counter()
+    for p in files:
+        convert_file(p, tmp / f"{p.stem}.blend", opts)
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="smallest size only, no batch")
+    ap.add_argument("--markdown", action="store_true", help="print a README-ready table")
+    args = ap.parse_args(argv)
+    sizes = SIZES[:1] if args.quick else SIZES
+    rows: list[tuple[str, str, str]] = []
+    stroke = path_stroke()
+    sf = StrokeFile((StrokeRecord(stroke),), plane=DEFAULT_PLANE, source="bench")
+    tracemalloc.start()
+    for frames, bones in sizes:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        ob = chain_rig(bones, bone_length=10.0 / bones)
+        t_solve, t_write = our_solve_and_write(ob, sf, frames)
+        bpy.ops.wm.read_homefile(use_empty=True)
+        ob = chain_rig(bones, bone_length=10.0 / bones)
+        t_peer = peer_bake(ob, stroke, frames)
+        n_keys = frames * bones * 7
+        t_floor = foreach_set_floor(frames, bones * 7)
+        ours = t_solve + t_write
+        rows += [
+            (f"solve {frames}×{bones}", f"{t_solve * 1e3:.1f} ms", ""),
+            (f"write keys {frames}×{bones}", f"{n_keys / t_write / 1e6:.2f} M keys/s",
+             f"floor {n_keys / t_floor / 1e6:.2f} M keys/s, ratio {t_floor / t_write:.2f}"),
+            (f"solve+write vs nla.bake {frames}×{bones}", f"{ours:.3f} s vs {t_peer:.3f} s",
+             f"{t_peer / ours:.1f}× faster"),
+        ]
+    for n, t in analysis_growth():
+        rows.append((f"stroke analysis {n // 1000} k samples", f"{t * 1e3:.1f} ms", ""))
+    if not args.quick:
+        with tempfile.TemporaryDirectory() as tmp:
+            t = batch_100(Path(tmp))
+        rows.append(("batch of 100 stroke files (250×32 each)", f"{t:.2f} s", ""))
+    _, peak = tracemalloc.get_traced_memory()
+    rows.append(("peak Python memory (tracemalloc)", f"{peak / 2**20:.1f} MiB", ""))
+
+    head = (f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}")
+    if args.markdown:
+        print(f"Machine: {head}\n\n| figure | value | note |\n|---|---|---|")
+        for r in rows:
+            print(f"| {r[0]} | {r[1]} | {r[2]} |")
+    else:
+        print(head)
+        w = max(len(r[0]) for r in rows)
+        for r in rows:
+            print(f"{r[0]:<{w}}  {r[1]:>24}  {r[2]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
