@@ -2,8 +2,9 @@
 
 Nothing is imported from ``bpy`` at module import time, so ``stc inspect`` and
 the pure core work without Blender. ``register`` follows Rigify's order:
-submodules, then their classes, then properties; ``unregister`` is its exact
-reverse.
+submodules (each registering its own classes), then the properties attached to
+Blender types, then handlers, the draw handler and the key map; ``unregister``
+is its exact reverse.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ _registered: list[ModuleType] = []
 
 def _modules() -> tuple[ModuleType, ...]:
     from .. import operators, panels
-    from . import preferences
+    from . import handlers, keymap, overlay, preferences, properties
 
-    return (preferences, operators, panels)
+    # Key map items need their operators; handlers and overlay need Scene.stc.
+    return (preferences, properties, operators, panels, handlers, overlay, keymap)
 
 
 def register() -> None:

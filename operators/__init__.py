@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import bpy
 
-from . import import_strokes
+from . import import_strokes, sketch
 
-CLASSES: tuple[type, ...] = (import_strokes.STC_OT_import_strokes,)
+CLASSES: tuple[type, ...] = (import_strokes.STC_OT_import_strokes, *sketch.CLASSES)
 
 
 def _menu_import(self: bpy.types.Menu, context: bpy.types.Context) -> None:

@@ -6,7 +6,7 @@ import bpy
 
 from . import main_panel
 
-CLASSES: tuple[type, ...] = (main_panel.STC_PT_main,)
+CLASSES: tuple[type, ...] = main_panel.CLASSES
 
 
 def register() -> None:

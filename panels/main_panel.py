@@ -1,8 +1,72 @@
-"""The N-panel tab "Space-Time"."""
+"""The N-panel tab "Space-Time": shots, body lines, strokes and their timing, options."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import bpy
+
+ROLE_ICONS = {
+    "stc": "CURVE_PATH",
+    "key": "KEYFRAME",
+    "wave": "MOD_WAVE",
+    "twist": "MESH_CYLINDER",
+    "secondary": "CON_TRACKTO",
+}
+
+
+class STC_UL_shots(bpy.types.UIList):
+    """The scene's shots."""
+
+    bl_idname = "STC_UL_shots"
+
+    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
+                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+        row = layout.row(align=True)
+        row.prop(item, "name", text="", emboss=False, icon="OUTLINER_OB_GREASEPENCIL")
+        row.label(text=item.kind)
+
+
+class STC_UL_strokes(bpy.types.UIList):
+    """A shot's strokes: role, and the frame of key lines (editable: the key timings)."""
+
+    bl_idname = "STC_UL_strokes"
+
+    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
+                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+        row = layout.row(align=True)
+        label = item.bl_rna.properties["role"].enum_items[item.role].name
+        row.label(text=f"{label} {item.uid}", icon=ROLE_ICONS.get(item.role, "DOT"))
+        if item.role in {"key", "secondary", "twist"}:
+            row.prop(item, "frame", text="")
+        if item.role == "twist":
+            row.prop(item, "angle", text="")
+        elif item.role == "wave":
+            row.prop(item, "cycles", text="")
+            row.prop(item, "width", text="")
+
+
+class STC_UL_bindings(bpy.types.UIList):
+    """The body lines a shot drives."""
+
+    bl_idname = "STC_UL_bindings"
+
+    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
+                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+        name = item.armature.name if item.armature is not None else "?"
+        layout.label(text=f"{name}: {item.from_bone} -> {item.to_bone}", icon="BONE_DATA")
+
+
+class STC_UL_secondaries(bpy.types.UIList):
+    """A shot's secondary lines."""
+
+    bl_idname = "STC_UL_secondaries"
+
+    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
+                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+        arm = item.armature.name if item.armature is not None else "?"
+        layout.label(text=f"{item.name}: {arm} {item.from_bone} -> {item.to_bone}",
+                     icon="CON_TRACKTO")
 
 
 class STC_PT_main(bpy.types.Panel):
@@ -14,4 +78,106 @@ class STC_PT_main(bpy.types.Panel):
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
-        layout.operator("stc.import_strokes", icon="IMPORT")
+        st = getattr(context.scene, "stc", None)
+        if st is None:
+            layout.operator("stc.import_strokes", icon="IMPORT")
+            return
+        box = layout.box()
+        box.label(text="Body Line", icon="BONE_DATA")
+        box.prop(st, "armature")
+        if st.armature is not None:
+            box.prop_search(st, "from_bone", st.armature.data, "bones", text="From")
+            box.prop_search(st, "to_bone", st.armature.data, "bones", text="To")
+        box.operator("stc.bones_from_selection", icon="RESTRICT_SELECT_OFF")
+        row = box.row(align=True)
+        row.operator("stc.new_shot", text="New Shot (Camera)", icon="CAMERA_DATA").view = "CAMERA"
+        row.operator("stc.new_shot", text="New Shot (Plane)", icon="MESH_PLANE").view = "PLANE"
+
+        layout.template_list("STC_UL_shots", "", st, "shots", st, "shot_index", rows=2)
+        row = layout.row(align=True)
+        row.operator("stc.import_strokes", icon="IMPORT", text="Import")
+        row.operator("stc.delete_shot", icon="X", text="Delete")
+
+
+class STC_PT_shot(bpy.types.Panel):
+    bl_label = "Shot"
+    bl_idname = "STC_PT_shot"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Space-Time"
+    bl_parent_id = "STC_PT_main"
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        from ..addon import sketch_session
+
+        return sketch_session.active_shot(context.scene) is not None
+
+    def draw(self, context: bpy.types.Context) -> None:
+        from ..addon import sketch_session
+
+        layout = self.layout
+        st = context.scene.stc
+        shot = sketch_session.active_shot(context.scene)
+        col = layout.column(align=True)
+        col.operator("stc.draw", icon="GREASEPENCIL")
+        row = col.row(align=True)
+        row.prop(st, "next_role", expand=True)
+        row = col.row(align=True)
+        row.operator("stc.use_last_stroke", icon="STROKE").role = "NEXT"
+        row.prop(st, "auto_mode", toggle=True)
+        row = col.row(align=True)
+        row.operator("stc.use_last_stroke", text="Re-draw Curve", icon="CURVE_PATH").role = "stc"
+        op = row.operator("stc.use_last_stroke", text="Key from Curve", icon="KEYFRAME")
+        op.role, op.timing = "key", "CURVE"
+        if shot.status:
+            layout.label(text=shot.status, icon="INFO")
+
+        layout.label(text="Strokes and key timing")
+        row = layout.row()
+        row.template_list("STC_UL_strokes", "", shot, "strokes", shot, "stroke_index", rows=3)
+        row.operator("stc.remove_stroke", icon="REMOVE", text="")
+
+        col = layout.column(align=True)
+        row = col.row(align=True)
+        row.prop(shot, "frame_start")
+        row.prop(shot, "frame_end")
+        col.prop(shot, "mode")
+        row = col.row(align=True)
+        row.prop(shot, "stretch", toggle=True)
+        row.prop(shot, "volume", toggle=True)
+        col.prop(shot, "view")
+        if shot.view == "CAMERA":
+            col.prop(shot, "camera")
+
+        layout.label(text="Driven body lines")
+        row = layout.row()
+        row.template_list("STC_UL_bindings", "", shot, "bindings", shot, "binding_index", rows=2)
+        sub = row.column(align=True)
+        sub.operator("stc.add_binding", icon="ADD", text="")
+        sub.operator("stc.remove_binding", icon="REMOVE", text="")
+
+        layout.label(text="Secondary lines (keyed from another view)")
+        row = layout.row()
+        row.template_list("STC_UL_secondaries", "", shot, "secondaries", shot,
+                          "secondary_index", rows=2)
+        sub = row.column(align=True)
+        sub.operator("stc.add_secondary", icon="ADD", text="")
+        sub.operator("stc.remove_secondary", icon="REMOVE", text="")
+        if 0 <= shot.secondary_index < len(shot.secondaries):
+            sec = shot.secondaries[shot.secondary_index]
+            row = layout.row(align=True)
+            row.prop(sec, "snap", toggle=True)
+            row.operator("stc.use_last_stroke", text="Use Secondary Key",
+                         icon="KEYFRAME").role = "secondary"
+
+        row = layout.row(align=True)
+        row.operator("stc.bake", icon="ACTION")
+        row.operator("stc.clear", icon="TRASH")
+        row = layout.row(align=True)
+        row.prop(st, "show_overlay", toggle=True, icon="OVERLAY")
+        row.prop(st, "ghosts")
+
+
+CLASSES: tuple[type, ...] = (STC_UL_shots, STC_UL_strokes, STC_UL_bindings, STC_UL_secondaries,
+                             STC_PT_main, STC_PT_shot)

@@ -63,7 +63,8 @@ def test_manifest() -> None:
     assert m["id"] == "space_time_sketch"
     assert m["name"] == "Space-Time Sketch"
     assert m["blender_version_min"] == "4.5.0"
-    assert set(m["permissions"]) == {"files"} and m["permissions"]["files"].strip()
+    assert set(m["permissions"]) == {"files"}
+    assert m["permissions"]["files"].strip()
     assert all(lic.startswith("SPDX:") for lic in m["license"])
     wheels = m["wheels"]
     for py in ("cp311", "cp313"):

@@ -1,0 +1,430 @@
+"""Sketching operators (paper §7.1): shots, strokes, bindings, bake and clear.
+
+Each operator is thin: it checks the request, calls :mod:`addon.sketch_session`
+and reports a count or the reason it could not run; on an error nothing is
+changed and ``{'CANCELLED'}`` is returned.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import bpy
+
+from ..addon import compat, preferences, sketch_session
+from ..stc_core.errors import StcError
+
+_UNDO: set[str] = {"REGISTER", "UNDO"}
+
+
+def _shot(context: bpy.types.Context) -> Any:
+    return sketch_session.active_shot(context.scene)
+
+
+def _armature_and_line(context: bpy.types.Context) -> tuple[bpy.types.Object, tuple[str, str]]:
+    """The armature and body line the user means: selected pose bones, else the picker."""
+    st = context.scene.stc
+    ob = context.active_object
+    if (
+        ob is not None
+        and ob.type == "ARMATURE"
+        and context.mode == "POSE"
+        and any(compat.bone_select_get(ob, pb.name) for pb in ob.pose.bones)
+    ):
+        return ob, sketch_session.body_line_from_selection(ob)
+    arm = st.armature
+    if arm is None and ob is not None and ob.type == "ARMATURE":
+        arm = ob
+    if arm is None:
+        raise sketch_session.SketchError("no armature: pick one in the Space-Time panel")
+    if not st.from_bone or not st.to_bone:
+        raise sketch_session.SketchError(
+            f"{arm.name}: choose the body line (From/To bones, or select bones in pose mode)"
+        )
+    return arm, (st.from_bone, st.to_bone)
+
+
+class STC_OT_new_shot(bpy.types.Operator):
+    """New shot for the chosen body line, with a sketch object to draw the space-time curve in"""
+
+    bl_idname = "stc.new_shot"
+    bl_label = "New Shot"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    view: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="View",
+        items=(
+            ("CAMERA", "Camera", "Draw through the scene camera"),
+            ("PLANE", "Plane", "Draw on a plane through the body line's root facing the view"),
+        ),
+        default="CAMERA",
+    )
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return context.scene is not None and context.mode in {"OBJECT", "POSE"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            arm, line = _armature_and_line(context)
+            rv3d = context.region_data
+            rotation = getattr(rv3d, "view_rotation", None) if self.view == "PLANE" else None
+            shot = sketch_session.new_shot(
+                context.scene, arm, line, view=self.view, view_rotation=rotation
+            )
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if preferences.get("auto_mode"):
+            context.scene.stc.auto_mode = True
+        self.report({"INFO"}, f"{shot.name}: {line[0]} -> {line[1]} of {arm.name}")
+        return {"FINISHED"}
+
+
+class STC_OT_bones_from_selection(bpy.types.Operator):
+    """Set the body line from the selected pose bones of the active armature"""
+
+    bl_idname = "stc.bones_from_selection"
+    bl_label = "From Selection"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        ob = context.active_object
+        return context.scene is not None and ob is not None and ob.type == "ARMATURE"
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        ob = context.active_object
+        try:
+            a, b = sketch_session.body_line_from_selection(ob)
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        st = context.scene.stc
+        st.armature = ob
+        st.from_bone, st.to_bone = a, b
+        self.report({"INFO"}, f"Body line {a} -> {b}")
+        return {"FINISHED"}
+
+
+class STC_OT_draw(bpy.types.Operator):
+    """Make the shot's sketch active in Draw mode, drawing on the shot's plane or view"""
+
+    bl_idname = "stc.draw"
+    bl_label = "Draw"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and shot.sketch is not None
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        sketch = shot.sketch
+        if sketch.name not in context.view_layer.objects:
+            self.report({"ERROR"}, f"{sketch.name}: not in the current view layer")
+            return {"CANCELLED"}
+        if context.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        for ob in context.view_layer.objects:
+            ob.select_set(False)
+        sketch.select_set(True)
+        context.view_layer.objects.active = sketch
+        layer = sketch.data.layers.get(shot.layer)
+        if layer is not None:
+            sketch.data.layers.active = layer
+        ts = context.scene.tool_settings
+        ts.gpencil_stroke_placement_view3d = "ORIGIN"
+        # Camera shots draw facing the view; plane shots on the object's X-Z plane.
+        ts.gpencil_sculpt.lock_axis = "VIEW" if shot.view == "CAMERA" else "AXIS_Y"
+        try:
+            with context.temp_override(active_object=sketch, object=sketch):
+                bpy.ops.object.mode_set(mode="PAINT_GREASE_PENCIL")
+        except (RuntimeError, TypeError) as exc:
+            self.report({"WARNING"}, f"could not enter Draw mode: {exc}")
+        return {"FINISHED"}
+
+
+class STC_OT_use_last_stroke(bpy.types.Operator):
+    """Use the last stroke drawn on the sketch as the space-time curve or a key line"""
+
+    bl_idname = "stc.use_last_stroke"
+    bl_label = "Use Last Stroke"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    role: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="As",
+        items=(
+            ("NEXT", "Panel Choice", "What the panel's 'Next stroke' says"),
+            ("stc", "Space-Time Curve", "(Re)draw the space-time curve"),
+            ("key", "Key Line", "A key line of action over-sketched at the current frame"),
+            ("wave", "Wave", "A wave layered on the motion"),
+            ("twist", "Twist Can", "A twist can on the line at the current frame"),
+            ("secondary", "Secondary Key", "A key of the active secondary line, at the current "
+             "frame, drawn on its sketch"),
+        ),
+        default="NEXT",
+    )
+    timing: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Key Timing",
+        items=(
+            ("FRAME", "Current Frame", "A key line sits at the current frame"),
+            ("CURVE", "From Curve", "A key line drawn over the curve takes the time of the "
+             "nearest curve point"),
+        ),
+        default="FRAME",
+    )
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and shot.sketch is not None
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        scene = context.scene
+        shot = _shot(context)
+        role = scene.stc.next_role if self.role == "NEXT" else self.role
+        try:
+            ref = sketch_session.pick_up_stroke(scene, shot, role, timing=self.timing)
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if not sketch_session.resolve_shot(scene, shot, self.report):
+            return {"CANCELLED"}
+        what = {"stc": "space-time curve", "wave": "wave"}.get(role, f"{role} at frame {ref.frame}")
+        self.report({"INFO"}, f"{shot.name}: {what}; {shot.status}")
+        return {"FINISHED"}
+
+
+class STC_OT_remove_stroke(bpy.types.Operator):
+    """Remove the selected stroke from the shot and delete it from the sketch"""
+
+    bl_idname = "stc.remove_stroke"
+    bl_label = "Remove Stroke"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and 0 <= shot.stroke_index < len(shot.strokes)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        sketch_session.remove_stroke(context.scene, shot, shot.stroke_index)
+        if shot.strokes:
+            sketch_session.resolve_shot(context.scene, shot, self.report)
+        return {"FINISHED"}
+
+
+class STC_OT_bake(bpy.types.Operator):
+    """Solve the shot again and rewrite its keys on every bound body line"""
+
+    bl_idname = "stc.bake"
+    bl_label = "Bake"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and len(shot.strokes) > 0 and len(shot.bindings) > 0
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        if not sketch_session.resolve_shot(context.scene, shot, self.report):
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{shot.name}: {shot.status}")
+        return {"FINISHED"}
+
+
+class STC_OT_clear(bpy.types.Operator):
+    """Remove the shot's keys from its armatures and give back the actions they replaced"""
+
+    bl_idname = "stc.clear"
+    bl_label = "Clear Keys"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and len(shot.bindings) > 0
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        n = sketch_session.clear_keys(shot)
+        self.report({"INFO"}, f"{shot.name}: cleared keys on {n} armature(s)")
+        return {"FINISHED"}
+
+
+class STC_OT_add_binding(bpy.types.Operator):
+    """Apply the shot to another body line or armature (the picker's, or the selected bones)"""
+
+    bl_idname = "stc.add_binding"
+    bl_label = "Add Body Line"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return _shot(context) is not None
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        try:
+            arm, (a, b) = _armature_and_line(context)
+            sketch_session.check_body_line(arm, a, b)
+            if any(x.armature == arm and (x.from_bone, x.to_bone) == (a, b)
+                   for x in shot.bindings):
+                raise sketch_session.SketchError(f"{shot.name}: already drives {a} -> {b}")
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if shot.strokes:
+            # Try before changing anything: the new line must solve too.
+            with sketch_session.suspended():
+                item = shot.bindings.add()
+                item.armature, item.from_bone, item.to_bone = arm, a, b
+            try:
+                sketch_session.solve_shot(context.scene, shot)
+            except StcError as exc:
+                with sketch_session.suspended():
+                    shot.bindings.remove(len(shot.bindings) - 1)
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            sketch_session.resolve_shot(context.scene, shot, self.report)
+        else:
+            with sketch_session.suspended():
+                item = shot.bindings.add()
+                item.armature, item.from_bone, item.to_bone = arm, a, b
+        shot.binding_index = len(shot.bindings) - 1
+        self.report({"INFO"}, f"{shot.name}: now drives {a} -> {b} of {arm.name}")
+        return {"FINISHED"}
+
+
+class STC_OT_remove_binding(bpy.types.Operator):
+    """Stop driving the selected body line (its keys are cleared first)"""
+
+    bl_idname = "stc.remove_binding"
+    bl_label = "Remove Body Line"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and 0 <= shot.binding_index < len(shot.bindings)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        sketch_session.clear_keys(shot)
+        with sketch_session.suspended():
+            shot.bindings.remove(shot.binding_index)
+            shot.binding_index = min(shot.binding_index, len(shot.bindings) - 1)
+        if shot.strokes and shot.bindings:
+            sketch_session.resolve_shot(context.scene, shot, self.report)
+        return {"FINISHED"}
+
+
+class STC_OT_add_secondary(bpy.types.Operator):
+    """Add a secondary body line (the picker's, or the selected bones) keyed from another view"""
+
+    bl_idname = "stc.add_secondary"
+    bl_label = "Add Secondary Line"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    axis: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Plane",
+        items=(
+            ("VIEW", "Current View", "Facing the 3D viewport (Right view without one)"),
+            ("RIGHT", "Right", "Facing the Right view"),
+            ("LEFT", "Left", "Facing the Left view"),
+            ("FRONT", "Front", "Facing the Front view"),
+            ("TOP", "Top", "Facing the Top view"),
+        ),
+        default="VIEW",
+    )
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return _shot(context) is not None and context.mode in {"OBJECT", "POSE"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        try:
+            arm, line = _armature_and_line(context)
+            rotation = None
+            axis = self.axis
+            if axis == "VIEW":
+                rotation = getattr(context.region_data, "view_rotation", None)
+                axis = "RIGHT"
+            sec = sketch_session.add_secondary(
+                context.scene, shot, arm, line, view_rotation=rotation, axis=axis
+            )
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{sec.name}: draw its key lines, then Use Last Stroke (Secondary)")
+        return {"FINISHED"}
+
+
+class STC_OT_remove_secondary(bpy.types.Operator):
+    """Remove the active secondary line and its key strokes (its sketch object stays)"""
+
+    bl_idname = "stc.remove_secondary"
+    bl_label = "Remove Secondary Line"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and 0 <= shot.secondary_index < len(shot.secondaries)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        sec = shot.secondaries[shot.secondary_index]
+        name = sec.name
+        sketch_session.clear_keys(shot)
+        with sketch_session.suspended():
+            for i in reversed(range(len(shot.strokes))):
+                ref = shot.strokes[i]
+                if ref.role == "secondary" and ref.line == name:
+                    sketch_session.remove_stroke(context.scene, shot, i)
+            shot.secondaries.remove(shot.secondary_index)
+            shot.secondary_index = min(shot.secondary_index, len(shot.secondaries) - 1)
+        if shot.strokes:
+            sketch_session.resolve_shot(context.scene, shot, self.report)
+        return {"FINISHED"}
+
+
+class STC_OT_delete_shot(bpy.types.Operator):
+    """Delete the active shot (its sketch object and keys stay)"""
+
+    bl_idname = "stc.delete_shot"
+    bl_label = "Delete Shot"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return _shot(context) is not None
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        st = context.scene.stc
+        with sketch_session.suspended():
+            st.shots.remove(st.shot_index)
+            st.shot_index = max(0, min(st.shot_index, len(st.shots) - 1))
+        sketch_session.clear_cache()
+        return {"FINISHED"}
+
+
+CLASSES: tuple[type, ...] = (
+    STC_OT_new_shot,
+    STC_OT_bones_from_selection,
+    STC_OT_draw,
+    STC_OT_use_last_stroke,
+    STC_OT_remove_stroke,
+    STC_OT_bake,
+    STC_OT_clear,
+    STC_OT_add_binding,
+    STC_OT_remove_binding,
+    STC_OT_add_secondary,
+    STC_OT_remove_secondary,
+    STC_OT_delete_shot,
+)
