@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The main job on a bundled default: builds .venv if needed, then runs the demo.
+# The main job on a bundled default: builds .venv if needed, then `stc demo`:
+# a dragon built in code, the bundled strokes baked onto it, .blend files and
+# previews in ./stc-demo (or the folder given with --output-dir).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 tools/setup_env.sh >&2
-exec .venv/bin/stc inspect "$(.venv/bin/python -c 'from space_time_sketch.stc_core.stroke_file import package_data_path; print(package_data_path("strokes", "path.json"))')" "$@"
+exec .venv/bin/stc demo "$@"
