@@ -87,6 +87,21 @@ def _temp_path(out: Path) -> Path:
     return out.with_name(f".{out.stem}.stc-tmp-{os.getpid()}.blend")
 
 
+def save_atomic(out: Path) -> None:
+    """Save the open file as a copy at *out*: to a temp file beside it, then renamed.
+
+    A failure or Ctrl-C leaves either the old *out* or the new one, never half a
+    file, and no temp file.
+    """
+    tmp = _temp_path(out)
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), check_existing=False, copy=True)
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def _open_rig(rig: Path) -> None:
     if not rig.is_file():
         raise ConvertError(f"{rig}: rig file not found")
@@ -192,13 +207,7 @@ def convert_file(
         scene.camera = camera
     _apply_timing(scene, frames, options.fps or model.fps)
 
-    tmp = _temp_path(out)
-    try:
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), check_existing=False, copy=True)
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    save_atomic(out)
 
     result = ConvertResult(
         input=str(src),

@@ -7,14 +7,13 @@ saved as a rig file, then each bundled stroke file is converted with
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import bpy
 
 from ..stc_core.stroke_file import package_data_path
 from . import demo_rig
-from .convert import ConvertOptions, convert_file
+from .convert import ConvertOptions, convert_file, save_atomic
 
 #: (bundled stroke file, body line of the dragon) for each demo shot.
 DEMO_SHOTS: tuple[tuple[str, str], ...] = (
@@ -32,13 +31,7 @@ def build_demo_rig(path: Path) -> Path:
     scene = bpy.context.scene
     dragon = demo_rig.build_dragon(scene)
     demo_rig.demo_camera(scene, dragon)
-    tmp = path.with_name(f".{path.stem}.stc-tmp-{os.getpid()}.blend")
-    try:
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), check_existing=False, copy=True)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    save_atomic(path)
     return path
 
 

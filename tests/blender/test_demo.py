@@ -1,0 +1,36 @@
+"""``stc demo`` writes the rig and one keyed .blend per bundled shot."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+from space_time_sketch.addon import compat, keys
+from space_time_sketch.addon.demo import DEMO_SHOTS, RIG_FILE
+
+STC = Path(sys.executable).with_name("stc")
+
+
+def test_demo_writes_keyed_blend_files(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    proc = subprocess.run(
+        [str(STC), "demo", "--output-dir", str(out), "--no-preview"],
+        capture_output=True, text=True, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    listed = [Path(line) for line in proc.stdout.split("\n") if line]
+    expected = [out / RIG_FILE] + [out / f"dragon_{Path(n).stem}.blend" for n, _ in DEMO_SHOTS]
+    assert listed == expected
+    for path in expected[1:]:
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+        rig = bpy.data.objects["Dragon"]
+        act = rig.animation_data.action
+        assert keys.is_stc_action(act), path.name
+        paths = {fc.data_path for fc in compat.action_fcurves(act)}
+        assert 'pose.bones["head"].rotation_quaternion' in paths
+        assert 'pose.bones["tail.007"].scale' in paths
+        scene = bpy.context.scene
+        assert scene.frame_end > scene.frame_start
+        assert not list(out.glob(".*stc-tmp*"))
