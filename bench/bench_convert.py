@@ -18,7 +18,7 @@ import platform
 import sys
 import tempfile
 import time
-import tracemalloc
+import resource
 from collections.abc import Callable
 from pathlib import Path
 
@@ -64,7 +64,9 @@ def path_stroke(n: int = 600, length: float = 40.0, seed: int = 0) -> Stroke:
     rng = np.random.default_rng(seed)
     u = np.linspace(0.0, 1.0, n)
     w = u + 0.05 * np.sin(2 * np.pi * u)
-    pts = np.c_[length * w, 2.0 * np.sin(3 * np.pi * w)] + rng.normal(0, 1e-3, (n, 2))
+    # Hand tremor well below the sample spacing, so more samples do not make a scribble.
+    pts = np.c_[length * w, 2.0 * np.sin(3 * np.pi * w)]
+    pts += rng.normal(0.0, 0.1 * length / n, (n, 2))
     t = np.cumsum(np.r_[0.0, rng.uniform(0.006, 0.012, n - 1)])
     return Stroke(pts, times=t)
 
@@ -205,7 +207,6 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[tuple[str, str, str]] = []
     stroke = path_stroke()
     sf = StrokeFile((StrokeRecord(stroke),), plane=DEFAULT_PLANE, source="bench")
-    tracemalloc.start()
     for frames, bones in sizes:
         bpy.ops.wm.read_homefile(use_empty=True)
         ob = chain_rig(bones, bone_length=10.0 / bones)
@@ -229,8 +230,9 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             t = batch_100(Path(tmp))
         rows.append(("batch of 100 stroke files (250×32 each)", f"{t:.2f} s", ""))
-    _, peak = tracemalloc.get_traced_memory()
-    rows.append(("peak Python memory (tracemalloc)", f"{peak / 2**20:.1f} MiB", ""))
+    # ru_maxrss is KiB on Linux: the whole process, Blender included.
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    rows.append(("peak resident memory (whole process)", f"{peak:.0f} MiB", ""))
 
     head = (f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "
             f"{platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}")
