@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import sys
 import tempfile
 import time
-import resource
 from collections.abc import Callable
 from pathlib import Path
 

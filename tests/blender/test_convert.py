@@ -290,3 +290,57 @@ def test_cli_missing_rig_file(tmp_path: Path, chain_rig: tuple[Path, Path]) -> N
                     "--line", "a:b", "--output", str(tmp_path / "o.blend"))
     assert proc.returncode == 2
     assert "none.blend" in proc.stderr
+
+
+def test_convert_camera_strokes_follow_in_the_image(tmp_path: Path) -> None:
+    """Strokes drawn in a perspective camera's frame: bones follow them in the image."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 640, 480
+    make_rig(scene, "straight_chain")
+    cam_data = bpy.data.cameras.new("Cam")
+    cam = bpy.data.objects.new("Cam", cam_data)
+    scene.collection.objects.link(cam)
+    cam.location = (0.0, -9.0, 1.5)
+    cam.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    rig_path = tmp_path / "cam_rig.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(rig_path), check_existing=False)
+
+    # An S-curve across the frame, in normalised camera coordinates (0..1 from bottom-left).
+    u = np.linspace(0.0, 1.0, 200)
+    pts = np.c_[0.08 + 0.84 * u, 0.5 + 0.2 * np.sin(2 * math.pi * u)]
+    data = {
+        "format": "stc-stroke", "version": 1, "camera": "Cam",
+        "strokes": [{"points": pts.tolist(), "t": (u * 2.0).tolist()}],
+    }
+    stroke_path = tmp_path / "cam.json"
+    stroke_path.write_text(json.dumps(data))
+    out = tmp_path / "cam_out.blend"
+    line = ("bone.000", "bone.011")
+    result = convert_file(stroke_path, out, ConvertOptions(rig=rig_path, line=line,
+                                                           frames=(1, 30)))
+    assert result.ok
+
+    from space_time_sketch.addon import api
+
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False, use_scripts=False)
+    arm = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
+    cam = bpy.data.objects["Cam"]
+    assert bpy.context.scene.camera == cam
+    sf = read_stroke_file(stroke_path)
+    sol = api.solve(sf, arm, line, camera=cam, frames=(1, 30))[0]
+    view = api.view_for(sf, bpy.context.scene, cam)
+    rest = rig_io.rest_pose_from_armature(arm)
+    s_joints = sol.body_line.s_values(rest, view)
+    worst = 0.0
+    for fi in range(0, 30, 4):
+        bpy.context.scene.frame_set(int(sol.frames[fi]))
+        for k, name in enumerate(sol.body_line.names):
+            pb = arm.pose.bones[name]
+            d_bone = view.project(np.array(pb.tail)) - view.project(np.array(pb.head))
+            z = [np.array([np.interp(s_joints[j], sol.s_grid, sol.dloa_points[fi, :, i])
+                           for i in (0, 1)]) for j in (k, k + 1)]
+            d_line = z[1] - z[0]
+            cos = d_bone @ d_line / (np.linalg.norm(d_bone) * np.linalg.norm(d_line))
+            worst = max(worst, math.degrees(math.acos(min(1.0, max(-1.0, cos)))))
+    assert worst <= ANGLE_TOL_DEG, f"worst image-space angle {worst:.3f}°"

@@ -81,6 +81,14 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     for name in OUR_CLASSES:
         assert hasattr(bpy.types, name), name
     assert hasattr(bpy.ops.stc, "import_strokes")
+    # Every operator and panel class of the installed package is registered.
+    installed = sys.modules[MODULE]
+    classes = [*installed.operators.CLASSES, *installed.panels.CLASSES]
+    assert len(classes) >= 10
+    assert all(cls.is_registered for cls in classes), [
+        c.__name__ for c in classes if not c.is_registered
+    ]
+    assert hasattr(bpy.types.Scene, "stc")
     # The bundled scipy wheel was unpacked into the extensions' own site-packages.
     local = Path(bpy.utils.user_resource("EXTENSIONS", path=".local"))
     assert list(local.rglob("scipy/__init__.py")), f"no scipy under {local}"
@@ -90,6 +98,8 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     addon_utils.disable(MODULE, default_set=True)
     assert MODULE not in bpy.context.preferences.addons
     assert not _is_registered()
+    assert not any(cls.is_registered for cls in classes)
+    assert not hasattr(bpy.types.Scene, "stc")
 
     repo_index = next(
         i for i, r in enumerate(bpy.context.preferences.extensions.repos)
