@@ -286,14 +286,29 @@ def pose_matrices(
     rot = _frames_array(rot_in, "rotations", (f, b, 4))
     scl = np.ones((f, b, 3)) if scales is None else _frames_array(scales, "scales", (f, b, 3))
     loc = None if locations is None else _frames_array(locations, "locations", (f, b, 3))
+    # Channel matrices of every bone and frame at once (as channel_matrices does per
+    # bone); only the hierarchy below is sequential.
+    chan = np.zeros((f, b, 4, 4))
+    chan[..., :3, :3] = quat.to_matrix(rot) * scl[..., None, :]
+    chan[..., 3, 3] = 1.0
+    if loc is not None:
+        movable = ~np.asarray(rest.connected, dtype=bool)
+        trans = chan[..., :3, 3]  # a view
+        trans[:, movable] = loc[:, movable]
+    # Roots and fully inheriting bones: Blender's FULL parent transform applied to the
+    # channel is one 4×4 product, (parent @ offset) @ chan.
+    offsets = rest.offsets
     out = np.empty((f, b, 4, 4))
     for i in range(b):
         p = int(rest.parents[i])
-        bpt = parent_transform(rest, i, out[:, p] if p >= 0 else None, f)
-        chan = channel_matrices(
-            rot[:, i], scl[:, i], None if loc is None else loc[:, i], bool(rest.connected[i])
-        )
-        out[:, i] = apply_parent_transform(bpt, chan)
+        if p < 0:
+            np.matmul(offsets[i], chan[:, i], out=out[:, i])
+        elif rest.inherit_scale[i] == "FULL" and bool(rest.inherit_rotation[i]):
+            rotscale = (out[:, p].reshape(-1, 4) @ offsets[i]).reshape(f, 4, 4)
+            np.matmul(rotscale, chan[:, i], out=out[:, i])
+        else:
+            bpt = parent_transform(rest, i, out[:, p], f)
+            out[:, i] = apply_parent_transform(bpt, chan[:, i])
     return out
 
 

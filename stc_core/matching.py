@@ -57,6 +57,13 @@ Degenerate cases
   Y lengths stay exact, X/Z lengths are exact but not quite orthogonal.
 * A non-uniformly scaled armature object is not supported for roll: directions
   stay exact, the roll follows the armature-space conjugation.
+
+Cost
+----
+The chain loop is sequential, so its cost is about a hundred small numpy calls
+per line bone, each over all frames; everything that does not depend on the
+previous bone (targets, twist rotations, quaternions, θ, output layout) is done
+for all bones at once outside it. See ``bench/bench_matching.py``.
 """
 
 from __future__ import annotations
@@ -161,6 +168,8 @@ class MatchResult:
     degenerate: BoolArray
     s_values: FloatArray
     root_placed: bool
+    # The solver's own line poses: one array each, column-major (K, 3, 3, F) with
+    # [k, j] the j-th column, and heads (K, 3, F).
     _line_pose3: tuple[FloatArray, ...] = field(repr=False, default=())
     _line_heads: tuple[FloatArray, ...] = field(repr=False, default=())
 
@@ -171,8 +180,8 @@ class MatchResult:
         f = self.rotations.shape[0]
         out = np.zeros((f, len(self.line_bones), 4, 4))
         if self._line_pose3:
-            out[..., :3, :3] = np.stack(self._line_pose3, axis=1)
-            out[..., :3, 3] = np.stack(self._line_heads, axis=1)
+            out[..., :3, :3] = self._line_pose3[0].transpose(3, 0, 2, 1)
+            out[..., :3, 3] = self._line_heads[0].transpose(2, 0, 1)
         out[..., 3, 3] = 1.0
         out.setflags(write=False)
         return out
@@ -224,26 +233,35 @@ def _sample(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray
 
 
 # -- small vectorised linear algebra -------------------------------------------------
+#
+# Inside the solve, vectors are stored component-major, shape (3, F), and 3×3
+# matrices column-major, shape (3, 3, F) with ``m[j]`` the j-th column: every
+# component is a contiguous row, so the per-bone numpy calls (the cost of the
+# sequential chain loop) are few and fast, and products with constant 3×3
+# matrices are single BLAS calls.
 
 
 def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot products of (F, 3) arrays along the last axis."""
     return np.asarray(np.einsum("...i,...i->...", a, b), dtype=np.float64)
 
 
-_CROSS_A = np.array([1, 2, 0])
-_CROSS_B = np.array([2, 0, 1])
-
-
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross product of (F, 3) arrays (numpy's np.cross is several times slower here)."""
-    return np.asarray(
-        a[:, _CROSS_A] * b[:, _CROSS_B] - a[:, _CROSS_B] * b[:, _CROSS_A], dtype=np.float64
-    )
+def _dot_t(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot products of component-major (3, F) arrays."""
+    return np.asarray(np.einsum("if,if->f", a, b), dtype=np.float64)
 
 
 def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
     n = np.sqrt(_dot(v, v))
     return v / np.where(n > 0, n, 1.0)[..., None], n
+
+
+def _unit_t(v: FloatArray, out: FloatArray | None = None) -> FloatArray:
+    n = np.sqrt(_dot_t(v, v))
+    pos = n > 0
+    if np.count_nonzero(pos) != n.size:  # zero vectors stay zero
+        n = np.where(pos, n, 1.0)
+    return np.asarray(np.divide(v, n, out=out), dtype=np.float64)
 
 
 def _solve3(m: FloatArray, v: FloatArray) -> FloatArray:
@@ -255,6 +273,16 @@ def _solve3(m: FloatArray, v: FloatArray) -> FloatArray:
     x1 = _dot(c0, np.cross(v, c2))
     x2 = _dot(c0, np.cross(c1, v))
     return np.stack([x0, x1, x2], axis=-1) / det[:, None]
+
+
+def _cols(m: FloatArray) -> FloatArray:
+    """(F, 3, 3) matrices -> column-major (3, 3, F)."""
+    return np.ascontiguousarray(m.transpose(2, 1, 0))
+
+
+def _frames_major(c: FloatArray) -> FloatArray:
+    """Column-major (3, 3, F) matrices -> (F, 3, 3)."""
+    return np.ascontiguousarray(c.transpose(2, 1, 0))
 
 
 class _Projector:
@@ -271,58 +299,119 @@ class _Projector:
         self.dir: FloatArray = _unit(np.linalg.solve(w3, fwd))[0]
         if eye is not None:
             self.eye = winv[:3, :3] @ np.asarray(eye, dtype=np.float64) + winv[:3, 3]
+        n = self.normal
+        self._dir_n = float(self.dir @ n)
+        self._eye_c = 0.0 if self.eye is None else float((self.p0 - self.eye) @ n)
 
-    def project(self, x: FloatArray) -> FloatArray:
+    def project_t(self, x: FloatArray) -> FloatArray:
+        """Project component-major points (3, F) onto the plane."""
         n = self.normal
         if self.eye is None:
-            return np.asarray(
-                x - self.dir * (_dot(x - self.p0, n) / float(self.dir @ n))[..., None],
-                dtype=np.float64,
-            )
-        rel = x - self.eye
-        den = _dot(rel, n)
-        den = np.where(np.abs(den) > 1e-12, den, 1e-12)
-        return np.asarray(
-            self.eye + rel * (float((self.p0 - self.eye) @ n) / den)[..., None], dtype=np.float64
-        )
+            # (x - p0) · n, summed like the (F, 3) formula.
+            d = _dot_t(x - self.p0[:, None], np.broadcast_to(n[:, None], x.shape))
+            return np.asarray(x - self.dir[:, None] * (d / self._dir_n), dtype=np.float64)
+        eye = self.eye[:, None]
+        rel = x - eye
+        den = _dot_t(rel, np.broadcast_to(n[:, None], x.shape))
+        small = ~(np.abs(den) > 1e-12)
+        if np.count_nonzero(small):
+            den[small] = 1e-12
+        return np.asarray(eye + rel * (self._eye_c / den), dtype=np.float64)
+
+    def offset_t(self, rel: FloatArray) -> FloatArray:
+        """Perspective only: ``project_t(eye + rel) - eye`` for rays ``rel`` (3, F)."""
+        den = np.matmul(self.normal, rel)
+        if np.count_nonzero(np.abs(den) > 1e-12) != den.size:
+            den = np.where(np.abs(den) > 1e-12, den, 1e-12)
+        return np.asarray(rel * (self._eye_c / den), dtype=np.float64)
+
+
+def _inherited_general(
+    rest: RestPose, bone: int, parent: tuple[FloatArray, FloatArray] | None, frames: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
+    """What a bone inherits before its own channels, through :func:`.fk.parent_transform`.
+
+    ``parent`` is the parent's (column-major pose (3, 3, F), head (3, F)), or None
+    when the parent is at rest. Returns (rotscale, head, loc matrix, post scale)
+    with rotscale/loc column-major, head (3, F), post (3, F) or None.
+    """
+    p = int(rest.parents[bone])
+    if p < 0:
+        offs = rest.offsets[bone]
+        m = np.broadcast_to(offs[:3, :3].T[:, :, None], (3, 3, frames))
+        head = np.broadcast_to(offs[:3, 3][:, None], (3, frames)).copy()
+        return m, head, m, None
+    pose = np.zeros((frames, 4, 4))
+    if parent is None:
+        pose[:] = rest.matrices[p]
+    else:
+        pose[:, :3, :3] = parent[0].transpose(2, 1, 0)
+        pose[:, :3, 3] = parent[1].T
+        pose[:, 3, 3] = 1.0
+    bpt = parent_transform(rest, bone, pose, frames)
+    post = None if np.all(bpt.post_scale == 1.0) else np.ascontiguousarray(bpt.post_scale.T)
+    return (
+        _cols(bpt.rotscale[:, :3, :3]),
+        np.ascontiguousarray(bpt.loc[:, :3, 3].T),
+        _cols(bpt.loc[:, :3, :3]),
+        post,
+    )
 
 
 def _inherited(
-    rest: RestPose, bone: int, posed: dict[int, tuple[FloatArray, FloatArray]], frames: int
+    rest: RestPose,
+    bone: int,
+    posed: dict[int, tuple[FloatArray, FloatArray]],
+    frames: int,
+    full: bool,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
-    """What a bone inherits before its own channels: (rotscale 3×3, head, loc 3×3, post).
+    """What a bone inherits before its own channels: (rotscale, head, loc matrix, post).
 
-    Parents not posed yet are at rest. The common case (full inheritance) is done
-    with one matrix product; other modes go through :func:`.fk.parent_transform`.
+    Parents not posed yet are at rest. The common case (full inheritance) is one
+    BLAS product with the constant offset; other modes go through
+    :func:`.fk.parent_transform`. Layouts as in :func:`_inherited_general`.
     """
     p = int(rest.parents[bone])
+    if not full or p < 0:
+        return _inherited_general(rest, bone, posed.get(p), frames)
     offs = rest.offsets[bone]
-    if p < 0:
-        m = np.broadcast_to(offs[:3, :3], (frames, 3, 3))
-        head = np.broadcast_to(offs[:3, 3], (frames, 3))
-        return m, head.copy(), m, None
     if p in posed:
         p3, p_head = posed[p]
-    else:
-        p3 = np.broadcast_to(rest.matrices[p][:3, :3], (frames, 3, 3))
-        p_head = np.broadcast_to(rest.matrices[p][:3, 3], (frames, 3))
-    if rest.inherit_scale[bone] == "FULL" and rest.inherit_rotation[bone]:
-        flat = np.ascontiguousarray(p3).reshape(-1, 3)
-        m = (flat @ offs[:3, :3]).reshape(frames, 3, 3)
-        head = (flat @ offs[:3, 3]).reshape(frames, 3) + p_head
+        flat = p3.reshape(3, 3 * frames)
+        # Column k of P @ O is sum_j P[:, j] O[j, k].
+        m = (offs[:3, :3].T @ flat).reshape(3, 3, frames)
+        head = (offs[:3, 3] @ flat).reshape(3, frames) + p_head
         return m, head, m, None
-    parent = np.zeros((frames, 4, 4))
-    parent[:, :3, :3] = p3
-    parent[:, :3, 3] = p_head
-    parent[:, 3, 3] = 1.0
-    bpt = parent_transform(rest, bone, parent, frames)
-    post = None if np.all(bpt.post_scale == 1.0) else bpt.post_scale
-    return (
-        bpt.rotscale[:, :3, :3],
-        bpt.loc[:, :3, 3].copy(),
-        bpt.loc[:, :3, :3],
-        post,
-    )
+    rp = rest.matrices[p]
+    m3 = rp[:3, :3] @ offs[:3, :3]
+    m = np.broadcast_to(m3.T[:, :, None], (3, 3, frames))
+    head = np.broadcast_to((rp[:3, :3] @ offs[:3, 3] + rp[:3, 3])[:, None], (3, frames)).copy()
+    return m, head, m, None
+
+
+def _quat_from_elements(c: list[FloatArray]) -> FloatArray:
+    """:func:`.quaternion.from_matrix_elements` for 9 element arrays of any shape ``S``.
+
+    Returns (4, *S) (component-major), w >= 0.
+    """
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = c
+    q = np.empty((4, *a0.shape))
+    trace = np.add(a0, a4, out=q[1])
+    trace += a8
+    big = np.maximum(a0, a4, out=q[2])
+    np.maximum(big, a8, out=big)
+    if not np.count_nonzero(trace < big):
+        # The trace is the largest everywhere (the usual case: modest local rotations).
+        w = np.add(a0, 1, out=q[0])
+        w += a4
+        w += a8
+        np.subtract(a7, a5, out=q[1])
+        np.subtract(a2, a6, out=q[2])
+        np.subtract(a3, a1, out=q[3])
+        q /= np.sqrt(np.einsum("i...,i...->...", q, q))
+        return q  # w = (1 + trace) / |.| > 0
+    flat = np.stack([x.reshape(-1) for x in c])
+    return quat.from_matrix_elements(flat).T.reshape(4, *a0.shape)
 
 
 # -- the solve -----------------------------------------------------------------------
@@ -387,6 +476,8 @@ def match_body_line(
     f_count = pts.shape[0]
     k_count = line.n_bones
     top = line.top
+    bones = line.bones
+    line_idx = np.asarray(bones)
 
     s = line.s_values(rest, view)
     x2d = _sample(pts, sg, s)
@@ -394,35 +485,44 @@ def match_body_line(
     plane_world = line.plane_point(rest)
     z_world = view.unproject_to_plane(x2d, plane_world)
     winv = np.linalg.inv(rest.world)
-    z = z_world @ winv[:3, :3].T + winv[:3, 3]
+    if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
+        z = z_world + winv[:3, 3]
+    else:
+        z = z_world @ winv[:3, :3].T + winv[:3, 3]
     proj = _Projector(rest, view, rest.heads[line.top_bone])
 
-    # Per-bone quantities in bone-major layout (K, F, ...): the loop reads one bone
-    # at a time, contiguously.
-    z_k = np.ascontiguousarray(z.transpose(1, 0, 2))
+    # Per-bone quantities bone-major and component-major, (K, 3, F): the loop reads
+    # one bone at a time, each component a contiguous row.
+    z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
     seg_k = z_k[1:] - z_k[:-1]
-    seg_len_k = np.sqrt(np.einsum("kfi,kfi->kf", seg_k, seg_k))
+    seg_len_k = np.sqrt(np.einsum("kif,kif->kf", seg_k, seg_k))
     line_scale = float(seg_len_k.sum(axis=0).max())
     seg_tiny_k = seg_len_k <= 1e-9 * max(line_scale, 1e-12)
     signs = line.directions.astype(np.float64)
     # Orthographic: the rotation axis is constant, so each bone's target direction
-    # (perpendicular to the axis) and its 90° turn are computed for all bones at once.
+    # (perpendicular to the axis) and its 90° turn are computed for all bones at once,
+    # stored together so one product gives both components.
     ortho = proj.eye is None
+    a_const = proj.dir
+    a_col = a_const[:, None]
+    goal_turn: FloatArray | None = None
+    simple_ortho = False
     if ortho:
-        a_const = proj.dir
-        goal_all = seg_k * signs[:, None, None]
-        goal_all -= (goal_all @ a_const)[..., None] * a_const
-        goal_all /= np.maximum(np.sqrt(np.einsum("kfi,kfi->kf", goal_all, goal_all)), 1e-300)[
-            ..., None
+        goal_turn = np.empty((k_count, 2, 3, f_count))
+        goal_all = np.multiply(seg_k, signs[:, None, None], out=goal_turn[:, 0])
+        goal_all -= np.matmul(a_const, goal_all)[:, None, :] * a_col
+        goal_all /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal_all, goal_all)), 1e-300)[
+            :, None, :
         ]
         ax, ay, az = a_const
-        # a × g as a matrix product: g @ [a]×^T.
-        turn_all = goal_all @ np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]]).T
+        # a × g as one product with a constant matrix.
+        a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
+        np.matmul(a_cross, goal_all, out=goal_turn[:, 1])
         simple_ortho = abs(float(a_const @ proj.normal)) > 1.0 - 1e-12
 
-    # Twist per bone: Δγ = γ(s of its tail) - γ(s of its parent's tail) (top: γ(s of its tail)).
-    cos_g: FloatArray | None = None
-    sin_g: FloatArray | None = None
+    # Twist per bone: Δγ = γ(s of its tail) - γ(s of its parent's tail) (top: γ(s of its tail)),
+    # as the (K, 2, 2, F) rotations of (x, z) about the bone's own Y.
+    twist_rot: FloatArray | None = None
     if gamma is not None:
         tails_s = np.array([line.tail_s_index(k) for k in range(k_count)])
         parent_k = np.array([k - 1 if k > top else k + 1 for k in range(k_count)])
@@ -433,160 +533,243 @@ def match_body_line(
             gamma[:, tails_s]
             - np.where(np.arange(k_count) == top, 0.0, gamma[:, tails_s[parent_k]])
         )
-        cos_g = np.ascontiguousarray(np.cos(d_gamma).T)  # (K, F)
-        sin_g = np.ascontiguousarray(np.sin(d_gamma).T)
+        twist_rot = np.empty((k_count, 2, 2, f_count))
+        np.cos(d_gamma.T, out=twist_rot[:, 0, 0])
+        np.sin(d_gamma.T, out=twist_rot[:, 1, 0])
+        np.negative(twist_rot[:, 1, 0], out=twist_rot[:, 0, 1])
+        twist_rot[:, 1, 1] = twist_rot[:, 0, 0]
 
-    scales = np.ones((f_count, b_count, 3))
+    # Outputs of the loop, filled in place: local rotation and pose columns
+    # (column-major), heads, cos/sin θ, stretch, pose scale, degenerate flags.
+    rot_k = np.empty((k_count, 3, 3, f_count))
+    pose_k = np.empty((k_count, 3, 3, f_count))
+    head_k = np.empty((k_count, 3, f_count))
+    cs_k = np.empty((k_count, 2, f_count))
+    stretch_k = np.empty((k_count, f_count))
+    scale_k = np.empty((k_count, 3, f_count))
+    bad_k = np.empty((k_count, f_count), dtype=bool)
     locations = np.zeros((f_count, b_count, 3))
-    out_rot: list[FloatArray] = [np.empty(0)] * k_count  # per line bone (9, F)
-    out_pose: list[FloatArray] = [np.empty(0)] * k_count
-    out_head: list[FloatArray] = [np.empty(0)] * k_count
-    out_k: list[FloatArray] = [np.empty(0)] * k_count
-    out_theta: list[FloatArray] = [np.empty(0)] * k_count
-    out_bad: list[NDArray[np.bool_]] = [np.empty(0, dtype=bool)] * k_count
-    posed: dict[int, tuple[FloatArray, FloatArray]] = {}  # bone -> (3×3 pose, head)
-    on_line = set(line.bones)
+    posed: dict[int, tuple[FloatArray, FloatArray]] = {}  # bone -> (pose cols, head)
     root_placed = False
     tol = opts.parallel_tolerance
-    ones = np.ones(f_count)
+    lo, hi = opts.min_stretch, opts.max_stretch
+    full = [
+        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]) for b in range(b_count)
+    ]
+    # Work buffers reused by every bone. Vectors that enter a cross product are kept
+    # in (5, F) rows (x, y, z, x, y) so a × b is two products of row slices.
+    frame5 = np.empty((3, 5, f_count))  # rows nx, ny, nz of the Gram-Schmidt frame N
+    frame = frame5[:, :3]
+    u5 = np.empty((5, f_count))
+    x5 = np.empty((5, f_count))
+    tmp = np.empty((2, 3, f_count))
+    u_raw = np.empty((3, f_count))
+    rx = np.empty((3, f_count))
+    xz = np.empty((2, 3, f_count))
+    pxz = np.empty((2, 3, f_count))
+    use_hypot = tol <= 1e-150  # otherwise |perp(y)| >= ~tol, far from underflow
+    axis5 = np.empty((5, f_count))  # perspective: per-bone axis and (goal, turn)
+    gt5 = np.empty((2, 5, f_count))
+    signed_seg = seg_k * signs[:, None, None] if not ortho else seg_k
+    parents = rest.parents.tolist()
+    offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
+    offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
+    lengths0 = rest.lengths.tolist()
+
+    def cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> None:
+        np.multiply(a5[1:4], b5[2:5], out=tmp[0])
+        np.multiply(a5[2:5], b5[1:4], out=tmp[1])
+        np.subtract(tmp[0], tmp[1], out=out)
 
     order = [top, *range(top + 1, k_count), *range(top - 1, -1, -1)]
     for k in order:
-        b = line.bones[k]
-        m, head, loc_m3, post = _inherited(rest, b, posed, f_count)
+        b = bones[k]
+        p = parents[b]
+        if full[b] and p in posed:
+            # Inline of _inherited's usual case: column k of P @ O is sum_j P[:, j] O[j, k].
+            flat = posed[p][0].reshape(3, 3 * f_count)
+            m = np.matmul(offs_rot_t[b], flat).reshape(3, 3, f_count)
+            head = np.matmul(offs_loc[b], flat).reshape(3, f_count)
+            head += posed[p][1]
+            loc_m3, post = m, None
+        else:
+            m, head, loc_m3, post = _inherited(rest, b, posed, f_count, full[b])
         if k == top and opts.place_root and not rest.connected[b]:
-            loc = _solve3(loc_m3, z_k[line.head_s_index(k)] - head)
-            head = head + np.einsum("fij,fj->fi", loc_m3, loc)
+            loc_f = _frames_major(loc_m3)
+            loc = _solve3(loc_f, (z_k[line.head_s_index(k)] - head).T)
+            head = head + np.einsum("fij,fj->if", loc_f, loc)
             locations[:, b] = loc
             root_placed = True
 
         # The bone's current frame N (rows nx, ny, nz): Gram-Schmidt of the inherited
         # matrix M with Y first, so that M = N^T U with U triangular (order y, x, z).
-        mx, my, mz = m[:, :, 0], m[:, :, 1], m[:, :, 2]
-        len_y = np.sqrt(_dot(my, my))
-        ny = my / len_y[:, None]
-        xy = _dot(mx, ny)
-        xp = mx - xy[:, None] * ny
-        len_x = np.sqrt(_dot(xp, xp))
-        nx = xp / len_x[:, None]
-        frame = np.stack([nx, ny, _cross(nx, ny)], axis=1)
+        mx, my, mz = m[0], m[1], m[2]
+        len_y = np.sqrt(_dot_t(my, my))
+        ny = np.divide(my, len_y, out=frame5[1, :3])
+        frame5[1, 3:] = frame5[1, :2]
+        xy = _dot_t(mx, ny)
+        xp = mx - xy * ny
+        len_x = np.sqrt(_dot_t(xp, xp))
+        np.divide(xp, len_x, out=frame5[0, :3])  # nx
+        frame5[0, 3:] = frame5[0, :2]
+        cross5(frame5[0], frame5[1], frame5[2, :3])
 
         if ortho:
-            axis: FloatArray = a_const[None, :]
-            a_loc = frame @ a_const
-            goal = goal_all[k]
-            turn = turn_all[k]
+            axis = a_col
+            a_loc = np.matmul(a_const, frame)
+            assert goal_turn is not None
+            gt = goal_turn[k]
+            goal = gt[0]
         else:
-            axis = _unit(head - proj.eye)[0]  # type: ignore[operator]
-            a_loc = np.einsum("fij,fj->fi", frame, axis)
-            g = proj.project(head) + signs[k] * seg_k[k] - head
-            g = g - axis * _dot(axis, g)[:, None]
-            goal = _unit(g)[0]
-            turn = _cross(axis, goal)
-        c1 = a_loc[:, 1]  # axis · y
+            # The ray from the eye through the head: its direction is the axis; the
+            # goal is the DLOA segment seen from the head's projection, made
+            # perpendicular to the ray.
+            assert proj.eye is not None
+            rel = head - proj.eye[:, None]
+            axis = _unit_t(rel, out=axis5[:3])
+            axis5[3:] = axis5[:2]
+            a_loc = np.einsum("rif,if->rf", frame, axis)
+            off_head = proj.offset_t(rel)  # projected head - eye
+            g = off_head - rel
+            g += signed_seg[k]
+            g -= axis * _dot_t(axis, g)
+            goal = _unit_t(g, out=gt5[0, :3])
+            gt5[0, 3:] = gt5[0, :2]
+            cross5(axis5, gt5[0], gt5[1, :3])
+            gt = gt5[:, :3]
+        c1 = a_loc[1]  # axis · y
         sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
-        length0 = float(rest.lengths[b])
+        length0 = lengths0[b]
         parallel = sin_view < tol if length0 > 1e-12 else np.ones(f_count, dtype=bool)
-        bad_dir = parallel | seg_tiny_k[k]
+        bad_dir = np.logical_or(parallel, seg_tiny_k[k], out=bad_k[k])
         # cos θ, sin θ (times |perp(y)|): the current direction in the plane
         # perpendicular to the axis, in the (goal, axis × goal) frame.
-        cu = _dot(ny, goal)
-        su = -_dot(ny, turn)
-        r = np.hypot(cu, su)
-        ok = ~bad_dir & (r > 0)
-        r_safe = np.where(ok, r, 1.0)
-        cos_t = np.where(ok, cu / r_safe, 1.0)
-        sin_t = np.where(ok, su / r_safe, 0.0)
+        cusu = np.einsum("if,cif->cf", ny, gt)
+        np.negative(cusu[1], out=cusu[1])  # su = -(y · turn), signed zero included
+        r = np.hypot(*cusu) if use_hypot else np.sqrt(np.einsum("cf,cf->f", cusu, cusu))
+        cs = cs_k[k]
         # Rotated direction: same component along the axis, perpendicular part on goal.
-        d_hat = np.where(ok[:, None], c1[:, None] * axis + sin_view[:, None] * goal, ny)
+        if not np.count_nonzero(bad_dir) and np.count_nonzero(r) == f_count:
+            np.divide(cusu, r, out=cs)
+            d_hat = c1 * axis
+            d_hat += sin_view * goal
+        else:
+            ok = ~bad_dir & (r > 0)
+            np.divide(cusu, np.where(ok, r, 1.0), out=cs)
+            cs[0][~ok] = 1.0
+            cs[1][~ok] = 0.0
+            d_hat = np.where(ok, c1 * axis + sin_view * goal, ny)
+        cos_t, sin_t = cs[0], cs[1]
 
         # Local rotation R = (x_b, u, z_b). u ∝ M^-1 d_hat puts the posed Y axis exactly
         # along d_hat even when M is sheared or non-uniformly scaled (inherited
         # stretch); M^-1 = U^-1 N, solved by back substitution.
-        have = np.einsum("fij,fj->fi", frame, d_hat)
-        zc = np.einsum("fij,fj->fi", frame, mz)
-        uz = have[:, 2] / zc[:, 2]
-        ux = (have[:, 0] - zc[:, 0] * uz) / len_x
-        uy = (have[:, 1] - xy * ux - zc[:, 1] * uz) / len_y
-        u_raw = np.stack([ux, uy, uz], axis=-1)
-        u_norm = np.sqrt(_dot(u_raw, u_raw))
-        u = u_raw / u_norm[:, None]
+        have = np.einsum("rif,if->rf", frame, d_hat)
+        zc = np.einsum("rif,if->rf", frame, mz)
+        uz = np.divide(have[2], zc[2], out=u_raw[2])
+        ux = np.divide(have[0] - zc[0] * uz, len_x, out=u_raw[0])
+        np.divide(have[1] - xy * ux - zc[1] * uz, len_y, out=u_raw[1])
+        u_norm = np.sqrt(_dot_t(u_raw, u_raw))
+        rot = rot_k[k]
+        u = np.divide(u_raw, u_norm, out=u5[:3])
+        u5[3:] = u5[:2]
+        rot[1] = u
         # X axis: the paper's q = Q_{i-1}^-1 Q(θ, v) Q_i, a rotation by θ about the
-        # axis seen in N, applied to e_x, then made orthogonal to u.
-        ax, az = a_loc[:, 0], a_loc[:, 2]
+        # axis seen in N, applied to e_x (Rodrigues), then made orthogonal to u.
+        ax_l, az_l = a_loc[0], a_loc[2]
         one_c = 1.0 - cos_t
-        rx = np.stack(
-            [cos_t + ax * ax * one_c, az * sin_t + ax * c1 * one_c, ax * az * one_c - c1 * sin_t],
-            axis=-1,
-        )
-        x_b = rx - u * _dot(u, rx)[:, None]
-        x_b /= np.sqrt(_dot(x_b, x_b))[:, None]
-        z_b = _cross(x_b, u)
-        if cos_g is not None and sin_g is not None:
-            cg, sg_ = cos_g[k][:, None], sin_g[k][:, None]
-            x_b, z_b = cg * x_b - sg_ * z_b, sg_ * x_b + cg * z_b
+        np.add(cos_t, ax_l * ax_l * one_c, out=rx[0])
+        np.add(az_l * sin_t, ax_l * c1 * one_c, out=rx[1])
+        np.subtract(ax_l * az_l * one_c, c1 * sin_t, out=rx[2])
+        x_b = np.subtract(rx, u * _dot_t(u, rx), out=x5[:3])
+        x_b /= np.sqrt(_dot_t(x_b, x_b))
+        x5[3:] = x5[:2]
+        xz[0] = x_b
+        cross5(x5, u5, xz[1])
+        if twist_rot is not None:
+            np.einsum("abf,bif->aif", twist_rot[k], xz, out=rot[::2])
+        else:
+            rot[::2] = xz
 
         if opts.stretch:
             if ortho and simple_ortho:
                 a_now = length0 * sin_view
+            elif ortho:
+                diff = proj.project_t(head + length0 * d_hat) - proj.project_t(head)
+                a_now = np.sqrt(_dot_t(diff, diff))
             else:
-                a_now = np.linalg.norm(
-                    proj.project(head + length0 * d_hat) - proj.project(head), axis=-1
-                )
-            k_fac = seg_len_k[k] / np.where(a_now > 0, a_now, 1.0)
-            k_fac = np.where(parallel, 1.0, np.clip(k_fac, opts.min_stretch, opts.max_stretch))
+                rel_tail = length0 * d_hat
+                rel_tail += rel
+                diff = proj.offset_t(rel_tail) - off_head
+                a_now = np.sqrt(_dot_t(diff, diff))
+            if np.count_nonzero(a_now) == f_count:  # a_now >= 0
+                k_fac = seg_len_k[k] / a_now
+            else:
+                k_fac = seg_len_k[k] / np.where(a_now > 0, a_now, 1.0)
+            k_fac = np.minimum(np.maximum(k_fac, lo, out=k_fac), hi, out=k_fac)
+            if np.count_nonzero(parallel):
+                k_fac[parallel] = 1.0
         else:
-            k_fac = ones
-        cross = 1.0 / np.sqrt(k_fac) if opts.volume else ones
+            k_fac = np.ones(f_count)
+        stretch_k[k] = k_fac
+        cross = 1.0 / np.sqrt(k_fac) if opts.volume else np.ones(f_count)
 
         # Pose column j = (M R e_j) * scale_j * post_j must have length (cross, k, cross);
         # M u = d_hat / |u_raw| by construction.
-        px = np.einsum("fij,fj->fi", m, x_b)
-        pz = np.einsum("fij,fj->fi", m, z_b)
-        len_px = np.sqrt(_dot(px, px))
-        len_pz = np.sqrt(_dot(pz, pz))
-        fx, fz = cross / len_px, cross / len_pz
-        pose3 = np.stack([px * fx[:, None], d_hat * k_fac[:, None], pz * fz[:, None]], axis=-1)
-        scl = np.stack([fx, k_fac * u_norm, fz], axis=-1)
+        pose = pose_k[k]
+        np.einsum("jif,jf->if", m, rot[0], out=pxz[0])
+        np.einsum("jif,jf->if", m, rot[2], out=pxz[1])
+        fxz = cross / np.sqrt(np.einsum("bif,bif->bf", pxz, pxz))
+        np.multiply(pxz, fxz[:, None], out=pose[::2])
+        np.multiply(d_hat, k_fac, out=pose[1])
+        scl = scale_k[k]
+        scl[::2] = fxz
+        np.multiply(k_fac, u_norm, out=scl[1])
         if post is not None:
             scl /= post
-        scales[:, b] = scl
-        posed[b] = (pose3, head)
-        # Rotation matrix elements as 9 rows (row 3i+j = element (i, j)).
-        out_rot[k] = np.stack([v[:, i] for i in range(3) for v in (x_b, u, z_b)])
-        out_pose[k], out_head[k] = pose3, head
-        out_k[k] = k_fac
-        out_theta[k] = np.arctan2(sin_t, cos_t)
-        out_bad[k] = bad_dir
+        head_k[k] = head
+        posed[b] = (pose, head_k[k])
 
+    off_line = np.setdiff1d(np.arange(b_count), line_idx)
+    scales = np.empty((f_count, b_count, 3))
+    scales[:, line_idx] = scale_k.transpose(2, 0, 1)
+    scales[:, off_line] = 1.0
     # Bones hanging off the line follow through the hierarchy; their pose scale
     # divides out what they inherit so every one keeps its rest length (a parent's
     # stretch is not carried to its children). Parents come first in rig order.
     if opts.stretch:
+        on_line = set(bones)
         for c in range(b_count):
             if c in on_line or int(rest.parents[c]) not in posed:
                 continue
-            mc, head_c, _, post_c = _inherited(rest, c, posed, f_count)
-            n = np.sqrt(np.einsum("fij,fij->fj", mc, mc))
+            mc, head_c, _, post_c = _inherited(rest, c, posed, f_count, full[c])
+            n = np.sqrt(np.einsum("jif,jif->jf", mc, mc))
             if post_c is not None:
                 n = n * post_c
-            scl_c = np.where(n > 1e-12, 1.0 / np.where(n > 1e-12, n, 1.0), 1.0)
-            scales[:, c] = scl_c
+            big = n > 1e-12
+            scl_c = np.where(big, 1.0 / np.where(big, n, 1.0), 1.0)
+            scales[:, c] = scl_c.T
             pose_c = mc * scl_c[:, None, :]
             if post_c is not None:
                 pose_c = pose_c * post_c[:, None, :]
             posed[c] = (pose_c, head_c)
 
-    stretch = np.stack(out_k, axis=1)
-    target = stretch * rest.lengths[np.asarray(line.bones)]
+    stretch = np.ascontiguousarray(stretch_k.T)
+    target = stretch * rest.lengths[line_idx]
     all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
-    all_lengths[:, np.asarray(line.bones)] = target
-    theta_out = np.stack(out_theta, axis=1)
-    degenerate = np.stack(out_bad, axis=1)
-    line_q = quat.from_matrix_elements(np.concatenate(out_rot, axis=1))
-    line_q = quat.make_continuous(line_q.reshape(k_count, f_count, 4), axis=1)
-    rotations = quat.identity((f_count, b_count))
-    rotations[:, np.asarray(line.bones)] = line_q.transpose(1, 0, 2)
+    all_lengths[:, line_idx] = target
+    theta_out = np.ascontiguousarray(np.arctan2(cs_k[:, 1], cs_k[:, 0]).T)
+    degenerate = np.ascontiguousarray(bad_k.T)
+    # Element (i, j) of each local rotation is rot_k[:, j, i]: quaternions (4, K, F),
+    # sign-continuous over frames.
+    line_q = _quat_from_elements([rot_k[:, j, i] for i in range(3) for j in range(3)])
+    if f_count > 1:
+        dots = np.einsum("ckf,ckf->kf", line_q[:, :, 1:], line_q[:, :, :-1])
+        if np.count_nonzero(dots < 0):
+            line_q[:, :, 1:] *= np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=1)
+    rotations = np.empty((f_count, b_count, 4))
+    rotations[:, line_idx] = line_q.transpose(2, 1, 0)
+    rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
     frozen = (rotations, scales, locations, target, all_lengths, stretch, theta_out, degenerate)
     for arr in frozen:
         arr.setflags(write=False)
@@ -604,6 +787,6 @@ def match_body_line(
         degenerate=degenerate,
         s_values=s,
         root_placed=root_placed,
-        _line_pose3=tuple(out_pose),
-        _line_heads=tuple(out_head),
+        _line_pose3=(pose_k,),
+        _line_heads=(head_k,),
     )

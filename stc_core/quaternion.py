@@ -31,6 +31,8 @@ def normalize(q: ArrayLike) -> FloatArray:
     a = np.asarray(q, dtype=np.float64)
     n = np.linalg.norm(a, axis=-1, keepdims=True)
     safe = n > 1e-35
+    if np.all(safe):  # the usual case: no zero quaternions
+        return np.asarray(a / n, dtype=np.float64)
     out = np.where(safe, a / np.where(safe, n, 1.0), identity(a.shape[:-1]))
     return np.asarray(out, dtype=np.float64)
 
@@ -88,7 +90,8 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
 def to_matrix(q: ArrayLike) -> FloatArray:
     """Rotation matrices (..., 3, 3) of (normalised) quaternions, as Blender's ``quat_to_mat3``."""
     u = normalize(q)
-    w, x, y, z = u[..., 0], u[..., 1], u[..., 2], u[..., 3]
+    # Component-major copy: the products below then run over contiguous rows.
+    w, x, y, z = np.moveaxis(u, -1, 0).copy()
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz = x * y, x * z, y * z
     wx, wy, wz = w * x, w * y, w * z
