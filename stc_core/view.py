@@ -153,8 +153,11 @@ class PlaneView:
         """Cast (..., 2) drawing points along the view onto the plane through ``plane_point``."""
         ab = _points(points2d, 2, "points2d")
         pp = _vec3(plane_point, "plane_point")
-        on_drawing = self.origin + ab[..., :1] * self.u + ab[..., 1:] * self.v
-        return _cast(on_drawing, np.broadcast_to(self._dir, on_drawing.shape), pp, self._dir)
+        # One matrix product, then a shift along the (unit) view direction: the
+        # orthographic case of _cast, without broadcasting rays.
+        on_drawing = ab @ np.stack([self.u, self.v]) + self.origin
+        shift = pp @ self._dir - on_drawing @ self._dir
+        return np.asarray(on_drawing + shift[..., None] * self._dir, dtype=np.float64)
 
     def view_direction(self, at: ArrayLike) -> FloatArray:
         """The constant unit view direction, broadcast to ``at``'s shape."""
