@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import json
 import os
+import signal
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -68,6 +69,37 @@ def _parse_frames(text: str) -> tuple[int, int]:
     return start, end
 
 
+class _CtrlC:
+    """Ctrl-C once ``bpy`` is imported: raise KeyboardInterrupt, and remember it.
+
+    Importing ``bpy`` replaces the C-level SIGINT handler with Blender's own, which
+    only sets a "break" flag nobody reads here, so a batch would go on to the end;
+    Python still believes its handler is installed, so it is set again explicitly.
+    Blender also runs Python handlers of its own while it loads a file (e.g. Cycles'
+    ``version_update``) and swallows an exception raised in them: the flag makes the
+    batch stop between inputs even then (see :meth:`check`).
+    """
+
+    pressed = False
+
+    @classmethod
+    def install(cls) -> None:
+        cls.pressed = False
+        # An inherited SIG_IGN (nohup, background jobs) stays ignored.
+        if signal.getsignal(signal.SIGINT) in (signal.default_int_handler, None):
+            signal.signal(signal.SIGINT, cls._handler)
+
+    @classmethod
+    def _handler(cls, signum: int, frame: object) -> None:
+        cls.pressed = True
+        raise KeyboardInterrupt
+
+    @classmethod
+    def check(cls) -> None:
+        if cls.pressed:
+            raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def _blender_stdout_to_stderr() -> Iterator[None]:
     """Blender prints to fd 1 from C; keep stdout for our own output (e.g. --json)."""
@@ -107,11 +139,17 @@ def cmd_convert(args: argparse.Namespace) -> int:
             raise UsageError(f"{path}: no such file")
     line = _parse_line(args.line)
     frames = _parse_frames(args.frames) if args.frames else None
-    progress = _Progress(sys.stderr.isatty() and not args.json)
+    bar = _Progress(sys.stderr.isatty() and not args.json)
+
+    def progress(done: int, total: int, name: str) -> None:
+        _CtrlC.check()  # called between inputs: stop there if Ctrl-C was swallowed
+        bar(done, total, name)
+
     # Blender prints while it loads and works: keep stdout for our summary.
     with _blender_stdout_to_stderr():
         from .convert import ConvertOptions, convert_files  # imports bpy
 
+        _CtrlC.install()
         options = ConvertOptions(
             rig=Path(args.rig),
             line=line,
@@ -132,6 +170,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
             output_dir=Path(args.output_dir) if args.output_dir else None,
             progress=progress,
         )
+        _CtrlC.check()
     failed = [r for r in results if not r.ok]
     if args.json:
         summary = {"results": [r.to_dict() for r in results], "failed": len(failed)}
@@ -152,7 +191,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     with _blender_stdout_to_stderr():
         from .demo import run_demo  # imports bpy
 
+        _CtrlC.install()
         written = run_demo(out, previews=not args.no_preview, force=True)
+        _CtrlC.check()
     for path in written:
         print(path)
     return EXIT_OK

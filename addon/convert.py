@@ -170,6 +170,9 @@ def convert_file(
         raise ConvertError(f"{out}: already exists (use --force to overwrite)")
     if not out.parent.is_dir():
         raise ConvertError(f"{out.parent}: output folder does not exist")
+    for p in options.previews:
+        if not p.parent.is_dir():
+            raise ConvertError(f"--preview: {p.parent}: folder does not exist")
     model = shot if shot is not None else load_shot(src)
     sf = display_strokes(model, str(src))
 
@@ -219,8 +222,16 @@ def convert_file(
         keys=sum(len(fc.keyframe_points) for fc in compat.action_fcurves(action)),
         seconds=0.0,
     )
-    for p in options.previews:
-        solution_preview.write_solution_preview(scene, arm, sol, view, p, sf)
+    written: list[Path] = []
+    try:
+        for p in options.previews:
+            written.append(p)
+            solution_preview.write_solution_preview(scene, arm, sol, view, p, sf)
+    except BaseException:
+        # A failed input leaves no output: not the .blend, not half its previews.
+        for p in [out, *written]:
+            p.unlink(missing_ok=True)
+        raise
     result.previews = [str(p) for p in options.previews]
     result.seconds = time.perf_counter() - t0
     return result

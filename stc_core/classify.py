@@ -40,6 +40,9 @@ MODES: tuple[str, ...] = get_args(Mode)
 MAX_LISTED_INTERSECTIONS = 100
 STATIC_KEY_POINTS = 65
 ROLL_EPS = 1e-3
+#: Largest coordinate magnitude :func:`classify` accepts: the self-intersection search
+#: and the singular-point tests square distances, which overflow for huge drawings.
+MAX_COORDINATE = 1e12
 
 
 @dataclass(frozen=True)
@@ -154,6 +157,16 @@ def _check_mode(mode: str, label: str) -> None:
         raise DloaError(f"{label}: unknown mode {mode!r}; expected one of {', '.join(MODES)}")
 
 
+def _check_magnitude(stroke: Stroke) -> None:
+    big = np.flatnonzero(np.any(np.abs(stroke.points) > MAX_COORDINATE, axis=1))
+    if big.size:
+        i = int(big[0])
+        raise DloaError(
+            f"{stroke.label}: point {i}: coordinate beyond {MAX_COORDINATE:g} "
+            f"{stroke.points[i].tolist()} (rescale the drawing)"
+        )
+
+
 def classify(
     stroke: Stroke,
     *,
@@ -173,6 +186,7 @@ def classify(
     'roll'
     """
     _check_mode(mode, stroke.label)
+    _check_magnitude(stroke)
     sp_params = singular or SingularParams()
     lp_params = loops or LoopParams()
     sps = detect_singular_points(stroke, sp_params)
@@ -240,8 +254,8 @@ def synthesise(
     Raises
     ------
     DloaError
-        Bad b/body length, unknown mode, or ``roll`` forced on a stroke with
-        no loop.
+        Bad b/body length, unknown mode, ``roll`` forced on a stroke with
+        no loop, or a coordinate beyond :data:`MAX_COORDINATE`.
 
     Examples
     --------

@@ -115,6 +115,8 @@ def parse_xml_safely(data: bytes, source: str) -> ET.Element:
     except ET.ParseError as exc:
         line, col = getattr(exc, "position", (0, 0))
         raise StrokeFileError(source, f"line {line} column {col}", ERR_XML) from None
+    except LookupError as exc:  # <?xml encoding="..."?> names a codec Python lacks
+        raise StrokeFileError(source, "", f"{ERR_XML}: {exc}") from None
     except (ValueError, RecursionError) as exc:
         raise StrokeFileError(source, "", f"{ERR_XML}: {exc}") from None
 

@@ -159,13 +159,16 @@ def _locate(p: FloatArray, pairs: IntArray) -> tuple[FloatArray, FloatArray, Flo
     safe = np.where(den == 0, 1.0, den)
     alpha = (ca[:, 0] * q[:, 1] - ca[:, 1] * q[:, 0]) / safe
     # Collinear overlap: the first point of the overlap along segment i.
+    # Squared lengths of segments ~1e-160 long underflow to 0: divide by 1 there, not 0.
     rr = np.einsum("kd,kd->k", r, r)
+    rr = np.where(rr > 0, rr, 1.0)
     t0 = np.einsum("kd,kd->k", ca, r) / rr
     t1 = np.einsum("kd,kd->k", ca + q, r) / rr
     alpha_col = np.maximum(np.minimum(t0, t1), 0.0)
     alpha = np.clip(np.where(den == 0, alpha_col, alpha), 0.0, 1.0)
     point = a + alpha[:, None] * r
     qq = np.einsum("kd,kd->k", q, q)
+    qq = np.where(qq > 0, qq, 1.0)
     beta = np.clip(np.einsum("kd,kd->k", point - c, q) / qq, 0.0, 1.0)
     return alpha, beta, point
 

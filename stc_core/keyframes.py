@@ -201,10 +201,21 @@ def resample_line(points: ArrayLike, n_points: int) -> FloatArray:
 
 
 # -- interpolation in time (eq. 3) ------------------------------------------
+#: Smallest gap between two key times (relative to max(1, |t|)): closer keys would make
+#: the Catmull-Rom tangents overflow (a value step over a subnormal gap is inf).
+MIN_KEY_GAP = 1e-9
+
+
 def _check_times(times: ArrayLike, where: str) -> FloatArray:
     tk = as_param(times, f"{where}: times", ndim=1)
     if tk.size < 1 or np.any(np.diff(tk) <= 0):
         raise DloaError(f"{where}: {ERR_TIMES}, got {tk.tolist()}")
+    gap = np.diff(tk)
+    if gap.size and float(gap.min()) < MIN_KEY_GAP * max(1.0, float(np.abs(tk).max())):
+        i = int(np.argmin(gap))
+        raise DloaError(
+            f"{where}: times {tk[i]!r} and {tk[i + 1]!r} are closer than {MIN_KEY_GAP:g}"
+        )
     return tk
 
 

@@ -48,6 +48,7 @@ from typing import ClassVar, Final, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .classify import MAX_COORDINATE
 from .dloa import FloatArray, GridDloa, PolarLines, as_param
 from .errors import StcError
 from .keyframes import (
@@ -82,6 +83,11 @@ ERR_PERIOD = "period must be positive and longer than the span of the key times"
 ERR_NO_REF = "wave stroke has coincident end points (no reference axis c(1) - c(0))"
 
 
+#: Largest twist angle of a can, in radians (about 1600 turns).
+MAX_TWIST_ANGLE = 1e4
+ERR_CAN_ANGLE = "angle beyond the limit"
+
+
 class ShotError(StcError):
     """A shot or one of its layers is inconsistent (bad times, unknown body line...)."""
 
@@ -94,6 +100,15 @@ def _finite(value: float, what: str) -> float:
     if not math.isfinite(f):
         raise ShotError(f"{what}: must be finite, got {f}")
     return f
+
+
+def _check_extent(stroke: Stroke, what: str) -> None:
+    """Refuse coordinates whose lengths overflow (arc length or key polar form → NaN)."""
+    big = np.flatnonzero(np.any(np.abs(stroke.points) > MAX_COORDINATE, axis=1))
+    if big.size:
+        i = int(big[0])
+        raise ShotError(f"{what}: {stroke.label}: point {i}: coordinate beyond "
+                        f"{MAX_COORDINATE:g} {stroke.points[i].tolist()} (rescale the drawing)")
 
 
 def _check_name(name: str, what: str) -> str:
@@ -130,6 +145,7 @@ class Keyframe:
         if not 0.0 <= t <= 1.0:
             raise ShotError(f"key {self.name!r}: time must lie in [0, 1], got {t}")
         object.__setattr__(self, "time", t)
+        _check_extent(self.stroke, f"key {self.name or ''}".strip())
 
 
 def keyframed_dloa(keys: Sequence[Keyframe], n_points: int) -> KeyframedDloa:
@@ -156,6 +172,7 @@ class SketchedKey:
 
     def __post_init__(self) -> None:
         label = f"over-sketched key {self.name!r}" if self.name else "over-sketched key"
+        _check_extent(self.stroke, label)
         t = _finite(self.time, label)
         if not 0.0 < t < 1.0:
             raise ShotError(f"{label}: {ERR_KEY_TIME}, got {t}")
@@ -320,6 +337,7 @@ class WaveLayer:
 
     def __post_init__(self) -> None:
         _check_name(self.body_line, "wave layer")
+        _check_extent(self.stroke, "wave layer")
         for attr in ("cycles", "width", "phase"):
             object.__setattr__(self, attr, _finite(getattr(self, attr), f"wave layer: {attr}"))
         if not 0.0 < self.width <= 1.0:
@@ -403,7 +421,10 @@ class TwistCan:
         if not 0.0 <= s <= 1.0:
             raise ShotError(f"twist can: {ERR_CAN_S}, got {s}")
         object.__setattr__(self, "s", s)
-        object.__setattr__(self, "angle", _finite(self.angle, "twist can: angle"))
+        angle = _finite(self.angle, "twist can: angle")
+        if abs(angle) > MAX_TWIST_ANGLE:  # its interpolation would overflow
+            raise ShotError(f"twist can: {ERR_CAN_ANGLE} ({MAX_TWIST_ANGLE:g}), got {angle}")
+        object.__setattr__(self, "angle", angle)
         if self.t is not None:
             t = _finite(self.t, "twist can: t")
             if not 0.0 <= t <= 1.0:

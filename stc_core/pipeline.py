@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from .body_line import BodyLine, body_line_path
 from .classify import Classification
 from .dloa import Dloa, frames_to_t
-from .errors import DloaError
+from .errors import DloaError, MatchError
 from .fk import to_world
 from .layers import PRIMARY, ZERO_TWIST, Keyframe, KeyLayer, TwistLayer, WaveLayer
 from .matching import MatchOptions, MatchResult, match_body_line
@@ -205,7 +205,15 @@ def solve_shot(
     without a binding or a view is left out.
     """
     line = body_line_path(rest, *body_line)
-    prepared = prepare_shot(shot, projected_body_length(rest, line, view), settings.mode)
+    length = projected_body_length(rest, line, view)
+    # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
+    if not length > 1e-9 * float(rest.lengths[list(line.bones)].sum()):
+        # Otherwise eq. 6 divides by ~0 and the error would not say which line is at fault.
+        raise MatchError(
+            f"body line {body_line[0]}:{body_line[1]}: it has no length in the view "
+            "(its bones have zero length or point along the view direction)"
+        )
+    prepared = prepare_shot(shot, length, settings.mode)
     evaluated = evaluate_shot(prepared)
     out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]
     for sec in prepared.secondaries:

@@ -92,10 +92,11 @@ def _tokens(d: str, source: str, where: str) -> list[str]:
 
 def _steps(second_diff: float, factor: float, tol: float, source: str, where: str) -> int:
     """Uniform steps so that chord error h²/8·max|B''| stays below ``tol``."""
-    n = math.ceil(math.sqrt(factor * second_diff / tol)) if second_diff > 0 else 1
-    if not math.isfinite(n) or n > _MAX_SEGMENT_STEPS:
+    steps = math.sqrt(factor * second_diff / tol) if second_diff > 0 else 1.0
+    # Check before ceil: ceil of an overflowed (inf) or NaN step count raises.
+    if not math.isfinite(steps) or steps > _MAX_SEGMENT_STEPS:
         raise StrokeFileError(source, where, "curve too large for the flattening tolerance")
-    return max(n, 1)
+    return max(math.ceil(steps), 1)
 
 
 def _bezier(ctrl: FloatArray, tol: float, source: str, where: str) -> FloatArray:
