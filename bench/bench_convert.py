@@ -27,6 +27,7 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-ben
 import bpy
 import numpy as np
 from space_time_sketch.addon import keys, rig_io, view_io
+from space_time_sketch.addon.cli import _blender_stdout_to_stderr
 from space_time_sketch.addon.convert import ConvertOptions, convert_file
 from space_time_sketch.stc_core.classify import classify
 from space_time_sketch.stc_core.pipeline import BakeSettings, solve_stroke_file
@@ -204,6 +205,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true", help="print a README-ready table")
     args = ap.parse_args(argv)
     sizes = SIZES[:1] if args.quick else SIZES
+    with _blender_stdout_to_stderr():
+        rows = measure(sizes, quick=args.quick)
+    head = (f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "
+            f"{platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}")
+    if args.markdown:
+        print(f"Machine: {head}\n\n| figure | value | note |\n|---|---|---|")
+        for r in rows:
+            print(f"| {r[0]} | {r[1]} | {r[2]} |")
+    else:
+        print(head)
+        w = max(len(r[0]) for r in rows)
+        for r in rows:
+            print(f"{r[0]:<{w}}  {r[1]:>24}  {r[2]}")
+    return 0
+
+
+def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[str, str, str]]:
+    """Every figure of the table, as (figure, value, note) rows."""
     rows: list[tuple[str, str, str]] = []
     stroke = path_stroke()
     sf = StrokeFile((StrokeRecord(stroke),), plane=DEFAULT_PLANE, source="bench")
@@ -226,26 +245,14 @@ def main(argv: list[str] | None = None) -> int:
         ]
     for n, t in analysis_growth():
         rows.append((f"stroke analysis {n // 1000} k samples", f"{t * 1e3:.1f} ms", ""))
-    if not args.quick:
+    if not quick:
         with tempfile.TemporaryDirectory() as tmp:
             t = batch_100(Path(tmp))
         rows.append(("batch of 100 stroke files (250×32 each)", f"{t:.2f} s", ""))
     # ru_maxrss is KiB on Linux: the whole process, Blender included.
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     rows.append(("peak resident memory (whole process)", f"{peak:.0f} MiB", ""))
-
-    head = (f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "
-            f"{platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}")
-    if args.markdown:
-        print(f"Machine: {head}\n\n| figure | value | note |\n|---|---|---|")
-        for r in rows:
-            print(f"| {r[0]} | {r[1]} | {r[2]} |")
-    else:
-        print(head)
-        w = max(len(r[0]) for r in rows)
-        for r in rows:
-            print(f"{r[0]:<{w}}  {r[1]:>24}  {r[2]}")
-    return 0
+    return rows
 
 
 if __name__ == "__main__":
