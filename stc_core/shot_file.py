@@ -39,14 +39,12 @@ from .stroke_file import (
     FORMAT_NAME as STROKE_FORMAT,
 )
 from .stroke_file import (
-    MAX_FILE_BYTES,
     StrokeFile,
     StrokeRecord,
     _read_bytes,
     _Reader,
-    _reject_constant,
-    _unique_keys,
     dumps_stroke_json,
+    parse_json_tree,
 )
 
 FORMAT_NAME: Final = "stc-shot"
@@ -323,29 +321,6 @@ class _ShotReader(_Reader):
         )
 
 
-def _parse(data: str | bytes, source: str) -> object:
-    """JSON text -> tree, by the stroke reader's rules (size, UTF-8, no NaN, unique keys)."""
-    if len(data) > MAX_FILE_BYTES:
-        raise StrokeFileError(source, "", f"file is larger than the limit ({MAX_FILE_BYTES} bytes)")
-    if isinstance(data, bytes | bytearray):
-        try:
-            text = bytes(data).decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            raise StrokeFileError(source, "", f"not UTF-8 text (byte {exc.start})") from None
-    else:
-        text = data
-    try:
-        return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
-    except json.JSONDecodeError as exc:
-        raise StrokeFileError(
-            source, f"line {exc.lineno} column {exc.colno}", f"invalid JSON: {exc.msg}"
-        ) from None
-    except RecursionError:
-        raise StrokeFileError(source, "", "invalid JSON: nested too deeply") from None
-    except ValueError as exc:
-        raise StrokeFileError(source, "", f"invalid JSON: {exc}") from None
-
-
 def loads_shot_json(data: str | bytes, source: str = "<string>") -> Shot:
     """Parse and validate an ``stc-shot`` (or plain ``stc-stroke``) JSON document.
 
@@ -361,7 +336,7 @@ def loads_shot_json(data: str | bytes, source: str = "<string>") -> Shot:
     >>> type(shot.base).__name__, shot.layers
     ('StcBase', ())
     """
-    tree = _parse(data, source)
+    tree = parse_json_tree(data, source)
     reader = _ShotReader(source)
     if not isinstance(tree, dict):
         raise reader.fail("", "must be an object")

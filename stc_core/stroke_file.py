@@ -434,6 +434,16 @@ def loads_stroke_json(data: str | bytes, source: str = "<string>") -> StrokeFile
     >>> sf.camera, sf.strokes[0].role, sf.strokes[0].stroke.n_points
     ('Camera', 'stc', 2)
     """
+    return _Reader(source).document(parse_json_tree(data, source))
+
+
+
+def parse_json_tree(data: str | bytes, source: str = "<string>") -> object:
+    """JSON text -> tree by the readers' rules: size limit, UTF-8, no NaN, unique keys.
+
+    Every failure is a :class:`~.errors.StrokeFileError` naming *source* (and the
+    line and column for malformed JSON). Shared by the stroke and shot readers.
+    """
     if len(data) > MAX_FILE_BYTES:
         raise StrokeFileError(source, "", f"{ERR_TOO_BIG} ({len(data)} > {MAX_FILE_BYTES} bytes)")
     if isinstance(data, bytes | bytearray):
@@ -453,7 +463,7 @@ def loads_stroke_json(data: str | bytes, source: str = "<string>") -> StrokeFile
         raise StrokeFileError(source, "", f"{ERR_JSON}: nested too deeply") from None
     except ValueError as exc:  # NaN/Infinity, duplicate keys, oversized integers
         raise StrokeFileError(source, "", f"{ERR_JSON}: {exc}") from None
-    return _Reader(source).document(tree)
+    return tree
 
 
 def _read_bytes(path: Path, source: str) -> bytes:

@@ -49,3 +49,13 @@ def test_register_twice_in_a_row(empty_scene: bpy.types.Scene, cycles: int) -> N
         space_time_sketch.register()
         space_time_sketch.unregister()
     assert not _ours()
+
+
+def test_lazy_api_names_match_the_api_module() -> None:
+    """``space_time_sketch.bake`` & co. resolve lazily; the list must match addon.api."""
+    import space_time_sketch
+    from space_time_sketch.addon import api
+
+    assert set(space_time_sketch._API_NAMES) == set(api.__all__)
+    for name in api.__all__:
+        assert getattr(space_time_sketch, name) is getattr(api, name)

@@ -135,7 +135,7 @@ def test_file_at_the_limit_is_read_not_refused_for_size(tmp_path: Path) -> None:
 def test_bytes_over_a_patched_limit_are_refused(monkeypatch: pytest.MonkeyPatch,
                                                 reader: str) -> None:
     limit = 100
-    for mod in (stroke_file, shot_file, inkml):
+    for mod in (stroke_file, inkml):  # the shot reader uses stroke_file.parse_json_tree
         monkeypatch.setattr(mod, "MAX_FILE_BYTES", limit)
     fn, name = {
         "stroke": (stroke_file.loads_stroke_json, "line.inkml"),
