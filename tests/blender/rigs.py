@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import addon_utils
 import bpy
+from space_time_sketch.stc_core.rig import INHERIT_SCALE_MODES as _CORE_MODES
 
 RIGIFY_METARIGS: dict[str, str] = {
     "cat": "rigify.metarigs.Animals.cat",
@@ -20,14 +21,8 @@ RIGIFY_METARIGS: dict[str, str] = {
     "human": "rigify.metarigs.human",
 }
 
-INHERIT_SCALE_MODES: tuple[str, ...] = (
-    "FULL",
-    "FIX_SHEAR",
-    "ALIGNED",
-    "AVERAGE",
-    "NONE",
-    "NONE_LEGACY",
-)
+# Blender's inherit-scale modes, as the core knows them.
+INHERIT_SCALE_MODES: tuple[str, ...] = tuple(_CORE_MODES)
 
 
 @dataclass(frozen=True)

@@ -14,23 +14,13 @@ import bpy
 import numpy as np
 import pytest
 from space_time_sketch.addon import overlay, sketch_session
-from test_ui_support import arc_stroke_2d, ctx, draw_into_shot, scene_with_rig
+from test_ui_support import ctx, draw_into_shot, scene_with_rig, stc_shot
 
 W, H = 160, 120  # same aspect as the 320×240 render of scene_with_rig
 
 
 def _shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
-    arm, cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        bpy.ops.stc.new_shot(view="CAMERA")
-    shot = sketch_session.active_shot(scene)
-    draw_into_shot(scene, shot, *arc_stroke_2d())
-    with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
-    return arm, cam, shot
+    return stc_shot(scene)
 
 
 def test_no_shot_draws_nothing_and_does_not_fail(empty_scene: bpy.types.Scene,

@@ -21,23 +21,13 @@ from test_ui_support import (
     ctx,
     draw_into_shot,
     pose_key_values,
-    scene_with_rig,
+    stc_shot,
     unseen_count,
 )
 
 
 def _make_shot(scene: bpy.types.Scene, refined: bool = False) -> tuple[Any, Any]:
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        bpy.ops.stc.new_shot(view="CAMERA")
-    shot = sketch_session.active_shot(scene)
-    pts, t = arc_stroke_2d()
-    draw_into_shot(scene, shot, pts, t)
-    with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
+    arm, _cam, shot = stc_shot(scene)
     if refined:  # a key line over the curve, a wave and a twist can
         v = np.linspace(0.0, 1.0, 40)
         for role, frame, stroke in (

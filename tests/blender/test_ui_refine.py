@@ -18,22 +18,14 @@ from test_ui_support import (
     key_stroke_2d,
     pose_key_values,
     scene_with_rig,
+    stc_shot,
 )
 
 SPAN = 0.25  # stc_core.layers.DEFAULT_SPAN: half-width of a key's influence, normalised time
 
 
 def _stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        bpy.ops.stc.new_shot(view="CAMERA")
-    shot = sketch_session.active_shot(scene)
-    draw_into_shot(scene, shot, *arc_stroke_2d())
-    with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
+    arm, _cam, shot = stc_shot(scene)
     return arm, shot
 
 

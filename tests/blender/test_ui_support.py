@@ -146,3 +146,20 @@ def ctx(scene: bpy.types.Scene, active: Any = None) -> Any:
     if active is not None:
         kw.update(active_object=active, object=active)
     return bpy.context.temp_override(**kw)
+
+
+def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
+    """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot)."""
+    from space_time_sketch.addon import sketch_session
+
+    arm, cam = scene_with_rig(scene)
+    st = scene.stc
+    st.armature = arm
+    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
+    with ctx(scene, arm):
+        bpy.ops.stc.new_shot(view="CAMERA")
+    shot = sketch_session.active_shot(scene)
+    draw_into_shot(scene, shot, *arc_stroke_2d())
+    with ctx(scene):
+        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
+    return arm, cam, shot
