@@ -39,7 +39,7 @@ def unregister() -> None:
 
 def __getattr__(name: str) -> Any:
     if name in _API_NAMES:
-        from .addon import api
+        from .addon.batch import api
 
         return getattr(api, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

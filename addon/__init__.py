@@ -16,7 +16,7 @@ _registered: list[ModuleType] = []
 
 def _modules() -> tuple[ModuleType, ...]:
     from .. import operators, panels
-    from . import handlers, keymap, overlay, preferences, properties
+    from .sketch import handlers, keymap, overlay, preferences, properties
 
     # Key map items need their operators; handlers and overlay need Scene.stc.
     return (preferences, properties, operators, panels, handlers, overlay, keymap)

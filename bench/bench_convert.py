@@ -26,18 +26,14 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-ben
 
 import bpy
 import numpy as np
-from space_time_sketch.addon import keys, rig_io, view_io
-from space_time_sketch.addon.cli import _blender_stdout_to_stderr
-from space_time_sketch.addon.convert import ConvertOptions, convert_file
-from space_time_sketch.stc_core.classify import classify
-from space_time_sketch.stc_core.pipeline import BakeSettings, solve_stroke_file
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import (
-    DEFAULT_PLANE,
-    StrokeFile,
-    StrokeRecord,
-    write_stroke_file,
-)
+from space_time_sketch.addon.batch.cli import _blender_stdout_to_stderr
+from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
+from space_time_sketch.addon.bridge import keys, rig_io, view_io
+from space_time_sketch.stc_core.dloa.classify import classify
+from space_time_sketch.stc_core.io.stroke_json import write_stroke_file
+from space_time_sketch.stc_core.solve import BakeSettings, solve_stroke_file
+from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE, StrokeFile, StrokeRecord
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 SIZES = ((250, 32), (1000, 128), (4000, 256))
 GOALS = {
@@ -116,14 +112,18 @@ def peer_bake(ob: bpy.types.Object, stroke: Stroke, frames: int) -> float:
     bpy.context.view_layer.objects.active = ob
     ob.select_set(True)
     bpy.ops.object.mode_set(mode="POSE")
-    from space_time_sketch.addon import compat
+    from space_time_sketch.addon.bridge import compat
 
     for pb in ob.pose.bones:
         compat.bone_select_set(ob, pb.name, True)
     t0 = time.perf_counter()
     bpy.ops.nla.bake(
-        frame_start=1, frame_end=frames, only_selected=True, visual_keying=True,
-        clear_constraints=False, bake_types={"POSE"},
+        frame_start=1,
+        frame_end=frames,
+        only_selected=True,
+        visual_keying=True,
+        clear_constraints=False,
+        bake_types={"POSE"},
     )
     dt = time.perf_counter() - t0
     bpy.ops.object.mode_set(mode="OBJECT")
@@ -152,7 +152,7 @@ def our_solve_and_write(ob: bpy.types.Object, sf: StrokeFile, frames: int) -> tu
 def foreach_set_floor(n_keys_per_curve: int, n_curves: int) -> float:
     """Raw ``keyframe_points.add`` + ``foreach_set`` on bare fcurves: the floor for writing keys."""
     act = bpy.data.actions.new("floor")
-    from space_time_sketch.addon import compat
+    from space_time_sketch.addon.bridge import compat
 
     ob = bpy.data.objects.new("floor_ob", None)
     bpy.context.scene.collection.objects.link(ob)
@@ -207,8 +207,10 @@ def main(argv: list[str] | None = None) -> int:
     sizes = SIZES[:1] if args.quick else SIZES
     with _blender_stdout_to_stderr():
         rows = measure(sizes, quick=args.quick)
-    head = (f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "
-            f"{platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}")
+    head = (
+        f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "
+        f"{platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d')}"
+    )
     if args.markdown:
         print(f"Machine: {head}\n\n| figure | value | note |\n|---|---|---|")
         for r in rows:
@@ -238,10 +240,16 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
         ours = t_solve + t_write
         rows += [
             (f"solve {frames}×{bones}", f"{t_solve * 1e3:.1f} ms", ""),
-            (f"write keys {frames}×{bones}", f"{n_keys / t_write / 1e6:.2f} M keys/s",
-             f"floor {n_keys / t_floor / 1e6:.2f} M keys/s, ratio {t_floor / t_write:.2f}"),
-            (f"solve+write vs nla.bake {frames}×{bones}", f"{ours:.3f} s vs {t_peer:.3f} s",
-             f"{t_peer / ours:.1f}× faster"),
+            (
+                f"write keys {frames}×{bones}",
+                f"{n_keys / t_write / 1e6:.2f} M keys/s",
+                f"floor {n_keys / t_floor / 1e6:.2f} M keys/s, ratio {t_floor / t_write:.2f}",
+            ),
+            (
+                f"solve+write vs nla.bake {frames}×{bones}",
+                f"{ours:.3f} s vs {t_peer:.3f} s",
+                f"{t_peer / ours:.1f}× faster",
+            ),
         ]
     for n, t in analysis_growth():
         rows.append((f"stroke analysis {n // 1000} k samples", f"{t * 1e3:.1f} ms", ""))

@@ -16,9 +16,9 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from space_time_sketch.stc_core.classify import classify, synthesise
-from space_time_sketch.stc_core.keyframes import KeyframedDloa
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.dloa.classify import classify, synthesise
+from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 
 def hand_drawn(n: int, seed: int = 0) -> Stroke:

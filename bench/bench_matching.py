@@ -26,11 +26,11 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from space_time_sketch.stc_core.body_line import body_line_path
-from space_time_sketch.stc_core.fk import pose_matrices
-from space_time_sketch.stc_core.matching import match_body_line
-from space_time_sketch.stc_core.rig import make_chain_rest_pose
-from space_time_sketch.stc_core.view import CameraView, PlaneView
+from space_time_sketch.stc_core.matching.body_line import body_line_path
+from space_time_sketch.stc_core.matching.fk import pose_matrices
+from space_time_sketch.stc_core.matching.matcher import match_body_line
+from space_time_sketch.stc_core.matching.rig import make_chain_rest_pose
+from space_time_sketch.stc_core.matching.view import CameraView, PlaneView
 
 SAMPLES = 128
 CASES = ((1000, 128, 40.0), (250, 32, 5.0))  # frames, bones, goal (ms)

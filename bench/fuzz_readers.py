@@ -41,32 +41,83 @@ from pathlib import Path
 from types import FrameType
 
 import numpy as np
-from space_time_sketch.stc_core.classify import synthesise
-from space_time_sketch.stc_core.dloa import Dloa
+from space_time_sketch.stc_core.dloa.classify import synthesise
+from space_time_sketch.stc_core.dloa.surface import Dloa
 from space_time_sketch.stc_core.errors import StcError
-from space_time_sketch.stc_core.inkml import loads_inkml
-from space_time_sketch.stc_core.pipeline import evaluate_shot, prepare_shot
-from space_time_sketch.stc_core.shot import Shot
-from space_time_sketch.stc_core.shot_file import loads_shot_json
-from space_time_sketch.stc_core.stroke_file import (
-    StrokeFile,
-    loads_stroke_json,
-    package_data_path,
-)
-from space_time_sketch.stc_core.svg import loads_svg
+from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.io.inkml import loads_inkml
+from space_time_sketch.stc_core.io.shot_json import loads_shot_json
+from space_time_sketch.stc_core.io.stroke_json import loads_stroke_json
+from space_time_sketch.stc_core.io.svg import loads_svg
+from space_time_sketch.stc_core.shot.model import Shot
+from space_time_sketch.stc_core.solve import evaluate_shot, prepare_shot
+from space_time_sketch.stc_core.strokes.record import StrokeFile
 
 #: Outcomes that mean the tool misbehaved.
 BAD_PREFIXES = ("crash:", "timeout", "nonfinite")
 #: Replacement numbers: overflow, NaN spelt out, signed zero, subnormal, huge integers...
 NUMBERS = (
-    "1e309", "-1e309", "1e300", "-1e300", "NaN", "Infinity", "-Infinity", "nan", "inf",
-    "-0", "0", "1e-320", "5e-324", "-1", "2", "0.5", "1", "-2147483649",
-    "9" * 40, "9" * 400, "1.7976931348623157e308", "4294967296", "1e", ".5", "-", "0x10",
-    "1_000", "true", "null", '"7"', "[]", "{}",
+    "1e309",
+    "-1e309",
+    "1e300",
+    "-1e300",
+    "NaN",
+    "Infinity",
+    "-Infinity",
+    "nan",
+    "inf",
+    "-0",
+    "0",
+    "1e-320",
+    "5e-324",
+    "-1",
+    "2",
+    "0.5",
+    "1",
+    "-2147483649",
+    "9" * 40,
+    "9" * 400,
+    "1.7976931348623157e308",
+    "4294967296",
+    "1e",
+    ".5",
+    "-",
+    "0x10",
+    "1_000",
+    "true",
+    "null",
+    '"7"',
+    "[]",
+    "{}",
 )
-SYNTAX = (b"[", b"]", b"{", b"}", b",", b":", b'"', b"<", b">", b"/", b"&", b";", b"\x00",
-          b"<!DOCTYPE x [<!ENTITY a 'b'>]>", b"&amp;", b"&#0;", b"\xff\xfe", b"\xef\xbb\xbf",
-          b" M ", b" z ", b"e", b"-", b"!", b"'", b"?", b"*")
+SYNTAX = (
+    b"[",
+    b"]",
+    b"{",
+    b"}",
+    b",",
+    b":",
+    b'"',
+    b"<",
+    b">",
+    b"/",
+    b"&",
+    b";",
+    b"\x00",
+    b"<!DOCTYPE x [<!ENTITY a 'b'>]>",
+    b"&amp;",
+    b"&#0;",
+    b"\xff\xfe",
+    b"\xef\xbb\xbf",
+    b" M ",
+    b" z ",
+    b"e",
+    b"-",
+    b"!",
+    b"'",
+    b"?",
+    b"*",
+)
 _NUMBER_RE = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
 
 
@@ -202,8 +253,9 @@ def omniglot_json(strokes: list[np.ndarray]) -> bytes:
         "format": "stc-stroke",
         "version": 1,
         "plane": {"origin": [0, 0, 0], "u": [0.01, 0, 0], "v": [0, 0, 0.01]},
-        "strokes": [{"points": s[:, :2].tolist(), "t": (s[:, 2] / 1000.0).tolist()}
-                    for s in strokes],
+        "strokes": [
+            {"points": s[:, :2].tolist(), "t": (s[:, 2] / 1000.0).tolist()} for s in strokes
+        ],
     }
     # A shot has one STC: the first stroke; the others become key lines through the shot.
     for i, rec in enumerate(doc["strokes"][1:], 1):  # type: ignore[index]
@@ -214,8 +266,7 @@ def omniglot_json(strokes: list[np.ndarray]) -> bytes:
 def omniglot_inkml(strokes: list[np.ndarray]) -> bytes:
     """A drawing as InkML with X, Y, T (ms) channels."""
     traces = "\n".join(
-        "  <trace>" + ", ".join(f"{x:g} {y:g} {t:g}" for x, y, t in s) + "</trace>"
-        for s in strokes
+        "  <trace>" + ", ".join(f"{x:g} {y:g} {t:g}" for x, y, t in s) + "</trace>" for s in strokes
     )
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n<ink xmlns="http://www.w3.org/2003/InkML">\n'
@@ -259,7 +310,7 @@ def _duplicate(data: bytes, rng: random.Random) -> bytes:
 
 def _delete(data: bytes, rng: random.Random) -> bytes:
     a = rng.randrange(len(data))
-    return data[:a] + data[a + rng.randint(1, 200):]
+    return data[:a] + data[a + rng.randint(1, 200) :]
 
 
 def _numbers(data: bytes, rng: random.Random) -> bytes:
@@ -280,8 +331,16 @@ def _perturb(data: bytes, rng: random.Random) -> bytes:
     out = data
     for a, b in sorted(rng.sample(spans, min(len(spans), rng.randint(1, 8))), reverse=True):
         v = float(out[a:b])
-        new = rng.choice([v * rng.uniform(-3, 3), v + rng.gauss(0, 1), 0.0, v * 1e6,
-                          float(rng.randint(-3, 3)), v * (1 + 1e-15)])
+        new = rng.choice(
+            [
+                v * rng.uniform(-3, 3),
+                v + rng.gauss(0, 1),
+                0.0,
+                v * 1e6,
+                float(rng.randint(-3, 3)),
+                v * (1 + 1e-15),
+            ]
+        )
         out = out[:a] + repr(new).encode() + out[b:]
     return out
 
@@ -292,8 +351,13 @@ def _syntax(data: bytes, rng: random.Random) -> bytes:
 
 
 MUTATIONS: dict[str, Callable[[bytes, random.Random], bytes]] = {
-    "flip": _flip, "truncate": _truncate, "duplicate": _duplicate,
-    "delete": _delete, "numbers": _numbers, "syntax": _syntax, "perturb": _perturb,
+    "flip": _flip,
+    "truncate": _truncate,
+    "duplicate": _duplicate,
+    "delete": _delete,
+    "numbers": _numbers,
+    "syntax": _syntax,
+    "perturb": _perturb,
 }
 
 
@@ -322,15 +386,18 @@ def strategies() -> dict[str, object]:
     """
     from hypothesis import strategies as st
 
-    def mostly(common: st.SearchStrategy, rare: st.SearchStrategy,  # type: ignore[type-arg]
-               one_in: int = 4) -> st.SearchStrategy:  # type: ignore[type-arg]
+    def mostly(
+        common: st.SearchStrategy,
+        rare: st.SearchStrategy,  # type: ignore[type-arg]
+        one_in: int = 4,
+    ) -> st.SearchStrategy:  # type: ignore[type-arg]
         """*rare* in about one draw in *one_in*, else *common* (one_of would weigh them 1:1)."""
         return st.integers(1, one_in).flatmap(lambda k: rare if k == one_in else common)
 
     good = st.floats(-1e3, 1e3, allow_nan=False)
     weird = st.one_of(
         st.floats(allow_nan=False, allow_infinity=False, width=64),
-        st.integers(-10**20, 10**20),
+        st.integers(-(10**20), 10**20),
         st.sampled_from([0.0, -0.0, 1e300, -1e300, 5e-324, 1e-300, 1e12, 1e13]),
     )
     num = mostly(good, weird)
@@ -344,11 +411,12 @@ def strategies() -> dict[str, object]:
             optional={
                 "t": st.one_of(
                     st.lists(st.floats(0, 0.05), min_size=n, max_size=n).map(
-                        lambda d: np.cumsum(d).tolist()),
-                    st.lists(num, max_size=n + 1)),
+                        lambda d: np.cumsum(d).tolist()
+                    ),
+                    st.lists(num, max_size=n + 1),
+                ),
                 "pressure": st.lists(num, min_size=n, max_size=n),
-                "role": st.sampled_from(["stc", "stc", "key", "wave", "twist", "secondary",
-                                         "x"]),
+                "role": st.sampled_from(["stc", "stc", "key", "wave", "twist", "secondary", "x"]),
                 "time": st.one_of(st.floats(0, 1), num),
                 "name": st.text(max_size=5),
                 "parameterisation": st.sampled_from(["uniform", "time", "arc_length", "?"]),
@@ -360,15 +428,21 @@ def strategies() -> dict[str, object]:
     axis_u = st.sampled_from([[1, 0, 0], [0, 1, 0], [1, 1, 0]])
     axis_v = st.sampled_from([[0, 0, 1], [0, 1, 1], [1, 0, 0]])
     placement = st.one_of(
-        st.fixed_dictionaries({"plane": st.fixed_dictionaries(
-            {"origin": vec, "u": st.one_of(axis_u, vec), "v": st.one_of(axis_v, vec)})}),
+        st.fixed_dictionaries(
+            {
+                "plane": st.fixed_dictionaries(
+                    {"origin": vec, "u": st.one_of(axis_u, vec), "v": st.one_of(axis_v, vec)}
+                )
+            }
+        ),
         st.fixed_dictionaries({"camera": st.sampled_from(["Camera", ""])}),
         st.just({}),
     )
     json_any = st.recursive(
         st.none() | st.booleans() | num | st.text(max_size=6),
-        lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=6), kids,
-                                                                   max_size=4),
+        lambda kids: (
+            st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=6), kids, max_size=4)
+        ),
         max_leaves=20,
     )
     extra = st.dictionaries(
@@ -377,34 +451,61 @@ def strategies() -> dict[str, object]:
         max_size=2,
     )
     stroke_doc = st.builds(
-        lambda place, strokes, more: {"format": "stc-stroke", "version": 1, **place,
-                                      "strokes": strokes, **more},
-        placement, st.lists(stroke, min_size=1, max_size=3), extra,
+        lambda place, strokes, more: {
+            "format": "stc-stroke",
+            "version": 1,
+            **place,
+            "strokes": strokes,
+            **more,
+        },
+        placement,
+        st.lists(stroke, min_size=1, max_size=3),
+        extra,
     )
     idx = st.integers(-1, 3)
     keys = st.lists(st.fixed_dictionaries({"stroke": idx}, optional={"time": num}), max_size=3)
     layer = st.fixed_dictionaries(
         {"type": st.sampled_from(["keys", "wave", "twist", "secondary", "nope"])},
         optional={
-            "stroke": idx, "keys": keys, "cycles": num, "width": num, "phase": num,
-            "span": num, "wrap": st.sampled_from(["repeat", "clamp", "?"]),
+            "stroke": idx,
+            "keys": keys,
+            "cycles": num,
+            "width": num,
+            "phase": num,
+            "span": num,
+            "wrap": st.sampled_from(["repeat", "clamp", "?"]),
             "body_line": st.sampled_from(["primary", "primary", "tail", ""]),
-            "cans": st.lists(st.fixed_dictionaries({"angle": num}, optional={
-                "stroke": idx, "t": num, "s": num}), max_size=3),
+            "cans": st.lists(
+                st.fixed_dictionaries({"angle": num}, optional={"stroke": idx, "t": num, "s": num}),
+                max_size=3,
+            ),
         },
     )
     base = st.one_of(
-        st.fixed_dictionaries({"stroke": idx}, optional={
-            "mode": st.sampled_from(["auto", "path", "bounce", "roll", "keys", "?"]),
-            "b": num}),
+        st.fixed_dictionaries(
+            {"stroke": idx},
+            optional={
+                "mode": st.sampled_from(["auto", "path", "bounce", "roll", "keys", "?"]),
+                "b": num,
+            },
+        ),
         st.fixed_dictionaries({"keys": keys}),
         json_any,
     )
     shot_doc = st.builds(
         lambda place, strokes, b, layers, nseg: {
-            "format": "stc-shot", "version": 1, **place, "strokes": strokes, "base": b,
-            "layers": layers, "n_segments": nseg},
-        placement, st.lists(stroke, min_size=1, max_size=4), base, st.lists(layer, max_size=3),
+            "format": "stc-shot",
+            "version": 1,
+            **place,
+            "strokes": strokes,
+            "base": b,
+            "layers": layers,
+            "n_segments": nseg,
+        },
+        placement,
+        st.lists(stroke, min_size=1, max_size=4),
+        base,
+        st.lists(layer, max_size=3),
         st.one_of(st.integers(-2, 300), num),
     )
 
@@ -416,32 +517,51 @@ def strategies() -> dict[str, object]:
     def _fmt(v: float) -> str:
         return f"{v!r}"
 
-    junk = st.sampled_from(["-", "!", "'", '"', "?", "*", ",", "e", "1e999", "nan", "inf",
-                            "T", "F", "\n"])
+    junk = st.sampled_from(
+        ["-", "!", "'", '"', "?", "*", ",", "e", "1e999", "nan", "inf", "T", "F", "\n"]
+    )
     sample = st.lists(num.map(_fmt), min_size=2, max_size=3).map(" ".join)
     trace = st.lists(mostly(sample, junk, 20), max_size=40).map(", ".join)
     good_channels = st.sampled_from([["X", "Y"], ["X", "Y", "T"], ["X", "Y", "F"]])
     channels = mostly(
-        good_channels, st.lists(st.sampled_from(["X", "Y", "T", "F", "Z", "x"]), max_size=5),
-    ).map(lambda names: "<traceFormat>" + "".join(
-        f'<channel name="{n}" type="decimal"/>' for n in names) + "</traceFormat>")
+        good_channels,
+        st.lists(st.sampled_from(["X", "Y", "T", "F", "Z", "x"]), max_size=5),
+    ).map(
+        lambda names: (
+            "<traceFormat>"
+            + "".join(f'<channel name="{n}" type="decimal"/>' for n in names)
+            + "</traceFormat>"
+        )
+    )
     inkml_bytes = st.builds(
         lambda fmt, traces: (
-            '<ink xmlns="http://www.w3.org/2003/InkML">' + fmt
-            + "".join(f"<trace>{t}</trace>" for t in traces) + "</ink>").encode(),
-        mostly(st.just(""), channels, 2), st.lists(trace, min_size=1, max_size=3),
+            '<ink xmlns="http://www.w3.org/2003/InkML">'
+            + fmt
+            + "".join(f"<trace>{t}</trace>" for t in traces)
+            + "</ink>"
+        ).encode(),
+        mostly(st.just(""), channels, 2),
+        st.lists(trace, min_size=1, max_size=3),
     )
     arity = {"M": 2, "L": 2, "H": 1, "V": 1, "C": 6, "S": 4, "Q": 4, "T": 2, "A": 7, "Z": 0}
     command = st.sampled_from(sorted(arity) + [c.lower() for c in arity]).flatmap(
-        lambda c: st.lists(num.map(_fmt), min_size=arity[c.upper()],
-                           max_size=arity[c.upper()]).map(lambda a: " ".join([c, *a])))
+        lambda c: st.lists(num.map(_fmt), min_size=arity[c.upper()], max_size=arity[c.upper()]).map(
+            lambda a: " ".join([c, *a])
+        )
+    )
     svg_junk = st.sampled_from([",", "-", ".", "e", "1e400", "0", "1", "X", "M"])
-    path_d = st.builds(lambda x, y, rest: " ".join([f"M {x!r} {y!r}", *rest]), num, num,
-                       st.lists(mostly(command, svg_junk, 20), max_size=12))
+    path_d = st.builds(
+        lambda x, y, rest: " ".join([f"M {x!r} {y!r}", *rest]),
+        num,
+        num,
+        st.lists(mostly(command, svg_junk, 20), max_size=12),
+    )
     svg_bytes = st.builds(
         lambda ds, tf: (
             '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 100">'
-            + "".join(f'<path d="{d}"{tf}/>' for d in ds) + "</svg>").encode(),
+            + "".join(f'<path d="{d}"{tf}/>' for d in ds)
+            + "</svg>"
+        ).encode(),
         st.lists(path_d, min_size=1, max_size=3),
         mostly(st.just(""), st.sampled_from([' transform="rotate(45)"', ' fill="none"'])),
     )
@@ -466,8 +586,13 @@ def generated_cases(n_per_kind: int, seed: int = 0) -> Iterator[tuple[str, str, 
         found: list[bytes] = []
         test = given(strategy)(_collector(found))
         # Seed 0: hypothesis' own derandomised stream; any other seed: a seeded one.
-        test = settings(max_examples=n_per_kind, derandomize=seed == 0, database=None,
-                        deadline=None, suppress_health_check=list(HealthCheck))(test)
+        test = settings(
+            max_examples=n_per_kind,
+            derandomize=seed == 0,
+            database=None,
+            deadline=None,
+            suppress_health_check=list(HealthCheck),
+        )(test)
         if seed:
             test = hypothesis_seed(seed)(test)
         test()
@@ -498,8 +623,10 @@ def main(argv: list[str] | None = None) -> int:
     t1 = time.perf_counter()
     gen = run(generated_cases(args.generated, args.seed), args.budget, not args.shallow)
     t2 = time.perf_counter()
-    for title, t, secs in (("mutated real files", tally, t1 - t0),
-                           ("generated documents", gen, t2 - t1)):
+    for title, t, secs in (
+        ("mutated real files", tally, t1 - t0),
+        ("generated documents", gen, t2 - t1),
+    ):
         print(f"== {title}: {t.total} cases in {secs:.1f} s")
         for outcome, count in t.counts.most_common():
             print(f"  {count:7d}  {outcome}")

@@ -7,9 +7,9 @@ from typing import ClassVar
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
-from ..addon import gpencil_io
+from ..addon.bridge import gpencil_io
 from ..stc_core.errors import StcError
-from ..stc_core.stroke_file import read_stroke_file
+from ..stc_core.io.readers import read_stroke_file
 
 
 class STC_OT_import_strokes(bpy.types.Operator, ImportHelper):

@@ -11,7 +11,9 @@ from typing import Any, ClassVar
 
 import bpy
 
-from ..addon import compat, preferences, sketch_session
+from ..addon.bridge import compat
+from ..addon.sketch import preferences
+from ..addon.sketch import session as sketch_session
 from ..stc_core.errors import StcError
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
@@ -161,8 +163,11 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
             ("key", "Key Line", "A key line of action over-sketched at the current frame"),
             ("wave", "Wave", "A wave layered on the motion"),
             ("twist", "Twist Can", "A twist can on the line at the current frame"),
-            ("secondary", "Secondary Key", "A key of the active secondary line, at the current "
-             "frame, drawn on its sketch"),
+            (
+                "secondary",
+                "Secondary Key",
+                "A key of the active secondary line, at the current frame, drawn on its sketch",
+            ),
         ),
         default="NEXT",
     )
@@ -170,8 +175,11 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
         name="Key Timing",
         items=(
             ("FRAME", "Current Frame", "A key line sits at the current frame"),
-            ("CURVE", "From Curve", "A key line drawn over the curve takes the time of the "
-             "nearest curve point"),
+            (
+                "CURVE",
+                "From Curve",
+                "A key line drawn over the curve takes the time of the nearest curve point",
+            ),
         ),
         default="FRAME",
     )
@@ -272,8 +280,7 @@ class STC_OT_add_binding(bpy.types.Operator):
         try:
             arm, (a, b) = _armature_and_line(context)
             sketch_session.check_body_line(arm, a, b)
-            if any(x.armature == arm and (x.from_bone, x.to_bone) == (a, b)
-                   for x in shot.bindings):
+            if any(x.armature == arm and (x.from_bone, x.to_bone) == (a, b) for x in shot.bindings):
                 raise sketch_session.SketchError(f"{shot.name}: already drives {a} -> {b}")
         except StcError as exc:
             self.report({"ERROR"}, str(exc))

@@ -20,8 +20,17 @@ class STC_UL_shots(bpy.types.UIList):
 
     bl_idname = "STC_UL_shots"
 
-    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
-                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+    def draw_item(
+        self,
+        context: Any,
+        layout: Any,
+        data: Any,
+        item: Any,
+        icon: Any,
+        active_data: Any,
+        active_propname: Any,
+        index: int = 0,
+    ) -> None:
         row = layout.row(align=True)
         row.prop(item, "name", text="", emboss=False, icon="OUTLINER_OB_GREASEPENCIL")
         row.label(text=item.kind)
@@ -32,8 +41,17 @@ class STC_UL_strokes(bpy.types.UIList):
 
     bl_idname = "STC_UL_strokes"
 
-    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
-                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+    def draw_item(
+        self,
+        context: Any,
+        layout: Any,
+        data: Any,
+        item: Any,
+        icon: Any,
+        active_data: Any,
+        active_propname: Any,
+        index: int = 0,
+    ) -> None:
         row = layout.row(align=True)
         label = item.bl_rna.properties["role"].enum_items[item.role].name
         row.label(text=f"{label} {item.uid}", icon=ROLE_ICONS.get(item.role, "DOT"))
@@ -51,8 +69,17 @@ class STC_UL_bindings(bpy.types.UIList):
 
     bl_idname = "STC_UL_bindings"
 
-    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
-                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+    def draw_item(
+        self,
+        context: Any,
+        layout: Any,
+        data: Any,
+        item: Any,
+        icon: Any,
+        active_data: Any,
+        active_propname: Any,
+        index: int = 0,
+    ) -> None:
         name = item.armature.name if item.armature is not None else "?"
         layout.label(text=f"{name}: {item.from_bone} -> {item.to_bone}", icon="BONE_DATA")
 
@@ -62,11 +89,21 @@ class STC_UL_secondaries(bpy.types.UIList):
 
     bl_idname = "STC_UL_secondaries"
 
-    def draw_item(self, context: Any, layout: Any, data: Any, item: Any, icon: Any,
-                  active_data: Any, active_propname: Any, index: int = 0) -> None:
+    def draw_item(
+        self,
+        context: Any,
+        layout: Any,
+        data: Any,
+        item: Any,
+        icon: Any,
+        active_data: Any,
+        active_propname: Any,
+        index: int = 0,
+    ) -> None:
         arm = item.armature.name if item.armature is not None else "?"
-        layout.label(text=f"{item.name}: {arm} {item.from_bone} -> {item.to_bone}",
-                     icon="CON_TRACKTO")
+        layout.label(
+            text=f"{item.name}: {arm} {item.from_bone} -> {item.to_bone}", icon="CON_TRACKTO"
+        )
 
 
 class STC_PT_main(bpy.types.Panel):
@@ -109,12 +146,12 @@ class STC_PT_shot(bpy.types.Panel):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        from ..addon import sketch_session
+        from ..addon.sketch import session as sketch_session
 
         return sketch_session.active_shot(context.scene) is not None
 
     def draw(self, context: bpy.types.Context) -> None:
-        from ..addon import sketch_session
+        from ..addon.sketch import session as sketch_session
 
         layout = self.layout
         st = context.scene.stc
@@ -159,8 +196,9 @@ class STC_PT_shot(bpy.types.Panel):
 
         layout.label(text="Secondary lines (keyed from another view)")
         row = layout.row()
-        row.template_list("STC_UL_secondaries", "", shot, "secondaries", shot,
-                          "secondary_index", rows=2)
+        row.template_list(
+            "STC_UL_secondaries", "", shot, "secondaries", shot, "secondary_index", rows=2
+        )
         sub = row.column(align=True)
         sub.operator("stc.add_secondary", icon="ADD", text="")
         sub.operator("stc.remove_secondary", icon="REMOVE", text="")
@@ -168,8 +206,9 @@ class STC_PT_shot(bpy.types.Panel):
             sec = shot.secondaries[shot.secondary_index]
             row = layout.row(align=True)
             row.prop(sec, "snap", toggle=True)
-            row.operator("stc.use_last_stroke", text="Use Secondary Key",
-                         icon="KEYFRAME").role = "secondary"
+            row.operator(
+                "stc.use_last_stroke", text="Use Secondary Key", icon="KEYFRAME"
+            ).role = "secondary"
 
         row = layout.row(align=True)
         row.operator("stc.bake", icon="ACTION")
@@ -179,5 +218,11 @@ class STC_PT_shot(bpy.types.Panel):
         row.prop(st, "ghosts")
 
 
-CLASSES: tuple[type, ...] = (STC_UL_shots, STC_UL_strokes, STC_UL_bindings, STC_UL_secondaries,
-                             STC_PT_main, STC_PT_shot)
+CLASSES: tuple[type, ...] = (
+    STC_UL_shots,
+    STC_UL_strokes,
+    STC_UL_bindings,
+    STC_UL_secondaries,
+    STC_PT_main,
+    STC_PT_shot,
+)

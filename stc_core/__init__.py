@@ -5,7 +5,7 @@ package may import ``bpy``, ``mathutils`` or ``bmesh``.
 """
 
 from .errors import StcError, StrokeError, StrokeFileError
-from .stroke import PARAMETERISATIONS, Stroke, StrokeCurve
+from .strokes.stroke import PARAMETERISATIONS, Stroke, StrokeCurve
 
 __all__ = [
     "PARAMETERISATIONS",

@@ -51,10 +51,25 @@ def download_wheels(manifest: dict[str, object]) -> None:
         pyver = f"{py_tag[2]}.{py_tag[3:]}"
         plat_tag = plat.split(".")[-1]
         cmd = [
-            sys.executable, "-m", "pip", "download", "-q", "--disable-pip-version-check",
-            "--no-deps", "--only-binary=:all:", "--implementation", "cp",
-            "--python-version", pyver, "--abi", abi_tag, "--platform", plat_tag,
-            "-d", str(path.parent), f"{name}=={version}",
+            sys.executable,
+            "-m",
+            "pip",
+            "download",
+            "-q",
+            "--disable-pip-version-check",
+            "--no-deps",
+            "--only-binary=:all:",
+            "--implementation",
+            "cp",
+            "--python-version",
+            pyver,
+            "--abi",
+            abi_tag,
+            "--platform",
+            plat_tag,
+            "-d",
+            str(path.parent),
+            f"{name}=={version}",
         ]
         path.parent.mkdir(parents=True, exist_ok=True)
         subprocess.run(cmd, check=True)
@@ -75,8 +90,18 @@ def main(argv: list[str] | None = None) -> int:
     for old in out.glob(f"{stem}*.zip"):
         old.unlink()
     subprocess.run(
-        [sys.executable, str(tool), "build", "--source-dir", str(ROOT),
-         "--output-dir", str(out), "--split-platforms", "--valid-tags", str(tags)],
+        [
+            sys.executable,
+            str(tool),
+            "build",
+            "--source-dir",
+            str(ROOT),
+            "--output-dir",
+            str(out),
+            "--split-platforms",
+            "--valid-tags",
+            str(tags),
+        ],
         check=True,
     )
     zips = sorted(out.glob(f"{stem}*.zip"))

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import addon_utils
 import bpy
-from space_time_sketch.stc_core.rig import INHERIT_SCALE_MODES as _CORE_MODES
+from space_time_sketch.stc_core.matching.rig import INHERIT_SCALE_MODES as _CORE_MODES
 
 RIGIFY_METARIGS: dict[str, str] = {
     "cat": "rigify.metarigs.Animals.cat",

@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 from rigs import straight_chain
-from space_time_sketch.addon import compat
+from space_time_sketch.addon.bridge import compat
 from space_time_sketch.stc_core.errors import MatchError
 
 IS_45 = bpy.app.version < (5, 0, 0)

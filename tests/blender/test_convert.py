@@ -18,11 +18,11 @@ import bpy
 import numpy as np
 import pytest
 from rigs import make_rig
-from space_time_sketch.addon import keys, rig_io
-from space_time_sketch.addon.convert import ConvertOptions, convert_file
-from space_time_sketch.stc_core.body_line import body_line_path
-from space_time_sketch.stc_core.stroke_file import read_stroke_file
-from space_time_sketch.stc_core.view import PlaneView
+from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
+from space_time_sketch.addon.bridge import keys, rig_io
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.matching.body_line import body_line_path
+from space_time_sketch.stc_core.matching.view import PlaneView
 
 ANGLE_TOL_DEG = 0.5
 STC = Path(sys.executable).with_name("stc")
@@ -60,7 +60,7 @@ def _save_rig(tmp: Path, which: str) -> tuple[Path, bpy.types.Object]:
     slot = act.slots.new(id_type="OBJECT", name=ob.name)
     ob.animation_data.action_slot = slot
     first = ob.pose.bones[0].name
-    from space_time_sketch.addon import compat
+    from space_time_sketch.addon.bridge import compat
 
     cb = compat.ensure_channelbag(act, slot)
     fc = cb.fcurves.new(f'pose.bones["{first}"].location', index=2)
@@ -87,7 +87,7 @@ def _stroke_file(tmp: Path, which: str, body_length: float) -> Path:
 
 
 def _user_action_data() -> list[tuple[str, int, list[float]]]:
-    from space_time_sketch.addon import compat
+    from space_time_sketch.addon.bridge import compat
 
     act = bpy.data.actions["UserAction"]
     out = []
@@ -101,14 +101,14 @@ def _user_action_data() -> list[tuple[str, int, list[float]]]:
 def _projected_body_length(ob: bpy.types.Object, line: tuple[str, str], view: PlaneView) -> float:
     rest = rig_io.rest_pose_from_armature(ob)
     bl = body_line_path(rest, *line)
-    from space_time_sketch.stc_core.pipeline import projected_body_length
+    from space_time_sketch.stc_core.solve import projected_body_length
 
     return projected_body_length(rest, bl, view)
 
 
 def _check_follows_dloa(out: Path, which: str, stroke_path: Path) -> None:
     """Reload the output and check each body-line bone against the DLOA, frame by frame."""
-    from space_time_sketch.addon import api
+    from space_time_sketch.addon.batch import api
 
     bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False, use_scripts=False)
     arm = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
@@ -148,7 +148,7 @@ def _check_follows_dloa(out: Path, which: str, stroke_path: Path) -> None:
 
 def _check_root_on_line(out: Path, which: str, stroke_path: Path) -> None:
     """The top bone of the line (closest to the rig's root) sits on the DLOA every frame."""
-    from space_time_sketch.addon import api
+    from space_time_sketch.addon.batch import api
 
     bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False, use_scripts=False)
     arm = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
@@ -184,9 +184,7 @@ def test_convert_follows_dloa_and_keeps_user_action(tmp_path: Path, which: str) 
     stroke_path = _stroke_file(tmp_path, which, _projected_body_length(arm, line, view))
 
     out = tmp_path / f"{which}.out.blend"
-    result = convert_file(
-        stroke_path, out, ConvertOptions(rig=rig_path, line=line, frames=(1, 48))
-    )
+    result = convert_file(stroke_path, out, ConvertOptions(rig=rig_path, line=line, frames=(1, 48)))
     assert result.ok and out.is_file()
     assert not list(tmp_path.glob(".*stc-tmp*")), "temp file left behind"
 
@@ -199,8 +197,9 @@ def test_convert_follows_dloa_and_keeps_user_action(tmp_path: Path, which: str) 
     tracks = [t for t in arm.animation_data.nla_tracks if t.strips and t.strips[0].action == user]
     assert tracks and tracks[0].mute
     assert (bpy.context.scene.frame_start, bpy.context.scene.frame_end) == (1, 48)
-    assert any(ob.type.startswith("GREASEPENCIL") or ob.type == "GPENCIL"
-               for ob in bpy.data.objects), [ob.type for ob in bpy.data.objects]
+    assert any(
+        ob.type.startswith("GREASEPENCIL") or ob.type == "GPENCIL" for ob in bpy.data.objects
+    ), [ob.type for ob in bpy.data.objects]
     # The rig file itself was not modified.
     bpy.ops.wm.open_mainfile(filepath=str(rig_path), load_ui=False, use_scripts=False)
     assert not any(keys.is_stc_action(a) for a in bpy.data.actions)
@@ -233,8 +232,19 @@ def test_cli_batch_reports_bad_input_and_goes_on(
     good2.write_text(stroke.read_text())
     out_dir = tmp_path / "out"
     out_dir.mkdir()
-    proc = _run_stc("convert", str(stroke), str(bad), str(good2), "--rig", str(rig),
-                    "--line", "bone.000:bone.011", "--output-dir", str(out_dir), "--json")
+    proc = _run_stc(
+        "convert",
+        str(stroke),
+        str(bad),
+        str(good2),
+        "--rig",
+        str(rig),
+        "--line",
+        "bone.000:bone.011",
+        "--output-dir",
+        str(out_dir),
+        "--json",
+    )
     assert proc.returncode == 2, proc.stderr
     summary = json.loads(proc.stdout)
     assert [r["ok"] for r in summary["results"]] == [True, False, True]
@@ -252,8 +262,16 @@ def test_cli_refuses_to_overwrite_without_force(
     rig, stroke = chain_rig
     out = tmp_path / "x.blend"
     out.write_bytes(b"precious")
-    args = ["convert", str(stroke), "--rig", str(rig), "--line", "bone.000:bone.011",
-            "--output", str(out)]
+    args = [
+        "convert",
+        str(stroke),
+        "--rig",
+        str(rig),
+        "--line",
+        "bone.000:bone.011",
+        "--output",
+        str(out),
+    ]
     proc = _run_stc(*args)
     assert proc.returncode == 2
     assert "already exists" in proc.stderr and out.read_bytes() == b"precious"
@@ -286,8 +304,16 @@ def test_cli_bad_requests_exit_2_with_one_line(
 
 def test_cli_missing_rig_file(tmp_path: Path, chain_rig: tuple[Path, Path]) -> None:
     _, stroke = chain_rig
-    proc = _run_stc("convert", str(stroke), "--rig", str(tmp_path / "none.blend"),
-                    "--line", "a:b", "--output", str(tmp_path / "o.blend"))
+    proc = _run_stc(
+        "convert",
+        str(stroke),
+        "--rig",
+        str(tmp_path / "none.blend"),
+        "--line",
+        "a:b",
+        "--output",
+        str(tmp_path / "o.blend"),
+    )
     assert proc.returncode == 2
     assert "none.blend" in proc.stderr
 
@@ -310,18 +336,19 @@ def test_convert_camera_strokes_follow_in_the_image(tmp_path: Path) -> None:
     u = np.linspace(0.0, 1.0, 200)
     pts = np.c_[0.08 + 0.84 * u, 0.5 + 0.2 * np.sin(2 * math.pi * u)]
     data = {
-        "format": "stc-stroke", "version": 1, "camera": "Cam",
+        "format": "stc-stroke",
+        "version": 1,
+        "camera": "Cam",
         "strokes": [{"points": pts.tolist(), "t": (u * 2.0).tolist()}],
     }
     stroke_path = tmp_path / "cam.json"
     stroke_path.write_text(json.dumps(data))
     out = tmp_path / "cam_out.blend"
     line = ("bone.000", "bone.011")
-    result = convert_file(stroke_path, out, ConvertOptions(rig=rig_path, line=line,
-                                                           frames=(1, 30)))
+    result = convert_file(stroke_path, out, ConvertOptions(rig=rig_path, line=line, frames=(1, 30)))
     assert result.ok
 
-    from space_time_sketch.addon import api
+    from space_time_sketch.addon.batch import api
 
     bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False, use_scripts=False)
     arm = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
@@ -338,8 +365,12 @@ def test_convert_camera_strokes_follow_in_the_image(tmp_path: Path) -> None:
         for k, name in enumerate(sol.body_line.names):
             pb = arm.pose.bones[name]
             d_bone = view.project(np.array(pb.tail)) - view.project(np.array(pb.head))
-            z = [np.array([np.interp(s_joints[j], sol.s_grid, sol.dloa_points[fi, :, i])
-                           for i in (0, 1)]) for j in (k, k + 1)]
+            z = [
+                np.array(
+                    [np.interp(s_joints[j], sol.s_grid, sol.dloa_points[fi, :, i]) for i in (0, 1)]
+                )
+                for j in (k, k + 1)
+            ]
             d_line = z[1] - z[0]
             cos = d_bone @ d_line / (np.linalg.norm(d_bone) * np.linalg.norm(d_line))
             worst = max(worst, math.degrees(math.acos(min(1.0, max(-1.0, cos)))))

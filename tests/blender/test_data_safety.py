@@ -25,8 +25,8 @@ import bpy
 import numpy as np
 import pytest
 from rigs import straight_chain
-from space_time_sketch.addon import compat, keys
-from space_time_sketch.addon.convert import ConvertOptions, convert_file, convert_files
+from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file, convert_files
+from space_time_sketch.addon.bridge import compat, keys
 
 STC = Path(sys.executable).with_name("stc")
 LINE = ("bone.000", "bone.005")
@@ -34,9 +34,23 @@ TMP_GLOB = ".*.stc-tmp-*.blend"
 
 _KEY_FLOATS = ("co", "handle_left", "handle_right")
 _KEY_ENUMS = ("interpolation", "easing", "handle_left_type", "handle_right_type")
-_STRIP_PROPS = ("name", "frame_start", "frame_end", "action_frame_start", "action_frame_end",
-                "blend_type", "blend_in", "blend_out", "influence", "extrapolation", "repeat",
-                "scale", "mute", "use_reverse", "use_animated_influence")
+_STRIP_PROPS = (
+    "name",
+    "frame_start",
+    "frame_end",
+    "action_frame_start",
+    "action_frame_end",
+    "blend_type",
+    "blend_in",
+    "blend_out",
+    "influence",
+    "extrapolation",
+    "repeat",
+    "scale",
+    "mute",
+    "use_reverse",
+    "use_animated_influence",
+)
 
 
 # -- building and comparing animation ----------------------------------------------------
@@ -60,9 +74,11 @@ def _action(name: str, ob: bpy.types.Object, bone: str, base: float) -> tuple[An
     cb = compat.ensure_channelbag(act, slot)
     path = f'pose.bones["{bone}"].rotation_euler'
     for i in range(3):
-        _keys(compat.new_fcurve(cb, path, i, bone),
-              [1.0, base + i, 7.0, base - 0.5, 13.0, base + 0.75, 20.0, 0.0],
-              ["BEZIER", "CONSTANT", "LINEAR", "BEZIER"])
+        _keys(
+            compat.new_fcurve(cb, path, i, bone),
+            [1.0, base + i, 7.0, base - 0.5, 13.0, base + 0.75, 20.0, 0.0],
+            ["BEZIER", "CONSTANT", "LINEAR", "BEZIER"],
+        )
     _keys(compat.new_fcurve(cb, "location", 2), [1.0, 0.0, 9.0, 0.3], ["BEZIER", "SINE"])
     return act, slot
 
@@ -87,9 +103,13 @@ def add_user_animation(ob: bpy.types.Object) -> None:
 def _fcurve_data(fc: Any) -> dict[str, Any]:
     kp = fc.keyframe_points
     n = len(kp)
-    out: dict[str, Any] = {"n": n, "extrapolation": fc.extrapolation, "mute": fc.mute,
-                           "modifiers": len(fc.modifiers),
-                           "group": fc.group.name if fc.group else None}
+    out: dict[str, Any] = {
+        "n": n,
+        "extrapolation": fc.extrapolation,
+        "mute": fc.mute,
+        "modifiers": len(fc.modifiers),
+        "group": fc.group.name if fc.group else None,
+    }
     for prop in _KEY_FLOATS:
         buf = np.empty(2 * n, np.float32)
         kp.foreach_get(prop, buf)
@@ -106,19 +126,27 @@ def action_data(act: Any) -> dict[str, Any]:
     return {
         "library": act.library.filepath if act.library else None,
         "slots": [s.identifier for s in act.slots],
-        "curves": {f"{fc.data_path}[{fc.array_index}]": _fcurve_data(fc)
-                   for fc in compat.action_fcurves(act)},
+        "curves": {
+            f"{fc.data_path}[{fc.array_index}]": _fcurve_data(fc)
+            for fc in compat.action_fcurves(act)
+        },
         "props": {k: act[k] for k in act.keys()},  # noqa: SIM118 (an ID is not iterable)
     }
 
 
 def track_data(track: Any) -> dict[str, Any]:
     return {
-        "mute": track.mute, "is_solo": track.is_solo, "lock": track.lock,
-        "strips": [{**{p: getattr(s, p) for p in _STRIP_PROPS},
-                    "action": s.action.name if s.action else None,
-                    "slot": s.action_slot.identifier if s.action_slot else None}
-                   for s in track.strips],
+        "mute": track.mute,
+        "is_solo": track.is_solo,
+        "lock": track.lock,
+        "strips": [
+            {
+                **{p: getattr(s, p) for p in _STRIP_PROPS},
+                "action": s.action.name if s.action else None,
+                "slot": s.action_slot.identifier if s.action_slot else None,
+            }
+            for s in track.strips
+        ],
     }
 
 
@@ -136,19 +164,24 @@ def snapshot() -> dict[str, Any]:
                 tweak=ad.use_tweak_mode,
             )
         if ob.type == "ARMATURE":
-            entry["pose"] = {pb.name: (pb.rotation_mode, tuple(pb.rotation_quaternion),
-                                       tuple(pb.rotation_euler), tuple(pb.location),
-                                       tuple(pb.scale)) for pb in ob.pose.bones}
+            entry["pose"] = {
+                pb.name: (
+                    pb.rotation_mode,
+                    tuple(pb.rotation_quaternion),
+                    tuple(pb.rotation_euler),
+                    tuple(pb.location),
+                    tuple(pb.scale),
+                )
+                for pb in ob.pose.bones
+            }
         objects[ob.name] = entry
     return {
-        "actions": {a.name: {**action_data(a), "fake": a.use_fake_user}
-                    for a in bpy.data.actions},
+        "actions": {a.name: {**action_data(a), "fake": a.use_fake_user} for a in bpy.data.actions},
         "objects": objects,
     }
 
 
-def assert_user_animation_kept(before: dict[str, Any], after: dict[str, Any],
-                               ob_name: str) -> None:
+def assert_user_animation_kept(before: dict[str, Any], after: dict[str, Any], ob_name: str) -> None:
     """Every action and track from *before* is in *after*, identical; additions are ours."""
     for name, data in before["actions"].items():
         assert name in after["actions"], f"action {name!r} lost"
@@ -176,10 +209,14 @@ def _stroke_doc(n: int = 160, seed: int = 0) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     u = np.linspace(0.0, 1.0, n)
     pts = np.c_[2.5 * u, 0.3 * np.sin(2 * np.pi * u)] + rng.normal(0, 1e-4, (n, 2))
-    return {"format": "stc-stroke", "version": 1,
-            "plane": {"origin": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1]},
-            "fps": 24, "frame_range": [1, 24],
-            "strokes": [{"points": pts.tolist(), "t": (2 * u).tolist()}]}
+    return {
+        "format": "stc-stroke",
+        "version": 1,
+        "plane": {"origin": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1]},
+        "fps": 24,
+        "frame_range": [1, 24],
+        "strokes": [{"points": pts.tolist(), "t": (2 * u).tolist()}],
+    }
 
 
 def write_stroke(path: Path, **changes: Any) -> Path:
@@ -241,7 +278,7 @@ def test_live_bake_twice_keeps_every_user_action_key_and_strip(
 def test_ui_operations_then_undo_restore_the_user_animation(
     empty_scene: bpy.types.Scene, registered: None
 ) -> None:
-    from space_time_sketch.addon import sketch_session
+    from space_time_sketch.addon.sketch import session as sketch_session
     from test_ui_support import arc_stroke_2d, ctx, draw_into_shot, scene_with_rig
 
     arm, _cam = scene_with_rig(empty_scene, n_bones=6)
@@ -286,8 +323,7 @@ def test_failing_batch_leaves_no_partial_outputs(
     out_dir.mkdir()
     inputs = [
         write_stroke(tmp_path / "no_camera.json", plane=None, camera="NoSuchCam"),
-        write_stroke(tmp_path / "one_point.json",
-                     strokes=[{"points": [[0, 0]]}]),
+        write_stroke(tmp_path / "one_point.json", strokes=[{"points": [[0, 0]]}]),
     ]
     doc = json.loads(inputs[0].read_text())
     del doc["plane"]
@@ -298,15 +334,18 @@ def test_failing_batch_leaves_no_partial_outputs(
     assert list(out_dir.iterdir()) == []
 
 
-def test_failed_preview_leaves_no_blend(tmp_path: Path,
-                                        rig_file: tuple[Path, dict[str, Any]]) -> None:
+def test_failed_preview_leaves_no_blend(
+    tmp_path: Path, rig_file: tuple[Path, dict[str, Any]]
+) -> None:
     """A preview that cannot be written fails the input, and its .blend is not left."""
     rig, _ = rig_file
     out = tmp_path / "a.blend"
     with pytest.raises(Exception, match="folder does not exist"):
-        convert_file(write_stroke(tmp_path / "s.json"), out,
-                     ConvertOptions(rig=rig, line=LINE,
-                                    previews=(tmp_path / "missing" / "p.png",)))
+        convert_file(
+            write_stroke(tmp_path / "s.json"),
+            out,
+            ConvertOptions(rig=rig, line=LINE, previews=(tmp_path / "missing" / "p.png",)),
+        )
     assert list(tmp_path.glob("*.blend")) == [] and not list(tmp_path.glob(TMP_GLOB))
 
 
@@ -325,12 +364,26 @@ def test_ctrl_c_stops_a_batch_and_keeps_finished_outputs_whole(
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     proc = subprocess.Popen(
-        [str(STC), "convert", *map(str, inputs), "--rig", str(rig), "--line", ":".join(LINE),
-         "--output-dir", str(out_dir), "--frames", "1:600"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            str(STC),
+            "convert",
+            *map(str, inputs),
+            "--rig",
+            str(rig),
+            "--line",
+            ":".join(LINE),
+            "--output-dir",
+            str(out_dir),
+            "--frames",
+            "1:600",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         # As from a terminal: this test process (it imported bpy) ignores SIGINT, and an
         # ignored signal stays ignored in a child (stc then rightly keeps ignoring it).
-        preexec_fn=_default_sigint)
+        preexec_fn=_default_sigint,
+    )
     try:
         deadline = time.monotonic() + 120  # a hang guard only
         while not list(out_dir.glob("*.blend")) and proc.poll() is None:

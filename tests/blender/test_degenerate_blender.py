@@ -33,8 +33,9 @@ GOOD_PTS = [[0, 0], [0.5, 0.2], [1.0, 0.0], [1.5, 0.2], [2.0, 0.0]]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(STC), *args], capture_output=True, text=True, check=False,
-                          timeout=300)
+    return subprocess.run(
+        [str(STC), *args], capture_output=True, text=True, check=False, timeout=300
+    )
 
 
 def _errors(proc: subprocess.CompletedProcess[str]) -> list[str]:
@@ -179,8 +180,18 @@ def test_cli_batch_of_degenerate_strokes_writes_nothing(
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     names = [c for c, _ in STROKE_CASES]
-    proc = _run("convert", *(str(strokes[c]) for c in names), str(strokes["good"]),
-                "--rig", str(rig), "--line", LINE, "--output-dir", str(out_dir), "--json")
+    proc = _run(
+        "convert",
+        *(str(strokes[c]) for c in names),
+        str(strokes["good"]),
+        "--rig",
+        str(rig),
+        "--line",
+        LINE,
+        "--output-dir",
+        str(out_dir),
+        "--json",
+    )
     assert proc.returncode == 2, proc.stderr[-2000:]
     results = json.loads(proc.stdout)["results"]
     assert [r["ok"] for r in results] == [False] * len(names) + [True]
@@ -202,23 +213,41 @@ CLI_RIG_CASES: list[tuple[str, str, str, tuple[str, ...]]] = [
     ("linked rig", "linked_rig", LINE, ("LibChain", "linked")),
     ("NLA in tweak mode", "tweak", LINE, ("Chain", "tweak mode")),
     ("body line not a path", "chain", "bone.000:loose", ("bone.000", "loose", "not connected")),
-    ("body line along the view axis", "chain", "depth.0:depth.1",
-     ("depth.0:depth.1", "view direction")),
+    (
+        "body line along the view axis",
+        "chain",
+        "depth.0:depth.1",
+        ("depth.0:depth.1", "view direction"),
+    ),
     ("unknown bone", "chain", "bone.000:tail.9", ("tail.9",)),
 ]
 
 
-@pytest.mark.parametrize(("case", "rig", "line", "parts"), CLI_RIG_CASES,
-                         ids=[c[0] for c in CLI_RIG_CASES])
+@pytest.mark.parametrize(
+    ("case", "rig", "line", "parts"), CLI_RIG_CASES, ids=[c[0] for c in CLI_RIG_CASES]
+)
 def test_cli_degenerate_rig_writes_nothing(
-    tmp_path: Path, rigs: dict[str, Path], strokes: dict[str, Path], case: str, rig: str,
-    line: str, parts: tuple[str, ...],
+    tmp_path: Path,
+    rigs: dict[str, Path],
+    strokes: dict[str, Path],
+    case: str,
+    rig: str,
+    line: str,
+    parts: tuple[str, ...],
 ) -> None:
     rig_path = rigs[rig]
     rig_bytes = rig_path.read_bytes()
     out = tmp_path / "o.blend"
-    proc = _run("convert", str(strokes["good"]), "--rig", str(rig_path), "--line", line,
-                "--output", str(out))
+    proc = _run(
+        "convert",
+        str(strokes["good"]),
+        "--rig",
+        str(rig_path),
+        "--line",
+        line,
+        "--output",
+        str(out),
+    )
     assert proc.returncode == 2, proc.stderr[-2000:]
     (err,) = _errors(proc)
     for part in parts:
@@ -243,11 +272,17 @@ BAKE_CASES: list[tuple[str, str, tuple[str, str], str, tuple[str, ...]]] = [
 ]
 
 
-@pytest.mark.parametrize(("case", "rig", "line", "stroke", "parts"), BAKE_CASES,
-                         ids=[c[0] for c in BAKE_CASES])
+@pytest.mark.parametrize(
+    ("case", "rig", "line", "stroke", "parts"), BAKE_CASES, ids=[c[0] for c in BAKE_CASES]
+)
 def test_bake_degenerate_changes_nothing(
-    rigs: dict[str, Path], strokes: dict[str, Path], case: str, rig: str,
-    line: tuple[str, str], stroke: str, parts: tuple[str, ...],
+    rigs: dict[str, Path],
+    strokes: dict[str, Path],
+    case: str,
+    rig: str,
+    line: tuple[str, str],
+    stroke: str,
+    parts: tuple[str, ...],
 ) -> None:
     import space_time_sketch
 

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 import bpy
-from space_time_sketch.addon import compat, keys
-from space_time_sketch.addon.demo import DEMO_SHOTS, RIG_FILE
+from space_time_sketch.addon.batch.demo import DEMO_SHOTS, RIG_FILE
+from space_time_sketch.addon.bridge import compat, keys
 
 STC = Path(sys.executable).with_name("stc")
 
@@ -17,7 +17,9 @@ def test_demo_writes_keyed_blend_files(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     proc = subprocess.run(
         [str(STC), "demo", "--output-dir", str(out), "--no-preview"],
-        capture_output=True, text=True, check=False,
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     listed = [Path(line) for line in proc.stdout.split("\n") if line]

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Quaternion, Vector
-from space_time_sketch.addon import demo_rig
-from space_time_sketch.addon.demo_rig import DEMO_BONES, DemoRigError
+from space_time_sketch.addon.batch import demo_rig
+from space_time_sketch.addon.batch.demo_rig import DEMO_BONES, DemoRigError
 
 # (first bone, bone names in parent -> child order, parent of the first bone)
 CHAINS: list[tuple[str, list[str], str | None]] = [

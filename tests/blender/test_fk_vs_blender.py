@@ -12,9 +12,9 @@ import bpy
 import numpy as np
 import pytest
 from rigs import INHERIT_SCALE_MODES, make_rig
-from space_time_sketch.addon.keys import write_pose_action
-from space_time_sketch.addon.rig_io import rest_pose_from_armature
-from space_time_sketch.stc_core.fk import pose_matrices
+from space_time_sketch.addon.bridge.keys import write_pose_action
+from space_time_sketch.addon.bridge.rig_io import rest_pose_from_armature
+from space_time_sketch.stc_core.matching.fk import pose_matrices
 
 TOL = 1e-4
 N_POSES = 3

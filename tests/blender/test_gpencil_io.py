@@ -6,8 +6,8 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Euler
-from space_time_sketch.addon import compat
-from space_time_sketch.addon.gpencil_io import (
+from space_time_sketch.addon.bridge import compat
+from space_time_sketch.addon.bridge.gpencil_io import (
     SEEN_ATTRIBUTE,
     GreasePencilError,
     mark_seen,
@@ -15,10 +15,10 @@ from space_time_sketch.addon.gpencil_io import (
     write_stroke_file_object,
     write_strokes,
 )
-from space_time_sketch.addon.view_io import camera_view, plane_view
+from space_time_sketch.addon.bridge.view_io import camera_view, plane_view
 from space_time_sketch.stc_core.errors import StrokeError
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import Plane, StrokeFile, StrokeRecord
+from space_time_sketch.stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 FRONT = plane_view((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
 TOL = 2e-5  # positions and times are float32 in Blender

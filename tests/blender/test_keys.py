@@ -9,8 +9,8 @@ import bpy
 import numpy as np
 import pytest
 from rigs import midroot_rig, rigify_metarig, straight_chain
-from space_time_sketch.addon import compat
-from space_time_sketch.addon.keys import (
+from space_time_sketch.addon.bridge import compat
+from space_time_sketch.addon.bridge.keys import (
     BINDING_KEY,
     MARKER_KEY,
     PREVIOUS_TRACK_PREFIX,

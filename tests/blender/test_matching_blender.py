@@ -15,12 +15,12 @@ import bpy
 import numpy as np
 import pytest
 from rigs import make_rig
-from space_time_sketch.addon import keys, rig_io
-from space_time_sketch.stc_core.body_line import body_line_path
-from space_time_sketch.stc_core.fk import to_world
-from space_time_sketch.stc_core.matching import MatchOptions, match_body_line
-from space_time_sketch.stc_core.pipeline import keyed_bones
-from space_time_sketch.stc_core.view import PlaneView
+from space_time_sketch.addon.bridge import keys, rig_io
+from space_time_sketch.stc_core.matching.body_line import body_line_path
+from space_time_sketch.stc_core.matching.fk import to_world
+from space_time_sketch.stc_core.matching.matcher import MatchOptions, match_body_line
+from space_time_sketch.stc_core.matching.view import PlaneView
+from space_time_sketch.stc_core.solve import keyed_bones
 
 SIDE = PlaneView(origin=(0.0, 0.0, 0.0), u=(0.0, -1.0, 0.0), v=(0.0, 0.0, 1.0))
 FRONT = PlaneView(origin=(0.0, 0.0, 0.0), u=(1.0, 0.0, 0.0), v=(0.0, 0.0, 1.0))
@@ -64,7 +64,11 @@ def test_blender_evaluates_what_the_matcher_solved(empty_scene: bpy.types.Scene,
     idx = [rest.index(n) for n in names]
     frames = np.arange(1, N_FRAMES + 1, dtype=np.float64)
     keys.write_pose_action(
-        ob, names, frames, res.rotations[:, idx], res.scales[:, idx],
+        ob,
+        names,
+        frames,
+        res.rotations[:, idx],
+        res.scales[:, idx],
         locations=res.locations[:, idx],
     )
     z = view.unproject_to_plane(pts, line.plane_point(rest))

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
-from space_time_sketch.addon import demo_rig, preview
-from space_time_sketch.addon.preview import PreviewError
-from space_time_sketch.stc_core.gif import LEVELS
+from space_time_sketch.addon.batch import demo_rig
+from space_time_sketch.addon.preview import render as preview
+from space_time_sketch.addon.preview.gif import LEVELS
+from space_time_sketch.addon.preview.render import PreviewError
 
 W, H = 64, 48
 BG = (0.93, 0.93, 0.93)
@@ -341,7 +342,7 @@ def test_render_contact_sheet_demo(empty_scene: bpy.types.Scene, tmp_path: Path)
 
 
 def _add_gp_stroke(scene: bpy.types.Scene, points: np.ndarray) -> bpy.types.Object:
-    from space_time_sketch.addon import compat
+    from space_time_sketch.addon.bridge import compat
 
     gpd = compat.gp_data_collection().new("Sketch")
     ob = bpy.data.objects.new("Sketch", gpd)

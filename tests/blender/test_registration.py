@@ -23,7 +23,7 @@ def test_user_config_is_temp(user_dir: Path) -> None:
 
 def test_register_unregister_leaves_nothing(empty_scene: bpy.types.Scene) -> None:
     import space_time_sketch
-    from space_time_sketch.addon import preferences
+    from space_time_sketch.addon.sketch import preferences
 
     before_types = _ours()
     before_menu = _import_menu_draw_count()
@@ -54,7 +54,7 @@ def test_register_twice_in_a_row(empty_scene: bpy.types.Scene, cycles: int) -> N
 def test_lazy_api_names_match_the_api_module() -> None:
     """``space_time_sketch.bake`` & co. resolve lazily; the list must match addon.api."""
     import space_time_sketch
-    from space_time_sketch.addon import api
+    from space_time_sketch.addon.batch import api
 
     assert set(space_time_sketch._API_NAMES) == set(api.__all__)
     for name in api.__all__:

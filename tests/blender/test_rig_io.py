@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 from rigs import ALL_RIG_NAMES, INHERIT_SCALE_MODES, make_rig, straight_chain
-from space_time_sketch.addon.rig_io import _topological_order, rest_pose_from_armature
+from space_time_sketch.addon.bridge.rig_io import _topological_order, rest_pose_from_armature
 from space_time_sketch.stc_core.errors import MatchError
 
 

@@ -13,7 +13,8 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon import overlay, sketch_session
+from space_time_sketch.addon.sketch import overlay
+from space_time_sketch.addon.sketch import session as sketch_session
 from test_ui_support import ctx, draw_into_shot, scene_with_rig, stc_shot
 
 W, H = 160, 120  # same aspect as the 320×240 render of scene_with_rig
@@ -23,22 +24,31 @@ def _shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
     return stc_shot(scene)
 
 
-def test_no_shot_draws_nothing_and_does_not_fail(empty_scene: bpy.types.Scene,
-                                                 registered: None) -> None:
+def test_no_shot_draws_nothing_and_does_not_fail(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     assert overlay.overlay_shapes(empty_scene) == []
     assert overlay.draw_overlay(empty_scene) == 0
     overlay._draw_callback()  # what the viewport calls
 
 
-@pytest.mark.parametrize(("frame", "ghosts", "step", "n_ghosts"), [
-    (24, 2, 3, 4),   # mid-shot: two each side
-    (1, 2, 3, 2),    # first frame: only the later side
-    (48, 1, 5, 1),   # last frame
-    (24, 0, 3, 0),
-])
-def test_shapes_follow_the_dloa_at_the_frame(empty_scene: bpy.types.Scene, registered: None,
-                                             frame: int, ghosts: int, step: int,
-                                             n_ghosts: int) -> None:
+@pytest.mark.parametrize(
+    ("frame", "ghosts", "step", "n_ghosts"),
+    [
+        (24, 2, 3, 4),  # mid-shot: two each side
+        (1, 2, 3, 2),  # first frame: only the later side
+        (48, 1, 5, 1),  # last frame
+        (24, 0, 3, 0),
+    ],
+)
+def test_shapes_follow_the_dloa_at_the_frame(
+    empty_scene: bpy.types.Scene,
+    registered: None,
+    frame: int,
+    ghosts: int,
+    step: int,
+    n_ghosts: int,
+) -> None:
     _arm, _cam, shot = _shot(empty_scene)
     st = empty_scene.stc
     st.ghosts, st.ghost_step = ghosts, step
@@ -51,11 +61,15 @@ def test_shapes_follow_the_dloa_at_the_frame(empty_scene: bpy.types.Scene, regis
     assert kinds.count("ghost") == n_ghosts
     dloa = next(s for s in shapes if s.what == "dloa")
     # Seen through the shot's camera, the drawn line is the DLOA at that frame.
-    np.testing.assert_allclose(entry.view.project(dloa.coords.astype(float)),
-                               sol.dloa_points[frame - shot.frame_start], atol=1e-4)
+    np.testing.assert_allclose(
+        entry.view.project(dloa.coords.astype(float)),
+        sol.dloa_points[frame - shot.frame_start],
+        atol=1e-4,
+    )
     stc = next(s for s in shapes if s.what == "stc")
-    np.testing.assert_allclose(entry.view.project(stc.coords.astype(float)),
-                               entry.stc.points, atol=1e-4)
+    np.testing.assert_allclose(
+        entry.view.project(stc.coords.astype(float)), entry.stc.points, atol=1e-4
+    )
     st.show_overlay = False
     assert overlay.overlay_shapes(empty_scene, frame=frame) == []
 
@@ -104,7 +118,7 @@ def _near(mask: np.ndarray, rc: np.ndarray, r: int) -> np.ndarray:
     """For each (row, col): is any pixel of *mask* within *r* pixels?"""
     out = np.zeros(len(rc), dtype=bool)
     for k, (i, j) in enumerate(rc):
-        out[k] = mask[max(0, i - r):i + r + 1, max(0, j - r):j + r + 1].any()
+        out[k] = mask[max(0, i - r) : i + r + 1, max(0, j - r) : j + r + 1].any()
     return out
 
 
@@ -138,11 +152,14 @@ def test_overlay_pixels_light_up_where_the_dloa_projects(
     assert np.abs(images[5][..., 3] - images[40][..., 3]).sum() > 10.0
 
 
-@pytest.mark.parametrize(("name", "kind", "mark"), [("roll", "roll", "loop"),
-                                              ("bounce", "bounce", "singular")])
-def test_curve_marks_are_the_classifier_evidence(empty_scene: bpy.types.Scene, registered: None,
-                                                 name: str, kind: str, mark: str) -> None:
-    from space_time_sketch.stc_core.stroke_file import package_data_path, read_stroke_file
+@pytest.mark.parametrize(
+    ("name", "kind", "mark"), [("roll", "roll", "loop"), ("bounce", "bounce", "singular")]
+)
+def test_curve_marks_are_the_classifier_evidence(
+    empty_scene: bpy.types.Scene, registered: None, name: str, kind: str, mark: str
+) -> None:
+    from space_time_sketch.stc_core.io._common import package_data_path
+    from space_time_sketch.stc_core.io.readers import read_stroke_file
 
     scene = empty_scene
     arm, _cam = scene_with_rig(scene)
@@ -159,10 +176,14 @@ def test_curve_marks_are_the_classifier_evidence(empty_scene: bpy.types.Scene, r
     assert shot.kind == kind
     entry = sketch_session.cached(scene, shot)
     cls = entry.solutions[0].classification
-    expected = np.array([p.point for p in cls.loops] if mark == "loop"
-                        else [p.position for p in cls.singular_points])
+    expected = np.array(
+        [p.point for p in cls.loops]
+        if mark == "loop"
+        else [p.position for p in cls.singular_points]
+    )
     assert len(expected) > 0
     shapes = [s for s in overlay.overlay_shapes(scene) if s.what == mark]
     assert len(shapes) == 1 and shapes[0].kind == "points"
-    np.testing.assert_allclose(entry.view.project(shapes[0].coords.astype(float)), expected,
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        entry.view.project(shapes[0].coords.astype(float)), expected, atol=1e-4
+    )

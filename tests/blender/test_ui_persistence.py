@@ -15,7 +15,8 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon import keys, sketch_session
+from space_time_sketch.addon.bridge import keys
+from space_time_sketch.addon.sketch import session as sketch_session
 from test_ui_support import (
     arc_stroke_2d,
     ctx,
@@ -46,14 +47,17 @@ def _make_shot(scene: bpy.types.Scene, refined: bool = False) -> tuple[Any, Any]
 
 def _state(scene: bpy.types.Scene) -> tuple[Any, ...]:
     shot = scene.stc.shots[0]
-    return (shot.mode, shot.frame_end,
-            tuple((r.uid, r.role, r.frame, round(r.angle, 6), r.cycles) for r in shot.strokes))
+    return (
+        shot.mode,
+        shot.frame_end,
+        tuple((r.uid, r.role, r.frame, round(r.angle, 6), r.cycles) for r in shot.strokes),
+    )
 
 
 @pytest.mark.parametrize("refined", [False, True])
-def test_save_and_reload_keeps_the_shot_editable(empty_scene: bpy.types.Scene,
-                                                 registered: None, tmp_path: Path,
-                                                 refined: bool) -> None:
+def test_save_and_reload_keeps_the_shot_editable(
+    empty_scene: bpy.types.Scene, registered: None, tmp_path: Path, refined: bool
+) -> None:
     arm, shot = _make_shot(empty_scene, refined)
     keys_before = pose_key_values(arm)
     state_before = _state(empty_scene)
@@ -87,8 +91,9 @@ def test_save_and_reload_keeps_the_shot_editable(empty_scene: bpy.types.Scene,
     assert ("outside the shot" in shot.status) == refined
 
 
-def test_undo_restores_previous_keys_and_shot(empty_scene: bpy.types.Scene,
-                                              registered: None) -> None:
+def test_undo_restores_previous_keys_and_shot(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     arm, shot = _make_shot(empty_scene)
     bpy.ops.ed.undo_push(message="baseline")
     keys_before = pose_key_values(arm)
@@ -114,8 +119,9 @@ def test_undo_restores_previous_keys_and_shot(empty_scene: bpy.types.Scene,
     # step went back over the operator only (it pushed its own step), not the drawing.
     shot = scene.stc.shots[0]
     assert unseen_count(shot.sketch) == 1
-    assert shot.sketch.data.layers["STC"].current_frame().drawing.attributes.domain_size(
-        "CURVE") == 2
+    assert (
+        shot.sketch.data.layers["STC"].current_frame().drawing.attributes.domain_size("CURVE") == 2
+    )
     assert sketch_session.cached(scene, shot) is not None
     act = bpy.data.objects["Chain"].animation_data.action
     assert keys.is_stc_action(act, sketch_session.binding_id(shot))

@@ -8,8 +8,9 @@ import bpy
 import numpy as np
 import pytest
 from rigs import straight_chain
-from space_time_sketch.addon import keys, sketch_session
-from space_time_sketch.stc_core.keyframes import resample_line
+from space_time_sketch.addon.bridge import keys
+from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.stc_core.dloa.polar import resample_line
 from test_ui_support import (
     arc_stroke_2d,
     ctx,
@@ -35,8 +36,15 @@ def _dloa(scene: bpy.types.Scene, shot: Any) -> np.ndarray:
     return entry.solutions[0].dloa_points
 
 
-def _add(scene: bpy.types.Scene, shot: Any, role: str, pts: np.ndarray, t: np.ndarray,
-         frame: int | None = None, **props: Any) -> Any:
+def _add(
+    scene: bpy.types.Scene,
+    shot: Any,
+    role: str,
+    pts: np.ndarray,
+    t: np.ndarray,
+    frame: int | None = None,
+    **props: Any,
+) -> Any:
     if frame is not None:
         scene.frame_set(frame)
     draw_into_shot(scene, shot, pts, t)
@@ -50,8 +58,9 @@ def _rot(arm: Any) -> np.ndarray:
     return np.array([v[:, 1] for p, v in sorted(k.items()) if "rotation_quaternion" in p])
 
 
-def test_over_sketched_key_changes_only_its_interval(empty_scene: bpy.types.Scene,
-                                                     registered: None) -> None:
+def test_over_sketched_key_changes_only_its_interval(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     scene = empty_scene
     _arm, shot = _stc_shot(scene)
     base = _dloa(scene, shot).copy()
@@ -78,8 +87,9 @@ def test_over_sketched_key_changes_only_its_interval(empty_scene: bpy.types.Scen
     assert not np.allclose(moved[frame - shot.frame_start], at, atol=1e-3)
 
 
-def test_key_timing_from_the_curve_follows_where_it_is_drawn(empty_scene: bpy.types.Scene,
-                                                             registered: None) -> None:
+def test_key_timing_from_the_curve_follows_where_it_is_drawn(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     scene = empty_scene
     _arm, shot = _stc_shot(scene)
     stc, _ = arc_stroke_2d()
@@ -88,8 +98,9 @@ def test_key_timing_from_the_curve_follows_where_it_is_drawn(empty_scene: bpy.ty
         centre = stc[int(u * (len(stc) - 1))]
         pts, t = key_stroke_2d(bend=0.0)
         pts = pts - pts.mean(axis=0) + centre
-        ref = _add(scene, shot, "key", pts * [1.0, 0.3] + centre * [0.0, 0.7], t,
-                   frame=1, timing="CURVE")
+        ref = _add(
+            scene, shot, "key", pts * [1.0, 0.3] + centre * [0.0, 0.7], t, frame=1, timing="CURVE"
+        )
         frames.append(ref.frame)
     assert shot.frame_start < frames[0] < frames[1] < shot.frame_end, frames
 
@@ -128,13 +139,19 @@ def test_twist_can_angle(empty_scene: bpy.types.Scene, registered: None) -> None
     np.testing.assert_allclose(_rot(arm), base_keys, atol=1e-5)
 
 
-def test_redrawing_the_curve_keeps_the_layers(empty_scene: bpy.types.Scene,
-                                              registered: None) -> None:
+def test_redrawing_the_curve_keeps_the_layers(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     scene = empty_scene
     _arm, shot = _stc_shot(scene)
     v = np.linspace(0.0, 1.0, 60)
-    _add(scene, shot, "wave", np.c_[0.3 + 0.4 * v, 0.5 + 0.04 * np.sin(4 * np.pi * v)],
-         np.arange(60) / 120.0)
+    _add(
+        scene,
+        shot,
+        "wave",
+        np.c_[0.3 + 0.4 * v, 0.5 + 0.04 * np.sin(4 * np.pi * v)],
+        np.arange(60) / 120.0,
+    )
     before = _dloa(scene, shot).copy()
     pts, t = arc_stroke_2d(seed=5)
     _add(scene, shot, "stc", pts * [1.0, 0.7] + [0.0, 0.15], t)
@@ -142,13 +159,16 @@ def test_redrawing_the_curve_keeps_the_layers(empty_scene: bpy.types.Scene,
     assert not np.allclose(_dloa(scene, shot), before, atol=1e-3)
 
 
-@pytest.mark.parametrize(("role", "match"), [
-    ("bogus", "cannot be sketched"),
-    ("secondary", "add a secondary line first"),
-])
-def test_strokes_that_cannot_be_used_are_refused(empty_scene: bpy.types.Scene,
-                                                 registered: None, role: str,
-                                                 match: str) -> None:
+@pytest.mark.parametrize(
+    ("role", "match"),
+    [
+        ("bogus", "cannot be sketched"),
+        ("secondary", "add a secondary line first"),
+    ],
+)
+def test_strokes_that_cannot_be_used_are_refused(
+    empty_scene: bpy.types.Scene, registered: None, role: str, match: str
+) -> None:
     _arm, shot = _stc_shot(empty_scene)
     draw_into_shot(empty_scene, shot, *key_stroke_2d())
     with pytest.raises(sketch_session.SketchError, match=match):
@@ -156,8 +176,7 @@ def test_strokes_that_cannot_be_used_are_refused(empty_scene: bpy.types.Scene,
     assert len(shot.strokes) == 1
 
 
-def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene,
-                                         registered: None) -> None:
+def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registered: None) -> None:
     """A plane shot for the chain, a second chain sticking out sideways keyed from the Right view:
     its root snaps onto the main line of action where the side plane cuts it (§7.1)."""
     scene = empty_scene
@@ -187,8 +206,7 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene,
         scene.frame_set(frame)
         v = np.linspace(0.0, 1.0, 30)
         pts = np.c_[bend * np.sin(np.pi * v), 0.5 + 0.8 * v]  # (y, z) on the side plane
-        draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view,
-                    sec.plane_origin)
+        draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view, sec.plane_origin)
         if frame == 1:  # one key alone does not solve yet
             sketch_session.pick_up_stroke(scene, shot, "secondary", check=False)
         else:
@@ -205,8 +223,11 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene,
     main, side = entry.solutions
     # Snapped: the secondary root lies on the main DLOA in 3D, every frame.
     main_3d = shot_plane_world(shot, main.dloa_points)
-    side_root = canvas.view.origin + side.dloa_points[:, 0, :1] * canvas.view.u \
+    side_root = (
+        canvas.view.origin
+        + side.dloa_points[:, 0, :1] * canvas.view.u
         + side.dloa_points[:, 0, 1:] * canvas.view.v
+    )
     gap = np.min(np.linalg.norm(_dense(main_3d) - side_root[:, None], axis=-1), axis=1)
     # Where the side plane (x = const) cuts the main line, the root is on the line.
     x = main_3d[..., 0] - sec.plane_origin[0]

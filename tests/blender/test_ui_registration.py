@@ -24,29 +24,42 @@ def _our_keymap_items() -> list[str]:
     kc = bpy.context.window_manager.keyconfigs.addon
     if kc is None:
         return []
-    return [kmi.idname for km in kc.keymaps for kmi in km.keymap_items
-            if kmi.idname.startswith("stc.")]
+    return [
+        kmi.idname for km in kc.keymaps for kmi in km.keymap_items if kmi.idname.startswith("stc.")
+    ]
 
 
 EXPECTED_TYPES = {
-    "STC_OT_new_shot", "STC_OT_use_last_stroke", "STC_OT_bake", "STC_OT_clear",
-    "STC_OT_add_binding", "STC_OT_remove_binding", "STC_OT_remove_stroke", "STC_OT_draw",
-    "STC_OT_bones_from_selection", "STC_OT_delete_shot", "STC_OT_import_strokes",
-    "STC_PT_main", "STC_PT_shot", "STC_UL_strokes", "STC_UL_bindings", "STC_UL_shots",
+    "STC_OT_new_shot",
+    "STC_OT_use_last_stroke",
+    "STC_OT_bake",
+    "STC_OT_clear",
+    "STC_OT_add_binding",
+    "STC_OT_remove_binding",
+    "STC_OT_remove_stroke",
+    "STC_OT_draw",
+    "STC_OT_bones_from_selection",
+    "STC_OT_delete_shot",
+    "STC_OT_import_strokes",
+    "STC_PT_main",
+    "STC_PT_shot",
+    "STC_UL_strokes",
+    "STC_UL_bindings",
+    "STC_UL_shots",
 }
 
 
 def _all_classes() -> list[type]:
     """Every class the add-on registers (PropertyGroups and preferences are not in bpy.types)."""
     from space_time_sketch import operators, panels
-    from space_time_sketch.addon import preferences, properties
+    from space_time_sketch.addon.sketch import preferences, properties
 
     return [*preferences.CLASSES, *properties.CLASSES, *operators.CLASSES, *panels.CLASSES]
 
 
 def test_register_adds_ui_and_unregister_removes_all(empty_scene: bpy.types.Scene) -> None:
     import space_time_sketch
-    from space_time_sketch.addon import overlay
+    from space_time_sketch.addon.sketch import overlay
 
     assert not _our_types() and not _our_handlers() and not _our_keymap_items()
     space_time_sketch.register()
@@ -55,10 +68,17 @@ def test_register_adds_ui_and_unregister_removes_all(empty_scene: bpy.types.Scen
         assert all(cls.is_registered for cls in _all_classes())
         assert hasattr(bpy.types.Scene, "stc")
         assert {h for h, _ in _our_handlers()} == {
-            "depsgraph_update_post", "load_post", "undo_post", "redo_post"}
+            "depsgraph_update_post",
+            "load_post",
+            "undo_post",
+            "redo_post",
+        }
         assert overlay.is_installed()
-        assert sorted(_our_keymap_items()) == ["stc.bake", "stc.use_last_stroke",
-                                               "stc.use_last_stroke"]
+        assert sorted(_our_keymap_items()) == [
+            "stc.bake",
+            "stc.use_last_stroke",
+            "stc.use_last_stroke",
+        ]
     finally:
         space_time_sketch.unregister()
     assert _our_types() == set()
@@ -81,8 +101,9 @@ def test_register_cycles_do_not_accumulate(empty_scene: bpy.types.Scene, cycles:
     assert not _our_types() and not _our_handlers() and not _our_keymap_items()
 
 
-def test_panels_draw_without_a_shot_and_with_one(empty_scene: bpy.types.Scene,
-                                                 registered: None) -> None:
+def test_panels_draw_without_a_shot_and_with_one(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     """The panel's poll hides the shot sub-panel when there is no shot."""
     from space_time_sketch.panels.main_panel import STC_PT_shot
 
@@ -122,22 +143,32 @@ class _FakeLayout:
         assert name in data.bl_rna.properties, f"{data!r} has no property {name!r}"
         self.used.append(name)
 
-    def prop_search(self, data: object, name: str, sdata: object, sname: str,
-                    **kwargs: object) -> None:
+    def prop_search(
+        self, data: object, name: str, sdata: object, sname: str, **kwargs: object
+    ) -> None:
         assert name in data.bl_rna.properties and sname in sdata.bl_rna.properties
 
     def operator(self, idname: str, **kwargs: object) -> _FakeOp:
         self.used.append(idname)
         return _FakeOp(idname)
 
-    def template_list(self, list_type: str, list_id: str, data: object, prop: str,
-                      active_data: object, active_prop: str, **kwargs: object) -> None:
+    def template_list(
+        self,
+        list_type: str,
+        list_id: str,
+        data: object,
+        prop: str,
+        active_data: object,
+        active_prop: str,
+        **kwargs: object,
+    ) -> None:
         assert hasattr(bpy.types, list_type), list_type
         assert prop in data.bl_rna.properties and active_prop in active_data.bl_rna.properties
 
 
-def test_panels_name_only_real_properties_and_operators(empty_scene: bpy.types.Scene,
-                                                        registered: None) -> None:
+def test_panels_name_only_real_properties_and_operators(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     """Draw both panels (with a shot, a stroke of each kind, a secondary line) into a checking
     layout: a typo in a property or operator name fails here, not in the user's face."""
     from space_time_sketch.panels.main_panel import STC_PT_main, STC_PT_shot
@@ -155,9 +186,20 @@ def test_panels_name_only_real_properties_and_operators(empty_scene: bpy.types.S
     for panel_cls in (STC_PT_main, STC_PT_shot):
         panel = type("P", (), {"layout": layout})()
         panel_cls.draw(panel, bpy.context)
-    assert {"stc.new_shot", "stc.use_last_stroke", "stc.bake", "stc.clear", "stc.add_binding",
-            "stc.add_secondary", "stc.draw", "mode", "stretch", "volume", "auto_mode",
-            "show_overlay"} <= set(layout.used)
+    assert {
+        "stc.new_shot",
+        "stc.use_last_stroke",
+        "stc.bake",
+        "stc.clear",
+        "stc.add_binding",
+        "stc.add_secondary",
+        "stc.draw",
+        "mode",
+        "stretch",
+        "volume",
+        "auto_mode",
+        "show_overlay",
+    } <= set(layout.used)
     # And the list rows: every role's editable fields exist.
     from space_time_sketch.panels.main_panel import STC_UL_strokes
 

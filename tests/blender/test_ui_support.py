@@ -11,8 +11,8 @@ import bpy
 import numpy as np
 from mathutils import Euler, Vector
 from rigs import straight_chain
-from space_time_sketch.addon import gpencil_io, view_io
-from space_time_sketch.addon.gpencil_io import layer_to_world
+from space_time_sketch.addon.bridge import gpencil_io, view_io
+from space_time_sketch.addon.bridge.gpencil_io import layer_to_world
 
 #: Draw-tool sampling: ~120 Hz mouse events.
 SAMPLE_DT = 1.0 / 120.0
@@ -124,7 +124,7 @@ def unseen_count(sketch: bpy.types.Object, layer: str = "STC") -> int:
 
 def pose_key_values(arm: bpy.types.Object) -> dict[str, np.ndarray]:
     """Every F-Curve of the armature's current action: data path[index] -> (N, 2) keys."""
-    from space_time_sketch.addon import compat
+    from space_time_sketch.addon.bridge import compat
 
     ad = arm.animation_data
     out: dict[str, np.ndarray] = {}
@@ -150,7 +150,7 @@ def ctx(scene: bpy.types.Scene, active: Any = None) -> Any:
 
 def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
     """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot)."""
-    from space_time_sketch.addon import sketch_session
+    from space_time_sketch.addon.sketch import session as sketch_session
 
     arm, cam = scene_with_rig(scene)
     st = scene.stc

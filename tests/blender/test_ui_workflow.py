@@ -9,7 +9,9 @@ import bpy
 import numpy as np
 import pytest
 from rigs import BoneSpec, build_rig, straight_chain
-from space_time_sketch.addon import compat, handlers, keys, sketch_session
+from space_time_sketch.addon.bridge import compat, keys
+from space_time_sketch.addon.sketch import handlers
+from space_time_sketch.addon.sketch import session as sketch_session
 from test_ui_support import (
     arc_stroke_2d,
     ctx,
@@ -49,13 +51,18 @@ def _rotations(arm: Any) -> np.ndarray:
 
 
 # -- picking the body line -----------------------------------------------------------
-@pytest.mark.parametrize(("selected", "expected"), [
-    ((2, 3, 4, 5), (2, 5)),
-    ((5, 1), (1, 5)),
-    ((3,), (3, 3)),
-])
+@pytest.mark.parametrize(
+    ("selected", "expected"),
+    [
+        ((2, 3, 4, 5), (2, 5)),
+        ((5, 1), (1, 5)),
+        ((3,), (3, 3)),
+    ],
+)
 def test_body_line_from_selected_pose_bones(
-    empty_scene: bpy.types.Scene, registered: None, selected: tuple[int, ...],
+    empty_scene: bpy.types.Scene,
+    registered: None,
+    selected: tuple[int, ...],
     expected: tuple[int, int],
 ) -> None:
     arm = straight_chain(empty_scene, n=8)
@@ -66,8 +73,9 @@ def test_body_line_from_selected_pose_bones(
     assert set(got) == {names[expected[0]], names[expected[1]]}
 
 
-def test_selection_off_one_chain_is_an_error(empty_scene: bpy.types.Scene,
-                                             registered: None) -> None:
+def test_selection_off_one_chain_is_an_error(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     from rigs import midroot_rig
 
     arm = midroot_rig(empty_scene)
@@ -78,8 +86,9 @@ def test_selection_off_one_chain_is_an_error(empty_scene: bpy.types.Scene,
 
 
 # -- making a shot -------------------------------------------------------------------
-def test_new_shot_plane_faces_view_through_root(empty_scene: bpy.types.Scene,
-                                                registered: None) -> None:
+def test_new_shot_plane_faces_view_through_root(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     arm, cam = scene_with_rig(empty_scene)
     shot = _shot_for(empty_scene, arm, view="PLANE")
     u, v = np.array(shot.plane_u), np.array(shot.plane_v)
@@ -96,13 +105,17 @@ def test_new_shot_plane_faces_view_through_root(empty_scene: bpy.types.Scene,
 
 
 @pytest.mark.parametrize("problem", ["no_armature", "no_camera", "broken_chain", "no_bones"])
-def test_new_shot_errors_change_nothing(empty_scene: bpy.types.Scene, registered: None,
-                                        problem: str) -> None:
+def test_new_shot_errors_change_nothing(
+    empty_scene: bpy.types.Scene, registered: None, problem: str
+) -> None:
     scene = empty_scene
     st = scene.stc
     if problem == "broken_chain":
-        arm = build_rig(scene, "TwoTrees", [
-            BoneSpec("a", (0, 0, 0), (0, 0, 1)), BoneSpec("b", (1, 0, 0), (1, 0, 1))])
+        arm = build_rig(
+            scene,
+            "TwoTrees",
+            [BoneSpec("a", (0, 0, 0), (0, 0, 1)), BoneSpec("b", (1, 0, 0), (1, 0, 1))],
+        )
         scene_with_rig(scene)
         st.armature, st.from_bone, st.to_bone = arm, "a", "b"
     elif problem == "no_camera":
@@ -120,8 +133,9 @@ def test_new_shot_errors_change_nothing(empty_scene: bpy.types.Scene, registered
 
 
 # -- strokes -> keys -----------------------------------------------------------------
-def test_use_last_stroke_solves_and_writes_keys(empty_scene: bpy.types.Scene,
-                                                registered: None) -> None:
+def test_use_last_stroke_solves_and_writes_keys(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     arm, shot = _stc_shot(empty_scene)
     assert [r.role for r in shot.strokes] == ["stc"]
     assert shot.kind in {"path", "bounce", "roll"}
@@ -139,8 +153,9 @@ def test_use_last_stroke_solves_and_writes_keys(empty_scene: bpy.types.Scene,
 
 
 @pytest.mark.parametrize("points", [1, 2])
-def test_stroke_too_short_is_refused(empty_scene: bpy.types.Scene, registered: None,
-                                     points: int) -> None:
+def test_stroke_too_short_is_refused(
+    empty_scene: bpy.types.Scene, registered: None, points: int
+) -> None:
     arm, _cam = scene_with_rig(empty_scene)
     shot = _shot_for(empty_scene, arm)
     pts = np.array([[0.5, 0.5], [0.52, 0.5]])[:points]
@@ -160,8 +175,7 @@ def test_no_new_stroke_is_refused(empty_scene: bpy.types.Scene, registered: None
     np.testing.assert_array_equal(_rotations(arm), before)
 
 
-def test_redraw_stc_replaces_curve_and_keys(empty_scene: bpy.types.Scene,
-                                            registered: None) -> None:
+def test_redraw_stc_replaces_curve_and_keys(empty_scene: bpy.types.Scene, registered: None) -> None:
     scene = empty_scene
     arm, shot = _stc_shot(scene)
     act = arm.animation_data.action
@@ -177,8 +191,9 @@ def test_redraw_stc_replaces_curve_and_keys(empty_scene: bpy.types.Scene,
     assert np.max(np.abs(_rotations(arm) - before)) > 1e-3
 
 
-def test_keyframed_shot_and_editable_key_timing(empty_scene: bpy.types.Scene,
-                                                registered: None) -> None:
+def test_keyframed_shot_and_editable_key_timing(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     """Without an STC, key lines at frames give a keyframed DLOA; editing a frame re-solves."""
     scene = empty_scene
     arm, _cam = scene_with_rig(scene)
@@ -213,17 +228,22 @@ def test_stretch_off_gives_unit_scales(empty_scene: bpy.types.Scene, registered:
     np.testing.assert_allclose(scales, 1.0, atol=TOL)
 
 
-@pytest.mark.parametrize(("stroke_file", "mode", "kind"), [
-    ("roll", "auto", "roll"),
-    ("roll", "path", "path"),
-    ("bounce", "auto", "bounce"),
-    ("bounce", "path", "path"),
-    ("path", "auto", "path"),
-])
-def test_mode_override(empty_scene: bpy.types.Scene, registered: None, stroke_file: str,
-                       mode: str, kind: str) -> None:
+@pytest.mark.parametrize(
+    ("stroke_file", "mode", "kind"),
+    [
+        ("roll", "auto", "roll"),
+        ("roll", "path", "path"),
+        ("bounce", "auto", "bounce"),
+        ("bounce", "path", "path"),
+        ("path", "auto", "path"),
+    ],
+)
+def test_mode_override(
+    empty_scene: bpy.types.Scene, registered: None, stroke_file: str, mode: str, kind: str
+) -> None:
     """The panel's mode wins over the classification; auto gives the classifier's kind."""
-    from space_time_sketch.stc_core.stroke_file import package_data_path, read_stroke_file
+    from space_time_sketch.stc_core.io._common import package_data_path
+    from space_time_sketch.stc_core.io.readers import read_stroke_file
 
     scene = empty_scene
     arm, _cam = scene_with_rig(scene)
@@ -237,8 +257,9 @@ def test_mode_override(empty_scene: bpy.types.Scene, registered: None, stroke_fi
     assert shot.kind == kind, shot.status
 
 
-def test_forcing_an_impossible_mode_keeps_keys(empty_scene: bpy.types.Scene,
-                                               registered: None) -> None:
+def test_forcing_an_impossible_mode_keeps_keys(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     """Rolling needs a loop: forcing it on a plain arc is refused; the keys stay as they were."""
     arm, shot = _stc_shot(empty_scene)
     before = _rotations(arm)
@@ -262,8 +283,9 @@ def _user_action(arm: Any) -> bpy.types.Action:
     return act
 
 
-def test_bake_keeps_user_action_and_clear_gives_it_back(empty_scene: bpy.types.Scene,
-                                                        registered: None) -> None:
+def test_bake_keeps_user_action_and_clear_gives_it_back(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     scene = empty_scene
     arm, _cam = scene_with_rig(scene)
     user = _user_action(arm)
@@ -281,8 +303,9 @@ def test_bake_keeps_user_action_and_clear_gives_it_back(empty_scene: bpy.types.S
         assert bpy.ops.stc.clear() == {"FINISHED"}
     assert arm.animation_data.action == user
     assert ours_name not in bpy.data.actions
-    assert not [tr for tr in arm.animation_data.nla_tracks
-                if tr.name.startswith(keys.PREVIOUS_TRACK_PREFIX)]
+    assert not [
+        tr for tr in arm.animation_data.nla_tracks if tr.name.startswith(keys.PREVIOUS_TRACK_PREFIX)
+    ]
     co = np.empty(4, np.float32)
     next(iter(compat.action_fcurves(user))).keyframe_points.foreach_get("co", co)
     np.testing.assert_allclose(co, [1.0, 0.0, 10.0, 2.5])
@@ -310,14 +333,21 @@ def test_same_shot_on_a_second_armature(empty_scene: bpy.types.Scene, registered
 
 def test_polls_grey_out_without_a_shot(empty_scene: bpy.types.Scene, registered: None) -> None:
     with ctx(empty_scene):
-        for op in (bpy.ops.stc.use_last_stroke, bpy.ops.stc.bake, bpy.ops.stc.clear,
-                   bpy.ops.stc.remove_stroke, bpy.ops.stc.add_binding, bpy.ops.stc.draw):
+        for op in (
+            bpy.ops.stc.use_last_stroke,
+            bpy.ops.stc.bake,
+            bpy.ops.stc.clear,
+            bpy.ops.stc.remove_stroke,
+            bpy.ops.stc.add_binding,
+            bpy.ops.stc.draw,
+        ):
             assert not op.poll()
 
 
 # -- auto mode -------------------------------------------------------------------------
-def test_auto_mode_picks_up_new_stroke_after_quiet_time(empty_scene: bpy.types.Scene,
-                                                        registered: None) -> None:
+def test_auto_mode_picks_up_new_stroke_after_quiet_time(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
     scene = empty_scene
     arm, _cam = scene_with_rig(scene)
     shot = _shot_for(scene, arm)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import bpy
 from rigs import make_rig
-from space_time_sketch.addon.convert import ConvertOptions, convert_file
+from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
 
 
 def _hostile_rig(tmp: Path) -> tuple[Path, Path, Path]:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from space_time_sketch.stc_core.body_line import body_line_path
 from space_time_sketch.stc_core.errors import MatchError
-from space_time_sketch.stc_core.rig import RestPose, rest_pose_from_bones
-from space_time_sketch.stc_core.view import PlaneView
+from space_time_sketch.stc_core.matching.body_line import body_line_path
+from space_time_sketch.stc_core.matching.rig import RestPose, rest_pose_from_bones
+from space_time_sketch.stc_core.matching.view import PlaneView
 
 FRONT = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])  # looks along +Y
 

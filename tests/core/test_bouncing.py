@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.bouncing import (
+from space_time_sketch.stc_core.dloa.bounce import (
     BouncingDloa,
     bouncing,
     off_ground_angle,
     tracked_point,
 )
+from space_time_sketch.stc_core.dloa.singular_points import detect_singular_points
 from space_time_sketch.stc_core.errors import DloaError
-from space_time_sketch.stc_core.singular_points import detect_singular_points
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import cycloid_bounce, make
 
 

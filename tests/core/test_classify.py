@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.bouncing import BouncingDloa
-from space_time_sketch.stc_core.classify import (
+from space_time_sketch.stc_core.dloa.bounce import BouncingDloa
+from space_time_sketch.stc_core.dloa.classify import (
     MODES,
     Classification,
     LoopParams,
@@ -17,12 +17,13 @@ from space_time_sketch.stc_core.classify import (
     roll_parameters,
     synthesise,
 )
+from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
+from space_time_sketch.stc_core.dloa.path import PathFollowingDloa
+from space_time_sketch.stc_core.dloa.roll import RollingDloa
 from space_time_sketch.stc_core.errors import DloaError
-from space_time_sketch.stc_core.keyframes import KeyframedDloa
-from space_time_sketch.stc_core.path_following import PathFollowingDloa
-from space_time_sketch.stc_core.rolling import RollingDloa
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import package_data_path, read_stroke_file
+from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import (
     VARIANTS,
     cycloid_bounce,

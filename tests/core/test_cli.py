@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from space_time_sketch.addon import cli
-from space_time_sketch.stc_core.stroke_file import package_data_path
+from space_time_sketch.addon.batch import cli
+from space_time_sketch.stc_core.io._common import package_data_path
 
 
 def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -61,9 +61,7 @@ def test_inspect_several_files_gives_a_list(capsys: pytest.CaptureFixture[str]) 
     assert all(s["classification"] is None for r in reports for s in r["strokes"])
 
 
-def test_bad_file_exits_2_with_one_line(
-    capsys: pytest.CaptureFixture[str], tmp_path: Path
-) -> None:
+def test_bad_file_exits_2_with_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "stc-stroke", "version": 1, "plane": 3, "strokes": []}')
     rc, out, err = run(capsys, "inspect", str(bad))

@@ -22,9 +22,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from space_time_sketch.addon import cli
-from space_time_sketch.stc_core import stroke_file
-from space_time_sketch.stc_core.classify import synthesise
+from space_time_sketch.addon.batch import cli
+from space_time_sketch.stc_core.dloa.classify import synthesise
 from space_time_sketch.stc_core.errors import (
     DloaError,
     MatchError,
@@ -32,10 +31,15 @@ from space_time_sketch.stc_core.errors import (
     StrokeError,
     StrokeFileError,
 )
-from space_time_sketch.stc_core.pipeline import BakeSettings, load_shot, solve_shot
-from space_time_sketch.stc_core.rig import RestPose, make_chain_rest_pose, rest_pose_from_bones
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.view import PlaneView
+from space_time_sketch.stc_core.io import stroke_json as stroke_file
+from space_time_sketch.stc_core.matching.rig import (
+    RestPose,
+    make_chain_rest_pose,
+    rest_pose_from_bones,
+)
+from space_time_sketch.stc_core.matching.view import PlaneView
+from space_time_sketch.stc_core.solve import BakeSettings, load_shot, solve_shot
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 FRONT = PlaneView(origin=[0, 0, 0], u=[1, 0, 0], v=[0, 0, 1])
 GOOD = [[0.0, 0.0], [0.5, 0.3], [1.0, 0.0], [1.5, 0.3], [2.0, 0.0]]
@@ -44,11 +48,14 @@ HANG_GUARD_S = 120
 
 
 def _doc(stroke: dict[str, Any]) -> str:
-    return json.dumps({
-        "format": "stc-stroke", "version": 1,
-        "plane": {"origin": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1]},
-        "strokes": [stroke],
-    })
+    return json.dumps(
+        {
+            "format": "stc-stroke",
+            "version": 1,
+            "plane": {"origin": [0, 0, 0], "u": [1, 0, 0], "v": [0, 0, 1]},
+            "strokes": [stroke],
+        }
+    )
 
 
 def _inkml(trace: str) -> str:
@@ -69,8 +76,9 @@ def hang_guard(seconds: int) -> Iterator[None]:
         signal.signal(signal.SIGALRM, old)
 
 
-def _chain_solve(path: Path, rest: RestPose | None = None,
-                 line: tuple[str, str] = ("bone.000", "bone.002")) -> None:
+def _chain_solve(
+    path: Path, rest: RestPose | None = None, line: tuple[str, str] = ("bone.000", "bone.002")
+) -> None:
     rp = rest or make_chain_rest_pose([[0, 0, 0], [0, 0, 0.4], [0, 0, 0.8], [0, 0, 1.2]])
     solve_shot(load_shot(path), rp, line, FRONT, BakeSettings(frames=(1, 24)))
 
@@ -78,37 +86,101 @@ def _chain_solve(path: Path, rest: RestPose | None = None,
 # (name, file name, content, error type, substrings the message must hold, stage)
 # stage "read": refused by the reader; "solve": the file reads, the solve refuses it.
 FILE_CASES: list[tuple[str, str, str, type[StcError], tuple[str, ...], str]] = [
-    ("one point", "one.json", _doc({"points": [[1, 2]]}), StrokeFileError,
-     ("one.json", "strokes[0]", "2 distinct points"), "read"),
-    ("two identical points", "two.json", _doc({"points": [[1, 2], [1, 2]]}), StrokeFileError,
-     ("two.json", "strokes[0]", "2 distinct points"), "read"),
-    ("only duplicates (zero length)", "dups.json", _doc({"points": [[3, 4]] * 500}),
-     StrokeFileError, ("dups.json", "strokes[0]", "500 sample(s) at one position"), "read"),
-    ("NaN (JSON has none)", "nan.json", _doc({"points": GOOD}).replace("0.3", "NaN", 1),
-     StrokeFileError, ("nan.json", "NaN"), "read"),
-    ("inf by overflow", "inf.json", _doc({"points": GOOD}).replace("0.3", "1e999", 1),
-     StrokeFileError, ("inf.json", "strokes[0].points[1][1]", "finite"), "read"),
-    ("NaN in InkML", "nan.inkml", _inkml("0 0, nan 1, 2 2"), StrokeFileError,
-     ("nan.inkml", "trace[0].point[1]", "not a number"), "read"),
-    ("non-monotonic times", "back.json",
-     _doc({"points": GOOD, "t": [0.0, 0.1, 0.05, 0.2, 0.3]}), StrokeFileError,
-     ("back.json", "strokes[0].t[2]", "decrease"), "read"),
-    ("times not one per point", "short.json", _doc({"points": GOOD, "t": [0.0, 0.1]}),
-     StrokeFileError, ("short.json", "strokes[0].t", "5 points"), "read"),
-    ("enormous coordinates", "huge.json",
-     _doc({"points": [[0, 0], [1e300, 0.5], [2, 0]]}), DloaError,
-     ("huge.json", "strokes[0]", "point 1", "beyond"), "solve"),
-    ("enormous coordinates, all of them", "allhuge.json",
-     _doc({"points": (np.array(GOOD) * 1e300).tolist()}), DloaError,
-     ("allhuge.json", "strokes[0]", "point 1", "beyond"), "solve"),
+    (
+        "one point",
+        "one.json",
+        _doc({"points": [[1, 2]]}),
+        StrokeFileError,
+        ("one.json", "strokes[0]", "2 distinct points"),
+        "read",
+    ),
+    (
+        "two identical points",
+        "two.json",
+        _doc({"points": [[1, 2], [1, 2]]}),
+        StrokeFileError,
+        ("two.json", "strokes[0]", "2 distinct points"),
+        "read",
+    ),
+    (
+        "only duplicates (zero length)",
+        "dups.json",
+        _doc({"points": [[3, 4]] * 500}),
+        StrokeFileError,
+        ("dups.json", "strokes[0]", "500 sample(s) at one position"),
+        "read",
+    ),
+    (
+        "NaN (JSON has none)",
+        "nan.json",
+        _doc({"points": GOOD}).replace("0.3", "NaN", 1),
+        StrokeFileError,
+        ("nan.json", "NaN"),
+        "read",
+    ),
+    (
+        "inf by overflow",
+        "inf.json",
+        _doc({"points": GOOD}).replace("0.3", "1e999", 1),
+        StrokeFileError,
+        ("inf.json", "strokes[0].points[1][1]", "finite"),
+        "read",
+    ),
+    (
+        "NaN in InkML",
+        "nan.inkml",
+        _inkml("0 0, nan 1, 2 2"),
+        StrokeFileError,
+        ("nan.inkml", "trace[0].point[1]", "not a number"),
+        "read",
+    ),
+    (
+        "non-monotonic times",
+        "back.json",
+        _doc({"points": GOOD, "t": [0.0, 0.1, 0.05, 0.2, 0.3]}),
+        StrokeFileError,
+        ("back.json", "strokes[0].t[2]", "decrease"),
+        "read",
+    ),
+    (
+        "times not one per point",
+        "short.json",
+        _doc({"points": GOOD, "t": [0.0, 0.1]}),
+        StrokeFileError,
+        ("short.json", "strokes[0].t", "5 points"),
+        "read",
+    ),
+    (
+        "enormous coordinates",
+        "huge.json",
+        _doc({"points": [[0, 0], [1e300, 0.5], [2, 0]]}),
+        DloaError,
+        ("huge.json", "strokes[0]", "point 1", "beyond"),
+        "solve",
+    ),
+    (
+        "enormous coordinates, all of them",
+        "allhuge.json",
+        _doc({"points": (np.array(GOOD) * 1e300).tolist()}),
+        DloaError,
+        ("allhuge.json", "strokes[0]", "point 1", "beyond"),
+        "solve",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("name", "fname", "text", "err", "parts", "stage"), FILE_CASES,
-                         ids=[c[0] for c in FILE_CASES])
+@pytest.mark.parametrize(
+    ("name", "fname", "text", "err", "parts", "stage"), FILE_CASES, ids=[c[0] for c in FILE_CASES]
+)
 def test_degenerate_file_is_refused_clearly(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, fname: str, text: str,
-    err: type[StcError], parts: tuple[str, ...], stage: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    name: str,
+    fname: str,
+    text: str,
+    err: type[StcError],
+    parts: tuple[str, ...],
+    stage: str,
 ) -> None:
     path = tmp_path / fname
     path.write_text(text)
@@ -130,24 +202,48 @@ def test_degenerate_file_is_refused_clearly(
 API_CASES: list[tuple[str, Callable[[], object], type[StcError], tuple[str, ...]]] = [
     ("one point", lambda: Stroke([[0, 0]], label="s"), StrokeError, ("s:", "2 distinct")),
     ("no points", lambda: Stroke(np.zeros((0, 2)), label="s"), StrokeError, ("no points",)),
-    ("NaN point", lambda: Stroke([[0, 0], [np.nan, 1]], label="s"), StrokeError,
-     ("point 1", "non-finite")),
-    ("inf time", lambda: Stroke(GOOD, times=[0, 1, np.inf, 2, 3], label="s"), StrokeError,
-     ("time 2", "non-finite")),
-    ("times go back", lambda: Stroke(GOOD, times=[0, 1, 0.5, 2, 3], label="s"), StrokeError,
-     ("time 2", "decrease")),
-    ("zero duration, by time", lambda: Stroke(GOOD, times=[1.0] * 5, label="s").curve("time"),
-     StrokeError, ("s:", "zero duration")),
-    ("enormous coordinates", lambda: synthesise(Stroke([[0, 0], [1, 1], [1e300, 0]],
-                                                       label="s"), b=0.3),
-     DloaError, ("s:", "point 2", "beyond")),
-    ("a huge stroke coordinate 1e13", lambda: synthesise(
-        Stroke(np.array(GOOD) * 1e13, label="s"), b=0.3), DloaError, ("point 1", "beyond")),
+    (
+        "NaN point",
+        lambda: Stroke([[0, 0], [np.nan, 1]], label="s"),
+        StrokeError,
+        ("point 1", "non-finite"),
+    ),
+    (
+        "inf time",
+        lambda: Stroke(GOOD, times=[0, 1, np.inf, 2, 3], label="s"),
+        StrokeError,
+        ("time 2", "non-finite"),
+    ),
+    (
+        "times go back",
+        lambda: Stroke(GOOD, times=[0, 1, 0.5, 2, 3], label="s"),
+        StrokeError,
+        ("time 2", "decrease"),
+    ),
+    (
+        "zero duration, by time",
+        lambda: Stroke(GOOD, times=[1.0] * 5, label="s").curve("time"),
+        StrokeError,
+        ("s:", "zero duration"),
+    ),
+    (
+        "enormous coordinates",
+        lambda: synthesise(Stroke([[0, 0], [1, 1], [1e300, 0]], label="s"), b=0.3),
+        DloaError,
+        ("s:", "point 2", "beyond"),
+    ),
+    (
+        "a huge stroke coordinate 1e13",
+        lambda: synthesise(Stroke(np.array(GOOD) * 1e13, label="s"), b=0.3),
+        DloaError,
+        ("point 1", "beyond"),
+    ),
 ]
 
 
-@pytest.mark.parametrize(("name", "build", "err", "parts"), API_CASES,
-                         ids=[c[0] for c in API_CASES])
+@pytest.mark.parametrize(
+    ("name", "build", "err", "parts"), API_CASES, ids=[c[0] for c in API_CASES]
+)
 def test_degenerate_stroke_is_refused_clearly(
     name: str, build: Callable[[], object], err: type[StcError], parts: tuple[str, ...]
 ) -> None:
@@ -186,8 +282,7 @@ def test_a_million_points_are_handled(tmp_path: Path) -> None:
     with hang_guard(HANG_GUARD_S):
         shot = load_shot(path)
         rp = make_chain_rest_pose([[0, 0, 0], [0, 0, 0.4], [0, 0, 0.8], [0, 0, 1.2]])
-        (sol,) = solve_shot(shot, rp, ("bone.000", "bone.002"), FRONT,
-                            BakeSettings(frames=(1, 24)))
+        (sol,) = solve_shot(shot, rp, ("bone.000", "bone.002"), FRONT, BakeSettings(frames=(1, 24)))
     assert shot.base.stroke.n_points == n  # type: ignore[union-attr]
     assert sol.kind == "path"
     assert np.all(np.isfinite(sol.rotations)) and np.all(np.isfinite(sol.scales))
@@ -201,34 +296,62 @@ def _solve(path: Path, rest: RestPose, line: tuple[str, str]) -> object:
 CHAIN = make_chain_rest_pose([[0, 0, 0], [0, 0, 1], [0, 0, 2]])
 ALONG_VIEW = make_chain_rest_pose([[0, 0, 0], [0, 1, 0], [0, 2, 0]])
 ZERO = make_chain_rest_pose([[0, 0, 0], [0, 0, 0]])
-TWO_TREES = rest_pose_from_bones(["a", "b"], [-1, -1], [[0, 0, 0], [1, 0, 0]],
-                                 [[0, 0, 1], [1, 0, 1]])
+TWO_TREES = rest_pose_from_bones(
+    ["a", "b"], [-1, -1], [[0, 0, 0], [1, 0, 0]], [[0, 0, 1], [1, 0, 1]]
+)
 
 # (name, build from a valid stroke file, error type, substrings)
 RIG_CASES: list[tuple[str, Callable[[Path], object], type[StcError], tuple[str, ...]]] = [
-    ("unknown from bone", lambda p: _solve(p, CHAIN, ("nope", "bone.001")), MatchError,
-     ("'nope'",)),
-    ("unknown to bone", lambda p: _solve(p, CHAIN, ("bone.000", "tail.9")), MatchError,
-     ("'tail.9'",)),
-    ("body line not a path", lambda p: _solve(p, TWO_TREES, ("a", "b")), MatchError,
-     ("'a'", "'b'", "not connected")),
-    ("line along the view axis", lambda p: _solve(p, ALONG_VIEW, ("bone.000", "bone.001")),
-     MatchError, ("bone.000:bone.001", "view direction")),
-    ("zero-length line", lambda p: _solve(p, ZERO, ("bone.000", "bone.000")), MatchError,
-     ("bone.000:bone.000", "zero length")),
-    ("armature with no bones", lambda p: rest_pose_from_bones(
-        [], [], np.zeros((0, 3)), np.zeros((0, 3))), MatchError, ("no bones",)),
+    (
+        "unknown from bone",
+        lambda p: _solve(p, CHAIN, ("nope", "bone.001")),
+        MatchError,
+        ("'nope'",),
+    ),
+    (
+        "unknown to bone",
+        lambda p: _solve(p, CHAIN, ("bone.000", "tail.9")),
+        MatchError,
+        ("'tail.9'",),
+    ),
+    (
+        "body line not a path",
+        lambda p: _solve(p, TWO_TREES, ("a", "b")),
+        MatchError,
+        ("'a'", "'b'", "not connected"),
+    ),
+    (
+        "line along the view axis",
+        lambda p: _solve(p, ALONG_VIEW, ("bone.000", "bone.001")),
+        MatchError,
+        ("bone.000:bone.001", "view direction"),
+    ),
+    (
+        "zero-length line",
+        lambda p: _solve(p, ZERO, ("bone.000", "bone.000")),
+        MatchError,
+        ("bone.000:bone.000", "zero length"),
+    ),
+    (
+        "armature with no bones",
+        lambda p: rest_pose_from_bones([], [], np.zeros((0, 3)), np.zeros((0, 3))),
+        MatchError,
+        ("no bones",),
+    ),
     ("frames backwards", lambda p: BakeSettings(frames=(10, 3)), DloaError, ("frames",)),
     ("frames not whole", lambda p: BakeSettings(frames=(1.5, 3)), DloaError, ("frames",)),
-    ("unknown mode", lambda p: BakeSettings(frames=(1, 3), mode="hop"), DloaError,
-     ("'hop'",)),
+    ("unknown mode", lambda p: BakeSettings(frames=(1, 3), mode="hop"), DloaError, ("'hop'",)),
 ]
 
 
-@pytest.mark.parametrize(("name", "build", "err", "parts"), RIG_CASES,
-                         ids=[c[0] for c in RIG_CASES])
+@pytest.mark.parametrize(
+    ("name", "build", "err", "parts"), RIG_CASES, ids=[c[0] for c in RIG_CASES]
+)
 def test_degenerate_rig_is_refused_clearly(
-    tmp_path: Path, name: str, build: Callable[[Path], object], err: type[StcError],
+    tmp_path: Path,
+    name: str,
+    build: Callable[[Path], object],
+    err: type[StcError],
     parts: tuple[str, ...],
 ) -> None:
     p = tmp_path / "s.json"
@@ -239,17 +362,22 @@ def test_degenerate_rig_is_refused_clearly(
         assert part in str(info.value), f"{name}: {part!r} not in {info.value}"
 
 
-@pytest.mark.parametrize(("name", "joints", "odd"), [
-    ("one bone along the view axis", [[0, 0, 0], [0, 0, 1], [0, 1, 1], [0, 1, 2]], 1),
-    ("one zero-length bone", [[0, 0, 0], [0, 0, 1], [0, 0, 1], [0, 0, 2]], 1),
-])
-def test_one_degenerate_bone_keeps_its_rest_pose(tmp_path: Path, name: str,
-                                                 joints: list[list[float]], odd: int) -> None:
+@pytest.mark.parametrize(
+    ("name", "joints", "odd"),
+    [
+        ("one bone along the view axis", [[0, 0, 0], [0, 0, 1], [0, 1, 1], [0, 1, 2]], 1),
+        ("one zero-length bone", [[0, 0, 0], [0, 0, 1], [0, 0, 1], [0, 0, 2]], 1),
+    ],
+)
+def test_one_degenerate_bone_keeps_its_rest_pose(
+    tmp_path: Path, name: str, joints: list[list[float]], odd: int
+) -> None:
     p = tmp_path / "s.json"
     p.write_text(_doc({"points": GOOD}))
     rest = make_chain_rest_pose(joints)
-    (sol,) = solve_shot(load_shot(p), rest, ("bone.000", "bone.002"), FRONT,
-                        BakeSettings(frames=(1, 12)))
+    (sol,) = solve_shot(
+        load_shot(p), rest, ("bone.000", "bone.002"), FRONT, BakeSettings(frames=(1, 12))
+    )
     res = sol.match
     assert np.all(np.isfinite(res.rotations)) and np.all(np.isfinite(res.scales))
     k = list(sol.body_line.bones).index(odd)

@@ -5,12 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.dloa import (
-    Dloa,
-    SampledDloa,
-    frames_to_t,
-    t_to_frames,
-)
+from space_time_sketch.stc_core.dloa.surface import Dloa, SampledDloa, frames_to_t, t_to_frames
 from space_time_sketch.stc_core.errors import DloaError
 
 RNG = np.random.default_rng(7)

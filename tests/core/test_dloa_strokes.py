@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from space_time_sketch.stc_core.errors import StrokeError
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 Raw = tuple[np.ndarray, np.ndarray]
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from space_time_sketch.stc_core import quaternion as quat
 from space_time_sketch.stc_core.errors import MatchError
-from space_time_sketch.stc_core.fk import pose_heads_tails, pose_matrices, to_world
-from space_time_sketch.stc_core.rig import make_chain_rest_pose, rest_pose_from_bones
+from space_time_sketch.stc_core.matching import quaternion as quat
+from space_time_sketch.stc_core.matching.fk import pose_heads_tails, pose_matrices, to_world
+from space_time_sketch.stc_core.matching.rig import make_chain_rest_pose, rest_pose_from_bones
 
 RNG = np.random.default_rng(11)
 

@@ -6,7 +6,7 @@ may only raise the project's own errors (``StcError``). Cases are real files mut
 documents; each runs under a per-case wall-clock budget (a hang guard, not a speed
 test: 5 s, about 6 times the slowest of 13 000 cases in the bench, 0.8 s).
 
-Files over :data:`~space_time_sketch.stc_core.stroke_file.MAX_FILE_BYTES` are refused
+Files over :data:`~space_time_sketch.stc_core.io._common.MAX_FILE_BYTES` are refused
 by every reader: through a sparse file one byte over the real limit, and through a
 patched small limit for bytes given directly.
 """
@@ -21,14 +21,17 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
-from space_time_sketch.stc_core import inkml, shot_file, stroke_file, svg
 from space_time_sketch.stc_core.errors import StcError, StrokeFileError
-from space_time_sketch.stc_core.pipeline import load_shot
-from space_time_sketch.stc_core.stroke_file import (
-    MAX_FILE_BYTES,
-    package_data_path,
-    read_stroke_file,
+from space_time_sketch.stc_core.io import _common as io_common
+from space_time_sketch.stc_core.io import (
+    inkml,
+    svg,
 )
+from space_time_sketch.stc_core.io import shot_json as shot_file
+from space_time_sketch.stc_core.io import stroke_json as stroke_file
+from space_time_sketch.stc_core.io._common import MAX_FILE_BYTES, package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.solve import load_shot
 
 BUDGET_S = 5.0
 N_MUTATED = 360
@@ -59,8 +62,11 @@ def test_seed_files_are_valid_and_cover_every_reader() -> None:
     assert {suffix for _, suffix, _ in seeds} == {".json", ".inkml", ".svg"}
     if fuzz.omniglot_dir().is_dir():
         assert any(name.startswith("omniglot/") for name, _, _ in seeds)
-    readers = {".json": shot_file.loads_shot_json, ".inkml": inkml.loads_inkml,
-               ".svg": svg.loads_svg}
+    readers = {
+        ".json": shot_file.loads_shot_json,
+        ".inkml": inkml.loads_inkml,
+        ".svg": svg.loads_svg,
+    }
     outcomes = {}
     for name, suffix, data in seeds:
         if name != "wave.json":  # a lone wave stroke is a layer, not a shot
@@ -85,15 +91,30 @@ def test_generated_documents_only_raise_stc_errors() -> None:
     assert tally.total == 3 * N_GENERATED
 
 
-@pytest.mark.parametrize(("name", "suffix", "data", "where"), [
-    ("unknown XML encoding", ".inkml",
-     b'<?xml version="1.0" encoding="UTF-1"?><ink><trace>0 0, 1 1</trace></ink>', ""),
-    ("unknown XML encoding (SVG)", ".svg",
-     b'<?xml version="1.0" encoding="pTF-8"?><svg><path d="M0 0 L1 1"/></svg>', ""),
-    ("SVG coordinate at the float limit", ".svg",
-     b'<svg xmlns="http://www.w3.org/2000/svg"><path d="M 10 1.7976931348623157e308 '
-     b'C 40 10, 160 10, 190 .5"/></svg>', "path[0]"),
-])
+@pytest.mark.parametrize(
+    ("name", "suffix", "data", "where"),
+    [
+        (
+            "unknown XML encoding",
+            ".inkml",
+            b'<?xml version="1.0" encoding="UTF-1"?><ink><trace>0 0, 1 1</trace></ink>',
+            "",
+        ),
+        (
+            "unknown XML encoding (SVG)",
+            ".svg",
+            b'<?xml version="1.0" encoding="pTF-8"?><svg><path d="M0 0 L1 1"/></svg>',
+            "",
+        ),
+        (
+            "SVG coordinate at the float limit",
+            ".svg",
+            b'<svg xmlns="http://www.w3.org/2000/svg"><path d="M 10 1.7976931348623157e308 '
+            b'C 40 10, 160 10, 190 .5"/></svg>',
+            "path[0]",
+        ),
+    ],
+)
 def test_regressions_found_by_fuzzing(name: str, suffix: str, data: bytes, where: str) -> None:
     reader = {".inkml": inkml.loads_inkml, ".svg": svg.loads_svg}[suffix]
     with pytest.raises(StrokeFileError) as info:
@@ -132,11 +153,12 @@ def test_file_at_the_limit_is_read_not_refused_for_size(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("reader", ["stroke", "shot", "inkml", "svg"])
-def test_bytes_over_a_patched_limit_are_refused(monkeypatch: pytest.MonkeyPatch,
-                                                reader: str) -> None:
+def test_bytes_over_a_patched_limit_are_refused(
+    monkeypatch: pytest.MonkeyPatch, reader: str
+) -> None:
     limit = 100
-    for mod in (stroke_file, inkml):  # the shot reader uses stroke_file.parse_json_tree
-        monkeypatch.setattr(mod, "MAX_FILE_BYTES", limit)
+    # Every reader reads through io._common, which holds the one limit.
+    monkeypatch.setattr(io_common, "MAX_FILE_BYTES", limit)
     fn, name = {
         "stroke": (stroke_file.loads_stroke_json, "line.inkml"),
         "shot": (shot_file.loads_shot_json, "path.json"),
@@ -151,10 +173,13 @@ def test_bytes_over_a_patched_limit_are_refused(monkeypatch: pytest.MonkeyPatch,
 
 def test_segments_too_short_to_square_give_finite_intersections() -> None:
     """Segments ~1e-191 long have squared lengths of 0: their overlap was located as NaN."""
-    from space_time_sketch.stc_core.classify import classify
+    from space_time_sketch.stc_core.dloa.classify import classify
 
-    sf = svg.loads_svg(b'<svg xmlns="http://www.w3.org/2000/svg"><path d="M -605.8 -4e-298 '
-                       b'Q 0 0 0 0 H -9.5e-191 0 Q 0 0 0 0"/></svg>', "tiny.svg")
+    sf = svg.loads_svg(
+        b'<svg xmlns="http://www.w3.org/2000/svg"><path d="M -605.8 -4e-298 '
+        b'Q 0 0 0 0 H -9.5e-191 0 Q 0 0 0 0"/></svg>',
+        "tiny.svg",
+    )
     c = classify(sf.strokes[0].stroke)
     assert c.intersections, "the case must exercise a collinear overlap"
     for x in c.intersections:

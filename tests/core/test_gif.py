@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.typing import NDArray
-from space_time_sketch.stc_core.gif import (
+from space_time_sketch.addon.preview.gif import (
     EXTRA_GREYS,
     LEVELS,
     GifError,

@@ -9,27 +9,22 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from space_time_sketch.stc_core import stroke_file as sfm
 from space_time_sketch.stc_core.errors import StrokeFileError
-from space_time_sketch.stc_core.inkml import (
+from space_time_sketch.stc_core.io import _common as io_common
+from space_time_sketch.stc_core.io._common import ERR_DTD, ERR_XML, package_data_path
+from space_time_sketch.stc_core.io.inkml import (
     ERR_BAD_VALUE,
-    ERR_DTD,
     ERR_FIRST_DIFF,
     ERR_NO_TRACES,
     ERR_NO_XY,
     ERR_NOT_INKML,
     ERR_T_UNITS,
     ERR_VALUE_COUNT,
-    ERR_XML,
     loads_inkml,
     read_inkml,
 )
-from space_time_sketch.stc_core.stroke_file import (
-    DEFAULT_PLANE,
-    Plane,
-    package_data_path,
-    read_stroke_file,
-)
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE, Plane
 
 NS = 'xmlns="http://www.w3.org/2003/InkML"'
 
@@ -240,7 +235,7 @@ def test_size_limit(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     doc = ink("<trace>0 0, 1 1</trace>")
     path = tmp_path / "a.inkml"
     path.write_text(doc)
-    monkeypatch.setattr(sfm, "MAX_FILE_BYTES", len(doc) - 1)
+    monkeypatch.setattr(io_common, "MAX_FILE_BYTES", len(doc) - 1)
     with pytest.raises(StrokeFileError, match="larger than the limit"):
         read_inkml(path)
 

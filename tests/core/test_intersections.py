@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.errors import StcError
-from space_time_sketch.stc_core.intersections import (
+from space_time_sketch.stc_core.dloa.intersections import (
     candidate_pairs,
     intersection_pairs,
     self_intersections,
     stroke_self_intersections,
 )
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.errors import StcError
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import omniglot_strokes, trochoid_loop
 
 RNG = np.random.default_rng(11)

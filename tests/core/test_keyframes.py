@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.dloa import PolarLines
-from space_time_sketch.stc_core.errors import DloaError
-from space_time_sketch.stc_core.keyframes import (
-    KeyframedDloa,
+from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
+from space_time_sketch.stc_core.dloa.polar import (
+    PolarLines,
     align_turns,
     blend_polar,
     hermite_catmull_rom,
@@ -18,6 +17,7 @@ from space_time_sketch.stc_core.keyframes import (
     smoothstep,
     unwrap,
 )
+from space_time_sketch.stc_core.errors import DloaError
 
 RNG = np.random.default_rng(2015)
 

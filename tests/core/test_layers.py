@@ -5,22 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.dloa import PolarLines
-from space_time_sketch.stc_core.keyframes import KeyframedDloa, polar_integrate, resample_line
-from space_time_sketch.stc_core.layers import (
-    Keyframe,
-    KeyLayer,
-    LoopedDloa,
-    SecondaryLine,
-    ShotError,
-    SketchedKey,
-    TwistCan,
-    TwistLayer,
-    WaveLayer,
-)
-from space_time_sketch.stc_core.shot import LayeredDloa
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import Plane
+from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
+from space_time_sketch.stc_core.dloa.polar import PolarLines, polar_integrate, resample_line
+from space_time_sketch.stc_core.shot.common import ShotError
+from space_time_sketch.stc_core.shot.keys import Keyframe, KeyLayer, SketchedKey
+from space_time_sketch.stc_core.shot.model import LayeredDloa
+from space_time_sketch.stc_core.shot.secondary import LoopedDloa, SecondaryLine
+from space_time_sketch.stc_core.shot.twist import TwistCan, TwistLayer
+from space_time_sketch.stc_core.shot.wave import WaveLayer
+from space_time_sketch.stc_core.strokes.record import Plane
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 N = 48  # segments of the layered lines
 H = 1e-7  # central-difference step in t

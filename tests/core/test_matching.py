@@ -13,17 +13,17 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from space_time_sketch.stc_core.body_line import BodyLine, body_line_path
 from space_time_sketch.stc_core.errors import MatchError
-from space_time_sketch.stc_core.fk import pose_heads_tails, pose_matrices, to_world
-from space_time_sketch.stc_core.matching import MatchOptions, MatchResult, match_body_line
-from space_time_sketch.stc_core.rig import (
+from space_time_sketch.stc_core.matching.body_line import BodyLine, body_line_path
+from space_time_sketch.stc_core.matching.fk import pose_heads_tails, pose_matrices, to_world
+from space_time_sketch.stc_core.matching.matcher import MatchOptions, MatchResult, match_body_line
+from space_time_sketch.stc_core.matching.rig import (
     INHERIT_SCALE_MODES,
     RestPose,
     make_chain_rest_pose,
     rest_pose_from_bones,
 )
-from space_time_sketch.stc_core.view import CameraView, PlaneView
+from space_time_sketch.stc_core.matching.view import CameraView, PlaneView
 
 FRONT = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])  # looks along +Y
 ANGLE_TOL_DEG = 0.5

@@ -16,13 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from numpy.typing import NDArray
 from omniglot import drawing_files, omniglot_dir, read_drawing
+from space_time_sketch.stc_core._typing import FloatArray
 from space_time_sketch.stc_core.errors import StrokeError
-from space_time_sketch.stc_core.inkml import loads_inkml
-from space_time_sketch.stc_core.stroke import ERR_TIMES_DECREASE, ERR_TOO_FEW, Stroke
+from space_time_sketch.stc_core.io.inkml import loads_inkml
+from space_time_sketch.stc_core.strokes.stroke import ERR_TIMES_DECREASE, ERR_TOO_FEW, Stroke
 
-FloatArray = NDArray[np.float64]
 ROOT = omniglot_dir()
 pytestmark = pytest.mark.skipif(
     not ROOT.is_dir(), reason=f"Omniglot data not found at {ROOT} (set STC_SHARED_DIR)"

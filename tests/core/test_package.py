@@ -87,7 +87,7 @@ def test_one_top_level_package() -> None:
     py = tomllib.loads((ROOT / "pyproject.toml").read_text())
     pkgs = py["tool"]["setuptools"]["packages"]
     assert {p.split(".")[0] for p in pkgs} == {"space_time_sketch"}
-    assert py["project"]["scripts"]["stc"] == "space_time_sketch.addon.cli:main"
+    assert py["project"]["scripts"]["stc"] == "space_time_sketch.addon.batch.cli:main"
 
 
 def test_wheel_has_one_top_level_package(tmp_path: Path) -> None:
@@ -106,6 +106,11 @@ def test_wheel_has_one_top_level_package(tmp_path: Path) -> None:
         names = zf.namelist()
     tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
     assert tops == {"space_time_sketch"}, tops
-    assert "space_time_sketch/stc_core/stroke.py" in names
+    assert "space_time_sketch/stc_core/strokes/stroke.py" in names
+    # Every sub-package of the source tree is in the wheel (the list in pyproject is explicit).
+    for init in ROOT.glob("*/**/__init__.py"):
+        rel = init.relative_to(ROOT).as_posix()
+        if rel.split("/")[0] not in {"tests", "bench", "tools", "build", "wheels"} and not rel.startswith("."):
+            assert f"space_time_sketch/{rel}" in names, rel
     assert not any("/tests/" in n or n.startswith("space_time_sketch/tests") for n in names)
     assert any(n.endswith("entry_points.txt") for n in names)

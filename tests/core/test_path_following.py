@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.errors import DloaError
-from space_time_sketch.stc_core.path_following import (
+from space_time_sketch.stc_core.dloa.path import (
     DEFAULT_B,
     PathFollowingDloa,
     body_fraction,
     path_following,
     window,
 )
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.errors import DloaError
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 RNG = np.random.default_rng(4)
 

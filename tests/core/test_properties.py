@@ -27,17 +27,21 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from space_time_sketch.stc_core.body_line import body_line_path
-from space_time_sketch.stc_core.classify import Classification, classify, synthesise
+from space_time_sketch.stc_core.dloa.classify import Classification, classify, synthesise
 from space_time_sketch.stc_core.errors import StcError
-from space_time_sketch.stc_core.matching import match_body_line
-from space_time_sketch.stc_core.rig import make_chain_rest_pose
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.view import PlaneView
+from space_time_sketch.stc_core.matching.body_line import body_line_path
+from space_time_sketch.stc_core.matching.matcher import match_body_line
+from space_time_sketch.stc_core.matching.rig import make_chain_rest_pose
+from space_time_sketch.stc_core.matching.view import PlaneView
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
-SETTINGS = settings(max_examples=int(os.environ.get("STC_PROPERTY_EXAMPLES", "40")),
-                    derandomize=True, deadline=None, database=None,
-                    suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=int(os.environ.get("STC_PROPERTY_EXAMPLES", "40")),
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 S_GRID = np.linspace(0.0, 1.0, 33)
 T_GRID = np.linspace(0.0, 1.0, 13)
 #: Relative tolerance of DLOA comparisons: only rounding separates the two sides.
@@ -104,17 +108,20 @@ def _run_counting(test: Callable[..., bool], *strategies: Any) -> tuple[int, int
 
 
 # -- no NaN or inf anywhere ---------------------------------------------------------------
-def _solve(stroke_data: tuple[np.ndarray, np.ndarray], chain_seed: int, n_bones: int,
-           param: str) -> bool:
+def _solve(
+    stroke_data: tuple[np.ndarray, np.ndarray], chain_seed: int, n_bones: int, param: str
+) -> bool:
     pts, t = stroke_data
     try:
         stroke = Stroke(pts, times=t)
         rest = make_chain_rest_pose(_chain(chain_seed, n_bones))
         line = body_line_path(rest, rest.names[0], rest.names[-1])
-        body = float(np.linalg.norm(np.diff(FRONT.project(_chain(chain_seed, n_bones)),
-                                            axis=0), axis=1).sum())
-        dloa, cls = synthesise(stroke, body_length=max(body, 1e-6),
-                               parameterisation=param)  # type: ignore[arg-type]
+        body = float(
+            np.linalg.norm(
+                np.diff(FRONT.project(_chain(chain_seed, n_bones)), axis=0), axis=1
+            ).sum()
+        )
+        dloa, cls = synthesise(stroke, body_length=max(body, 1e-6), parameterisation=param)  # type: ignore[arg-type]
     except StcError:
         return False
     points = dloa.evaluate(S_GRID, T_GRID)
@@ -133,8 +140,11 @@ def _solve(stroke_data: tuple[np.ndarray, np.ndarray], chain_seed: int, n_bones:
 @pytest.mark.parametrize("param", ["uniform", "time", "arc_length"])
 def test_pipeline_never_gives_nan_or_inf(param: str) -> None:
     solved, total = _run_counting(
-        lambda s, seed, n: _solve(s, seed, n, param), strokes, st.integers(0, 2**16),
-        st.integers(1, 8))
+        lambda s, seed, n: _solve(s, seed, n, param),
+        strokes,
+        st.integers(0, 2**16),
+        st.integers(1, 8),
+    )
     # The strategies make mostly usable input: the property must be exercised, not skipped.
     assert solved >= 0.8 * total, f"only {solved}/{total} cases solved"
 
@@ -144,17 +154,22 @@ def _signature(c: Classification) -> tuple[str, int, int]:
     return c.kind, len(c.singular_points), len(c.loops)
 
 
-def _similar(pts: np.ndarray, angle: float, scale: float, shift: tuple[float, float]
-             ) -> np.ndarray:
+def _similar(pts: np.ndarray, angle: float, scale: float, shift: tuple[float, float]) -> np.ndarray:
     rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     return scale * pts @ rot.T + np.asarray(shift)
 
 
 @SETTINGS
-@given(strokes, st.floats(-np.pi, np.pi), st.floats(1e-3, 1e3),
-       st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)))
+@given(
+    strokes,
+    st.floats(-np.pi, np.pi),
+    st.floats(1e-3, 1e3),
+    st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
+)
 def test_classification_invariant_under_similarity(
-    stroke_data: tuple[np.ndarray, np.ndarray], angle: float, scale: float,
+    stroke_data: tuple[np.ndarray, np.ndarray],
+    angle: float,
+    scale: float,
     shift: tuple[float, float],
 ) -> None:
     pts, t = stroke_data
@@ -162,16 +177,20 @@ def test_classification_invariant_under_similarity(
     moved = classify(Stroke(_similar(pts, angle, scale, shift), times=t))
     assert _signature(moved) == _signature(ref)
     # The evidence sits at the same places along the stroke.
-    np.testing.assert_allclose([p.u for p in moved.singular_points],
-                               [p.u for p in ref.singular_points], atol=1e-6)
+    np.testing.assert_allclose(
+        [p.u for p in moved.singular_points], [p.u for p in ref.singular_points], atol=1e-6
+    )
 
 
-@pytest.mark.parametrize(("name", "move"), [
-    ("translate", lambda p: p + np.array([123.25, -71.5])),
-    ("rotate", lambda p: _similar(p, 2.0, 1.0, (0.0, 0.0))),
-    ("scale", lambda p: 37.0 * p),
-    ("shrink", lambda p: 1e-3 * p),
-])
+@pytest.mark.parametrize(
+    ("name", "move"),
+    [
+        ("translate", lambda p: p + np.array([123.25, -71.5])),
+        ("rotate", lambda p: _similar(p, 2.0, 1.0, (0.0, 0.0))),
+        ("scale", lambda p: 37.0 * p),
+        ("shrink", lambda p: 1e-3 * p),
+    ],
+)
 @pytest.mark.parametrize("kind", [0, 1, 2])
 def test_classification_invariant_on_each_kind(
     name: str, move: Callable[[np.ndarray], np.ndarray], kind: int
@@ -183,10 +202,10 @@ def test_classification_invariant_on_each_kind(
 
 
 # -- time scaling --------------------------------------------------------------------------
-def _lines(pts: np.ndarray, t: np.ndarray | None, param: str, mode: str = "auto"
-           ) -> tuple[str, np.ndarray]:
-    dloa, cls = synthesise(Stroke(pts, times=t), b=0.3, mode=mode,
-                           parameterisation=param)  # type: ignore[arg-type]
+def _lines(
+    pts: np.ndarray, t: np.ndarray | None, param: str, mode: str = "auto"
+) -> tuple[str, np.ndarray]:
+    dloa, cls = synthesise(Stroke(pts, times=t), b=0.3, mode=mode, parameterisation=param)  # type: ignore[arg-type]
     return cls.kind, dloa.evaluate(S_GRID, T_GRID)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from space_time_sketch.stc_core.errors import MatchError
-from space_time_sketch.stc_core.rig import (
+from space_time_sketch.stc_core.matching.rig import (
     INHERIT_SCALE_MODES,
     RestPose,
     make_chain_rest_pose,

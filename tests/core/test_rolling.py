@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.classify import classify, roll_parameters
+from space_time_sketch.stc_core.dloa.classify import classify, roll_parameters
+from space_time_sketch.stc_core.dloa.roll import N_SEGMENTS, RollingDloa, rolling
 from space_time_sketch.stc_core.errors import DloaError
-from space_time_sketch.stc_core.rolling import N_SEGMENTS, RollingDloa, rolling
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import make, trochoid_loop
 
 SG = np.linspace(0, 1, N_SEGMENTS + 1)  # the rolling DLOA's own s grid

@@ -7,26 +7,18 @@ import dataclasses
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.keyframes import KeyframedDloa, polar_integrate, resample_line
-from space_time_sketch.stc_core.layers import (
-    Keyframe,
-    KeyLayer,
-    SecondaryLine,
-    ShotError,
-    SketchedKey,
-    TwistCan,
-    TwistLayer,
-    WaveLayer,
-    key_polar,
-)
-from space_time_sketch.stc_core.shot import (
-    KeyframedBase,
-    Shot,
-    StcBase,
-    snap_roots,
-)
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import Plane, package_data_path, read_stroke_file
+from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
+from space_time_sketch.stc_core.dloa.polar import polar_integrate, resample_line
+from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.shot.common import ShotError
+from space_time_sketch.stc_core.shot.keys import Keyframe, KeyLayer, SketchedKey, key_polar
+from space_time_sketch.stc_core.shot.model import KeyframedBase, Shot, StcBase, snap_roots
+from space_time_sketch.stc_core.shot.secondary import SecondaryLine
+from space_time_sketch.stc_core.shot.twist import TwistCan, TwistLayer
+from space_time_sketch.stc_core.shot.wave import WaveLayer
+from space_time_sketch.stc_core.strokes.record import Plane
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 FRONT = Plane((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
 T = np.linspace(0.0, 1.0, 25)

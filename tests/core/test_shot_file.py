@@ -12,17 +12,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from space_time_sketch.stc_core.errors import StrokeFileError
-from space_time_sketch.stc_core.layers import (
-    Keyframe,
-    KeyLayer,
-    SecondaryLine,
-    SketchedKey,
-    TwistCan,
-    TwistLayer,
-    WaveLayer,
-)
-from space_time_sketch.stc_core.shot import KeyframedBase, Shot, StcBase
-from space_time_sketch.stc_core.shot_file import (
+from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.io.shot_json import (
     LAYER_KEYS,
     SCHEMA_FILE,
     TOP_KEYS,
@@ -31,8 +23,13 @@ from space_time_sketch.stc_core.shot_file import (
     read_shot_file,
     write_shot_file,
 )
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import Plane, package_data_path, read_stroke_file
+from space_time_sketch.stc_core.shot.keys import Keyframe, KeyLayer, SketchedKey
+from space_time_sketch.stc_core.shot.model import KeyframedBase, Shot, StcBase
+from space_time_sketch.stc_core.shot.secondary import SecondaryLine
+from space_time_sketch.stc_core.shot.twist import TwistCan, TwistLayer
+from space_time_sketch.stc_core.shot.wave import WaveLayer
+from space_time_sketch.stc_core.strokes.record import Plane
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 REFINED = package_data_path("strokes", "refined.json")
 FRONT = Plane((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0))

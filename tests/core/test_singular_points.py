@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from space_time_sketch.stc_core.singular_points import (
+from space_time_sketch.stc_core.dloa.singular_points import (
     SingularParams,
     clock,
     detect_singular_points,
 )
-from space_time_sketch.stc_core.stroke import Stroke
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import (
     VARIANTS,
     cycloid_bounce,

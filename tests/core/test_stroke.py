@@ -8,8 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from numpy.typing import NDArray
+from space_time_sketch.stc_core._typing import FloatArray
 from space_time_sketch.stc_core.errors import StrokeError
-from space_time_sketch.stc_core.stroke import (
+from space_time_sketch.stc_core.strokes.stroke import (
     ERR_LENGTH_MISMATCH,
     ERR_NO_DURATION,
     ERR_NO_TIMES,
@@ -22,8 +23,6 @@ from space_time_sketch.stc_core.stroke import (
     PARAMETERISATIONS,
     Stroke,
 )
-
-FloatArray = NDArray[np.float64]
 
 GOOD = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]
 

@@ -12,25 +12,28 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from space_time_sketch.stc_core import stroke_file as sfm
 from space_time_sketch.stc_core.errors import StrokeFileError
-from space_time_sketch.stc_core.stroke import Stroke
-from space_time_sketch.stc_core.stroke_file import (
-    DEFAULT_PLANE,
+from space_time_sketch.stc_core.io import _common as io_common
+from space_time_sketch.stc_core.io import stroke_json as sfm
+from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.io.stroke_json import (
     PLANE_KEYS,
-    ROLES,
     SCHEMA_FILE,
     STROKE_KEYS,
     TOP_KEYS,
+    dumps_stroke_json,
+    loads_stroke_json,
+    write_stroke_file,
+)
+from space_time_sketch.stc_core.strokes.record import (
+    DEFAULT_PLANE,
+    ROLES,
     Plane,
     StrokeFile,
     StrokeRecord,
-    dumps_stroke_json,
-    loads_stroke_json,
-    package_data_path,
-    read_stroke_file,
-    write_stroke_file,
 )
+from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 # Bundled stroke files (shot files, "format": "stc-shot", have their own tests).
 EXAMPLES = sorted(
@@ -315,14 +318,14 @@ def test_utf8_bom_is_accepted() -> None:
 
 def test_size_limits(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     text = json.dumps(base_doc())
-    monkeypatch.setattr(sfm, "MAX_FILE_BYTES", len(text) - 1)
+    monkeypatch.setattr(io_common, "MAX_FILE_BYTES", len(text) - 1)
     with pytest.raises(StrokeFileError, match="larger than the limit"):
         loads_stroke_json(text)
     path = tmp_path / "big.json"
     path.write_text(text)
     with pytest.raises(StrokeFileError, match="larger than the limit"):
         read_stroke_file(path)
-    monkeypatch.setattr(sfm, "MAX_FILE_BYTES", 64 * 1024 * 1024)
+    monkeypatch.setattr(io_common, "MAX_FILE_BYTES", 64 * 1024 * 1024)
     monkeypatch.setattr(sfm, "MAX_POINTS_PER_STROKE", 2)
     with pytest.raises(StrokeFileError, match="more samples than the limit") as info:
         loads_stroke_json(text)
@@ -500,7 +503,7 @@ def test_mutated_documents_raise_only_stroke_file_error(path: str, value: object
 
 # -- inspect ---------------------------------------------------------------------------
 def test_summaries_are_plain_json_with_independent_figures() -> None:
-    from space_time_sketch.stc_core.inspect import summarise_stroke_file
+    from space_time_sketch.stc_core.io.summary import summarise_stroke_file
 
     pts = np.array([[0, 0], [0, 0], [0, 0], [3, 4], [3, 4], [3, 10]], dtype=float)
     t = np.array([0.0, 0.1, 0.3, 0.5, 0.75, 1.5])
@@ -521,7 +524,7 @@ def test_summaries_are_plain_json_with_independent_figures() -> None:
 
 
 def test_svg_strokes_summarise_as_arc_length() -> None:
-    from space_time_sketch.stc_core.inspect import summarise_stroke
+    from space_time_sketch.stc_core.io.summary import summarise_stroke
 
     sf = read_stroke_file(package_data_path("strokes", "curve.svg"))
     assert {summarise_stroke(r)["parameterisation"] for r in sf.strokes} == {"arc_length"}

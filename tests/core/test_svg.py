@@ -9,15 +9,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from numpy.typing import NDArray
+from space_time_sketch.stc_core._typing import FloatArray
 from space_time_sketch.stc_core.errors import StrokeFileError
-from space_time_sketch.stc_core.inkml import ERR_DTD
-from space_time_sketch.stc_core.stroke_file import (
-    DEFAULT_PLANE,
-    package_data_path,
-    read_stroke_file,
-)
-from space_time_sketch.stc_core.svg import (
+from space_time_sketch.stc_core.io._common import ERR_DTD, package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.io.svg import (
     DEFAULT_TOLERANCE,
     ERR_NO_PATHS,
     ERR_NOT_SVG,
@@ -28,8 +24,7 @@ from space_time_sketch.stc_core.svg import (
     loads_svg,
     read_svg,
 )
-
-FloatArray = NDArray[np.float64]
+from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE
 
 NS = 'xmlns="http://www.w3.org/2000/svg"'
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from space_time_sketch.stc_core.errors import MatchError
-from space_time_sketch.stc_core.view import CameraView, PlaneView
+from space_time_sketch.stc_core.matching.view import CameraView, PlaneView
 
 RNG = np.random.default_rng(7)
 

@@ -102,7 +102,8 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     assert not hasattr(bpy.types.Scene, "stc")
 
     repo_index = next(
-        i for i, r in enumerate(bpy.context.preferences.extensions.repos)
+        i
+        for i, r in enumerate(bpy.context.preferences.extensions.repos)
         if r.module == "user_default"
     )
     result = bpy.ops.extensions.package_uninstall(repo_index=repo_index, pkg_id=PKG_ID)

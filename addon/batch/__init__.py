@@ -1,0 +1,1 @@
+"""Headless work: the Python API, file conversion, the ``stc`` command, the demo."""

@@ -1,0 +1,1 @@
+"""bpy adapters: version differences, rig/view/Grease Pencil/action I/O."""

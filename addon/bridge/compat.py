@@ -1,0 +1,137 @@
+"""Every Blender 4.5 LTS vs 5.x API difference, in one module.
+
+Everything else in :mod:`space_time_sketch.addon` calls these helpers instead of
+testing ``bpy.app.version`` itself. Each difference is probed by feature
+(``hasattr``), not by version number, so a point release that back-ports or
+removes something still takes the right branch.
+
+Differences handled here (verified on bpy 4.5.4, 5.0.1 and 5.3.0):
+
+=================================  =========================  ==========================
+thing                              4.5 LTS                    5.0 and later
+=================================  =========================  ==========================
+Grease Pencil v3 data collection   ``bpy.data.grease_pencils_v3``  ``bpy.data.grease_pencils``
+Grease Pencil v3 data type         ``bpy.types.GreasePencilv3``    ``bpy.types.GreasePencil``
+``ChannelbagFCurves.new``          no ``group_name`` argument ``group_name`` accepted
+legacy ``Action.fcurves``          present                    removed
+bone selection flag                ``Bone.select``            ``PoseBone.select``
+=================================  =========================  ==========================
+
+On 4.5 ``bpy.data.grease_pencils`` / ``bpy.types.GreasePencil`` still exist but
+are the *legacy* (v2) Grease Pencil, which this project does not support.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import bpy
+
+from ...stc_core.errors import MatchError
+
+__all__ = [
+    "GP_OBJECT_TYPE",
+    "action_fcurves",
+    "bone_select_get",
+    "bone_select_set",
+    "ensure_channelbag",
+    "gp_data_collection",
+    "gp_data_type",
+    "is_gp_data",
+    "new_fcurve",
+]
+
+#: ``Object.type`` of a Grease Pencil v3 object (4.5 legacy GP objects are ``'GPENCIL'``).
+GP_OBJECT_TYPE = "GREASEPENCIL"
+
+
+# -- Grease Pencil v3 ------------------------------------------------------------
+def gp_data_collection() -> Any:
+    """The ``bpy.data`` collection of Grease Pencil v3 data-blocks.
+
+    Returns
+    -------
+    bpy_prop_collection
+        ``bpy.data.grease_pencils_v3`` on 4.5, ``bpy.data.grease_pencils`` on 5.x.
+    """
+    # hasattr, not getattr(...) or ...: an empty bpy_prop_collection is falsy.
+    if hasattr(bpy.data, "grease_pencils_v3"):
+        return bpy.data.grease_pencils_v3
+    return bpy.data.grease_pencils
+
+
+def gp_data_type() -> type:
+    """The RNA type of GP v3 data: ``GreasePencilv3`` on 4.5, ``GreasePencil`` on 5.x."""
+    if hasattr(bpy.types, "GreasePencilv3"):
+        return bpy.types.GreasePencilv3  # type: ignore[no-any-return]
+    return bpy.types.GreasePencil  # type: ignore[no-any-return]
+
+
+def is_gp_data(data: object) -> bool:
+    """True if *data* is Grease Pencil v3 data (not legacy GP, not anything else)."""
+    return isinstance(data, gp_data_type())
+
+
+# -- slotted actions --------------------------------------------------------------
+def ensure_channelbag(action: bpy.types.Action, slot: bpy.types.ActionSlot) -> Any:
+    """The channelbag of *slot* in *action*'s first keyframe strip, created if missing.
+
+    Uses the low-level path (``layers.new`` → ``strips.new('KEYFRAME')`` →
+    ``strip.channelbag(slot, ensure=True)``), which exists on 4.5 and 5.x alike;
+    ``bpy_extras.anim_utils.action_ensure_channelbag_for_slot`` is 5.x only.
+    """
+    layer = action.layers.new("Layer") if len(action.layers) == 0 else action.layers[0]
+    strips = [s for s in layer.strips if s.type == "KEYFRAME"]
+    strip = strips[0] if strips else layer.strips.new(type="KEYFRAME")
+    return strip.channelbag(slot, ensure=True)
+
+
+def new_fcurve(channelbag: Any, data_path: str, index: int, group: str | None = None) -> Any:
+    """Create an F-Curve in *channelbag*, optionally in the channel group *group*.
+
+    4.5's ``fcurves.new`` has no ``group_name`` argument, so the group is found or
+    created through ``channelbag.groups`` and assigned afterwards on every version.
+    """
+    fc = channelbag.fcurves.new(data_path, index=index)
+    if group is not None:
+        grp = channelbag.groups.get(group)
+        if grp is None:
+            grp = channelbag.groups.new(group)
+        fc.group = grp
+    return fc
+
+
+def action_fcurves(action: bpy.types.Action) -> Iterator[Any]:
+    """Every F-Curve of *action*: all channelbags of all strips, plus legacy ones on 4.5."""
+    for layer in action.layers:
+        for strip in layer.strips:
+            if strip.type != "KEYFRAME":
+                continue
+            for cb in strip.channelbags:
+                yield from cb.fcurves
+    # Legacy (un-slotted) actions only exist on 4.x; 5.x converts them on load.
+    legacy = getattr(action, "is_action_legacy", False)
+    if legacy and hasattr(action, "fcurves"):
+        yield from action.fcurves
+
+
+# -- bone selection ---------------------------------------------------------------
+def _select_owner(ob: bpy.types.Object, bone_name: str) -> Any:
+    pb = ob.pose.bones.get(bone_name) if ob.pose is not None else None
+    if pb is None:
+        raise MatchError(f"armature {ob.name!r}: no bone named {bone_name!r}")
+    # 5.x moved the selection flag from Bone to PoseBone.
+    if hasattr(pb, "select"):
+        return pb
+    return pb.bone
+
+
+def bone_select_get(ob: bpy.types.Object, bone_name: str) -> bool:
+    """Whether bone *bone_name* of armature object *ob* is selected (pose mode selection)."""
+    return bool(_select_owner(ob, bone_name).select)
+
+
+def bone_select_set(ob: bpy.types.Object, bone_name: str, value: bool) -> None:
+    """Select or deselect bone *bone_name* of armature object *ob*."""
+    _select_owner(ob, bone_name).select = bool(value)

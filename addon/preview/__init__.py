@@ -1,0 +1,1 @@
+"""Headless previews: renders with overlays, contact sheets, GIFs."""

@@ -1,0 +1,1 @@
+"""The interactive session: properties, session state, handlers, overlay, keymap."""

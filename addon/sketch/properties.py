@@ -1,0 +1,292 @@
+"""PropertyGroups that keep sketched shots in the .blend file.
+
+A *shot* (:class:`STC_Shot`) is what the user sketched for one animation: the
+Grease Pencil object holding the strokes, the view they were drawn in (a camera
+or a plane), the frame range, the solve options and the *bindings* — the body
+lines of one or more armatures that play it. Strokes are not copied: each
+:class:`STC_StrokeRef` names a curve of the shot's GP drawing through a
+per-curve integer attribute (:data:`sketch_session.ID_ATTRIBUTE`) that Blender
+keeps with the curve when other strokes are added or deleted, so the shot stays
+editable after saving and reopening.
+
+Everything hangs off ``Scene.stc`` (:class:`STC_SceneSettings`). Editing a
+property that changes the motion re-solves the shot and rewrites our own action
+(see :func:`sketch_session.resolve_shot`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import bpy
+
+from ..bridge import compat
+
+ROLE_ITEMS = (
+    ("stc", "Space-Time Curve", "The stroke whose shape and drawing speed give the motion"),
+    ("key", "Key Line", "A line of action the body takes at one frame"),
+    ("wave", "Wave", "A periodic wave layered on the motion"),
+    ("twist", "Twist Can", "A twist angle placed along the curve"),
+    ("secondary", "Secondary Key", "A key line of a secondary body line, from another view"),
+)
+MODE_ITEMS = (
+    ("auto", "Auto", "Classify the space-time curve by its shape"),
+    ("path", "Path", "The line of action follows the drawn path"),
+    ("bounce", "Bounce", "Bounce between the contacts of the curve"),
+    ("roll", "Roll", "Roll along the loops of the curve"),
+    ("keys", "Keys", "Interpolate the key lines only"),
+)
+VIEW_ITEMS = (
+    ("CAMERA", "Camera", "Strokes are drawn through the scene camera"),
+    ("PLANE", "Plane", "Strokes are drawn on a plane through the body line's root"),
+)
+NEXT_ROLE_ITEMS = (
+    ("stc", "Curve", "The next stroke is (re)drawn as the space-time curve"),
+    ("key", "Key", "The next stroke is a key line of action at the current frame"),
+    ("wave", "Wave", "The next stroke is a wave layered on the motion"),
+    ("twist", "Twist", "The next stroke places a twist can on the line at the current frame"),
+    ("secondary", "Secondary", "The next stroke is a key of the active secondary line"),
+)
+
+
+def _is_armature(self: Any, ob: bpy.types.Object) -> bool:
+    return ob.type == "ARMATURE"
+
+
+def _is_camera(self: Any, ob: bpy.types.Object) -> bool:
+    return ob.type == "CAMERA"
+
+
+def _is_sketch(self: Any, ob: bpy.types.Object) -> bool:
+    return ob.type == compat.GP_OBJECT_TYPE
+
+
+def _shot_of(owner: Any) -> Any:
+    """The STC_Shot that owns a property (the shot itself, or its stroke/binding item)."""
+    path = owner.path_from_id()
+    # e.g. 'stc.shots[0].strokes[2].frame' -> 'stc.shots[0]'
+    head = path.split(".strokes[")[0].split(".bindings[")[0].split(".secondaries[")[0]
+    return owner.id_data.path_resolve(head)
+
+
+def _changed(self: Any, context: bpy.types.Context) -> None:
+    """A motion input changed: re-solve the shot and rewrite its keys."""
+    from . import session as sketch_session
+
+    if sketch_session.is_suspended():
+        return
+    shot = _shot_of(self)
+    if shot.strokes:
+        sketch_session.resolve_shot(self.id_data, shot, report=None)
+
+
+class STC_StrokeRef(bpy.types.PropertyGroup):
+    """One stroke of a shot: which GP curve, what it means, and when."""
+
+    uid: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="Stroke Id", description="Value of the curve's id attribute in the sketch", default=0
+    )
+    role: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Role", items=ROLE_ITEMS, default="stc", update=_changed
+    )
+    frame: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="Frame", description="Frame of a key line", default=1, update=_changed
+    )
+    gp_frame: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="Drawing Frame", description="Grease Pencil keyframe the stroke was drawn in"
+    )
+    angle: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Angle",
+        description="Twist angle of a twist can",
+        subtype="ANGLE",
+        default=0.785398,
+        update=_changed,
+    )
+    line: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="Line", description="The secondary line a secondary key belongs to"
+    )
+    cycles: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Cycles",
+        description="How many times a wave runs through the line in the shot",
+        default=1.0,
+        soft_min=-10.0,
+        soft_max=10.0,
+        update=_changed,
+    )
+    width: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Width",
+        description="Part of the wave stroke the line covers at once",
+        default=0.5,
+        min=0.01,
+        max=1.0,
+        update=_changed,
+    )
+
+
+class STC_Binding(bpy.types.PropertyGroup):
+    """A body line of an armature that plays the shot."""
+
+    armature: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        name="Armature", type=bpy.types.Object, poll=_is_armature, update=_changed
+    )
+    from_bone: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="From", description="First bone of the body line", update=_changed
+    )
+    to_bone: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="To", description="Last bone of the body line", update=_changed
+    )
+    status: bpy.props.StringProperty(name="Status")  # type: ignore[valid-type]
+
+
+class STC_SecondaryLine(bpy.types.PropertyGroup):
+    """A secondary body line keyed from another view, on its own plane and sketch (§5.1, §7.1)."""
+
+    armature: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        name="Armature", type=bpy.types.Object, poll=_is_armature, update=_changed
+    )
+    from_bone: bpy.props.StringProperty(name="From", update=_changed)  # type: ignore[valid-type]
+    to_bone: bpy.props.StringProperty(name="To", update=_changed)  # type: ignore[valid-type]
+    sketch: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        name="Sketch",
+        type=bpy.types.Object,
+        poll=_is_sketch,
+        description="Grease Pencil object holding this line's key strokes",
+    )
+    layer: bpy.props.StringProperty(name="Layer", default="STC")  # type: ignore[valid-type]
+    plane_origin: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Plane Origin", size=3, subtype="TRANSLATION"
+    )
+    plane_u: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Plane U", size=3, default=(0.0, 1.0, 0.0)
+    )
+    plane_v: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Plane V", size=3, default=(0.0, 0.0, 1.0)
+    )
+    snap: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Snap Root",
+        default=True,
+        update=_changed,
+        description="Snap the line's root to where its plane cuts the main line of action",
+    )
+
+
+class STC_Shot(bpy.types.PropertyGroup):
+    """A sketched shot: strokes, view, timing, options and the body lines it drives."""
+
+    uid: bpy.props.IntProperty(name="Shot Id")  # type: ignore[valid-type]
+    sketch: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        name="Sketch",
+        type=bpy.types.Object,
+        poll=_is_sketch,
+        description="Grease Pencil object holding the shot's strokes",
+    )
+    layer: bpy.props.StringProperty(name="Layer", default="STC")  # type: ignore[valid-type]
+    view: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="View", items=VIEW_ITEMS, default="CAMERA", update=_changed
+    )
+    camera: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        name="Camera", type=bpy.types.Object, poll=_is_camera, update=_changed
+    )
+    plane_origin: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Plane Origin", size=3, subtype="TRANSLATION"
+    )
+    plane_u: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Plane U", size=3, default=(1.0, 0.0, 0.0)
+    )
+    plane_v: bpy.props.FloatVectorProperty(  # type: ignore[valid-type]
+        name="Plane V", size=3, default=(0.0, 0.0, 1.0)
+    )
+    frame_start: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="Start", default=1, update=_changed
+    )
+    frame_end: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="End", default=48, update=_changed
+    )
+    mode: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Mode", items=MODE_ITEMS, default="auto", update=_changed
+    )
+    stretch: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Squash and Stretch", default=True, update=_changed
+    )
+    volume: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Keep Volume", default=True, update=_changed
+    )
+    strokes: bpy.props.CollectionProperty(type=STC_StrokeRef)  # type: ignore[valid-type]
+    stroke_index: bpy.props.IntProperty(name="Active Stroke")  # type: ignore[valid-type]
+    secondaries: bpy.props.CollectionProperty(type=STC_SecondaryLine)  # type: ignore[valid-type]
+    secondary_index: bpy.props.IntProperty(name="Active Secondary Line")  # type: ignore[valid-type]
+    bindings: bpy.props.CollectionProperty(type=STC_Binding)  # type: ignore[valid-type]
+    binding_index: bpy.props.IntProperty(name="Active Binding")  # type: ignore[valid-type]
+    kind: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="Kind", description="What the last solve made of the strokes"
+    )
+    status: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="Status", description="Result or error of the last solve"
+    )
+
+
+class STC_SceneSettings(bpy.types.PropertyGroup):
+    """Scene-level state: the shots, the active one, and the body-line picker."""
+
+    shots: bpy.props.CollectionProperty(type=STC_Shot)  # type: ignore[valid-type]
+    shot_index: bpy.props.IntProperty(name="Active Shot")  # type: ignore[valid-type]
+    next_uid: bpy.props.IntProperty(name="Next Id", default=1)  # type: ignore[valid-type]
+    armature: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        name="Armature",
+        type=bpy.types.Object,
+        poll=_is_armature,
+        description="Armature whose body line a new shot or binding drives",
+    )
+    from_bone: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="From Bone", description="First bone of the body line"
+    )
+    to_bone: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="To Bone", description="Last bone of the body line"
+    )
+    next_role: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Next Stroke",
+        items=NEXT_ROLE_ITEMS,
+        default="stc",
+        description="What the next picked-up stroke becomes",
+    )
+    auto_mode: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Auto",
+        default=False,
+        description="Pick up every new stroke of the sketch as soon as it is drawn",
+    )
+    show_overlay: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Show Line of Action",
+        default=True,
+        description="Draw the dynamic line of action and the curve's marks in the viewport",
+    )
+    ghosts: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="Ghosts",
+        default=2,
+        min=0,
+        max=8,
+        description="Lines of action shown at neighbouring frames, each side",
+    )
+    ghost_step: bpy.props.IntProperty(  # type: ignore[valid-type]
+        name="Ghost Step", default=3, min=1, max=50, description="Frames between ghosts"
+    )
+
+
+CLASSES: tuple[type, ...] = (
+    STC_StrokeRef,
+    STC_Binding,
+    STC_SecondaryLine,
+    STC_Shot,
+    STC_SceneSettings,
+)
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.stc = bpy.props.PointerProperty(type=STC_SceneSettings)
+
+
+def unregister() -> None:
+    del bpy.types.Scene.stc
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

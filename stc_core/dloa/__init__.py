@@ -1,0 +1,1 @@
+"""Dynamic lines of action (paper §4): the surface x(s, t) and one module per kind."""

@@ -1,0 +1,1 @@
+"""Stroke and shot files: one reader per format, behind one suffix table."""

@@ -1,0 +1,1 @@
+"""Matching (paper §6): rest pose, forward kinematics, views and the matcher."""

@@ -1,0 +1,255 @@
+"""Refinement layers of a shot (paper §5): over-sketched keys, waves, twist, secondary lines.
+
+Every layer is a small frozen dataclass that names the body line it applies to
+(``"primary"`` by default) and works on the *polar form* of a DLOA (eq. 1–2):
+per frame, segment angles Θ (F, n), lengths L (F, n) and root X0 (F, 2).
+
+- :class:`KeyLayer` — over-sketched keys, **absolute** (§5.1). Key k is blended
+  over its influence interval [lo_k, hi_k] ∋ t_k with the Hermite weight of
+  eq. 8: ``ω = smoothstep((t - lo)/(t_k - lo))`` rising, ``smoothstep((hi -
+  t)/(hi - t_k))`` falling, 0 outside. ω(t_k) = 1 (the key shape exactly),
+  ω = 0 outside the interval (the base exactly), ω' = 0 at lo, t_k, hi (C1).
+  Automatic intervals run to the neighbouring keys, at most ``span`` away:
+  lo_k = max(t_k - span, t_{k-1}, 0), hi_k = min(t_k + span, t_{k+1}, 1), so
+  between two close keys the weights sum to one and the base drops out.
+- :class:`WaveLayer` — a wave stroke, **relative** (§5.2): angle offsets
+  Δθ(s, t) = ∠(x_ref, c'(w_π(s, t))), x_ref = c(1) - c(0), added to Θ with
+  basis weight 1.
+- :class:`TwistLayer` — cans (s, t, γ) interpolated into γ(s, t) (§5.3).
+- :class:`SecondaryLine` — keys for another body line drawn on its own 3D
+  plane, optionally looped, root snapped to its parent line (§5.1, §7.1); the
+  snapping itself is done by :mod:`.shot`.
+
+The periodic warp w_π
+---------------------
+A window of width ``b_w`` (:attr:`WaveLayer.width`) in the wave stroke's
+parameter space slides through it ``cycles`` times over the shot::
+
+    x(s, t) = phase + b_w s - P · cycles · t,    w_π = wrap(x)
+
+``wrap`` is ``"repeat"`` (u = x mod 1, P = 1; the stroke's angle profile is
+read as periodic, linear across the seam from its last to its first segment)
+or ``"mirror"`` (u = x mod 2 folded back into [0, 1], P = 2; C0 with no seam
+for a stroke that is not periodic). With ``cycles > 0`` a feature of the wave
+travels from s = 0 to s = 1 (a tail driven from its root); negative cycles
+reverse it. The angle profile Δθ(u) takes each stroke segment's angle to
+x_ref at the segment's mid-parameter and is linear in between, so the offsets
+are continuous in s and t.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar, Final
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._typing import FloatArray
+from ..dloa.keyframed import KeyframedDloa
+from ..dloa.polar import (
+    TWO_PI,
+    PolarLines,
+    as_param,
+    polar_decompose,
+    resample_line,
+    smoothstep,
+)
+from ..strokes.stroke import Stroke
+from .common import PRIMARY, ShotError, _check_extent, _check_name, _finite
+
+DEFAULT_SPAN: Final = 0.25
+"""Half-width of an automatic key influence interval, in normalised time."""
+
+ERR_KEY_TIME = "over-sketched key time must lie in (0, 1)"
+ERR_KEY_ORDER = "key times must be strictly increasing"
+ERR_INTERVAL = "interval must satisfy 0 <= lo < time < hi <= 1"
+ERR_SPAN = "span must be in (0, 1]"
+
+
+def key_polar(stroke: Stroke, n_segments: int) -> PolarLines:
+    """One frame of polar form of a key stroke resampled by arc length to ``n_segments``.
+
+    Examples
+    --------
+    >>> p = key_polar(Stroke([[0, 0], [0, 2]]), 2)
+    >>> np.round(p.theta, 6).tolist(), p.lengths.tolist(), p.root.tolist()
+    ([[1.570796, 1.570796]], [[1.0, 1.0]], [[0.0, 0.0]])
+    """
+    pts = resample_line(stroke.points, n_segments + 1)
+    theta, lengths, root = polar_decompose(pts)
+    return PolarLines(theta=theta[None], lengths=lengths[None], root=root[None])
+
+
+# -- keyframes ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Keyframe:
+    """A key line drawn at a normalised time in [0, 1] (base keys, secondary keys)."""
+
+    stroke: Stroke
+    time: float
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        t = _finite(self.time, f"key {self.name or ''}".strip())
+        if not 0.0 <= t <= 1.0:
+            raise ShotError(f"key {self.name!r}: time must lie in [0, 1], got {t}")
+        object.__setattr__(self, "time", t)
+        _check_extent(self.stroke, f"key {self.name or ''}".strip())
+
+
+def keyframed_dloa(keys: Sequence[Keyframe], n_points: int) -> KeyframedDloa:
+    """The §4.1 keyframed DLOA of ``keys`` (times increasing), resampled to ``n_points``."""
+    times = [k.time for k in keys]
+    if not keys or any(b <= a for a, b in itertools.pairwise(times)):
+        raise ShotError(f"keyframes: {ERR_KEY_ORDER}, got {times}")
+    return KeyframedDloa(times, [k.stroke.points for k in keys], n_points=n_points)
+
+
+# -- over-sketched keys (§5.1) --------------------------------------------------------
+@dataclass(frozen=True)
+class SketchedKey:
+    """A key stroke over-sketched at time ``time`` in (0, 1).
+
+    ``interval`` is the influence interval ``(lo, hi)`` with lo < time < hi,
+    or None for the automatic one (see the module docstring).
+    """
+
+    stroke: Stroke
+    time: float
+    interval: tuple[float, float] | None = None
+    name: str | None = None
+
+    def __post_init__(self) -> None:
+        label = f"over-sketched key {self.name!r}" if self.name else "over-sketched key"
+        _check_extent(self.stroke, label)
+        t = _finite(self.time, label)
+        if not 0.0 < t < 1.0:
+            raise ShotError(f"{label}: {ERR_KEY_TIME}, got {t}")
+        object.__setattr__(self, "time", t)
+        if self.interval is not None:
+            lo, hi = (_finite(x, f"{label}: interval") for x in self.interval)
+            if not 0.0 <= lo < t < hi <= 1.0:
+                raise ShotError(f"{label}: {ERR_INTERVAL}, got ({lo}, {hi}) for time {t}")
+            object.__setattr__(self, "interval", (lo, hi))
+
+
+@dataclass(frozen=True)
+class KeyLayer:
+    """Over-sketched keys of one body line, blended absolutely (eq. 8 in polar form).
+
+    Examples
+    --------
+    >>> k = SketchedKey(Stroke([[0, 0], [0, 1]]), 0.5)
+    >>> KeyLayer((k,)).intervals().tolist()
+    [[0.25, 0.75]]
+    """
+
+    keys: tuple[SketchedKey, ...]
+    body_line: str = PRIMARY
+    span: float = DEFAULT_SPAN
+    kind: ClassVar[str] = "keys"
+
+    def __post_init__(self) -> None:
+        _check_name(self.body_line, "key layer")
+        object.__setattr__(self, "keys", tuple(self.keys))
+        sp = _finite(self.span, "key layer: span")
+        if not 0.0 < sp <= 1.0:
+            raise ShotError(f"key layer: {ERR_SPAN}, got {sp}")
+        object.__setattr__(self, "span", sp)
+        times = [k.time for k in self.keys]
+        if any(b <= a for a, b in itertools.pairwise(times)):
+            raise ShotError(f"key layer {self.body_line!r}: {ERR_KEY_ORDER}, got {times}")
+
+    @property
+    def times(self) -> FloatArray:
+        return np.array([k.time for k in self.keys], dtype=np.float64)
+
+    def intervals(self) -> FloatArray:
+        """Influence intervals (M, 2): explicit ones as given, automatic ones from neighbours."""
+        tk = self.times
+        prev = np.concatenate([[0.0], tk[:-1]])
+        nxt = np.concatenate([tk[1:], [1.0]])
+        lo = np.maximum(tk - self.span, prev)
+        hi = np.minimum(tk + self.span, nxt)
+        for i, k in enumerate(self.keys):
+            if k.interval is not None:
+                lo[i], hi[i] = k.interval
+        return np.stack([lo, hi], axis=-1)
+
+    def weights(self, t: ArrayLike) -> FloatArray:
+        """Blend weights ω_k(t), shape (F, M); rows are scaled down where they sum above 1."""
+        tt = np.clip(as_param(t, "key layer: t", ndim=1), 0.0, 1.0)
+        tk = self.times
+        iv = self.intervals()
+        lo, hi = iv[:, 0], iv[:, 1]
+        x = tt[:, None]
+        rising = smoothstep((x - lo) / (tk - lo))
+        falling = smoothstep((hi - x) / (hi - tk))
+        w = np.where(x <= tk, rising, falling)
+        total = w.sum(axis=1, keepdims=True)
+        # Only user-edited overlapping intervals can push the sum above one.
+        return np.asarray(w / np.maximum(total, 1.0), dtype=np.float64)
+
+    def apply(self, polar: PolarLines, t: FloatArray) -> PolarLines:
+        """Blend the keys over ``polar`` (the lines below this layer at times ``t``)."""
+        if not self.keys:
+            return polar
+        w = self.weights(t)
+        n = polar.n_segments
+        theta, lengths, root = polar.theta.copy(), polar.lengths.copy(), polar.root.copy()
+        for i, key in enumerate(self.keys):
+            kp = key_polar(key.stroke, n)
+            # Per frame, the key is turned by whole turns to be closest to the
+            # base on average, so the result does not depend on which frames
+            # are evaluated together.
+            turns = np.round(np.mean(polar.theta - kp.theta, axis=-1) / TWO_PI)
+            wi = w[:, i : i + 1]
+            theta += wi * (kp.theta + TWO_PI * turns[:, None] - polar.theta)
+            lengths += wi * (kp.lengths - polar.lengths)
+            root += wi * (kp.root - polar.root)
+        return PolarLines(theta=theta, lengths=lengths, root=root)
+
+    def with_key(self, key: SketchedKey) -> KeyLayer:
+        """A layer with ``key`` inserted in time order; its neighbours' intervals reset."""
+        times = [k.time for k in self.keys]
+        if key.time in times:
+            raise ShotError(f"key layer {self.body_line!r}: a key already sits at t = {key.time}")
+        i = int(np.searchsorted(np.array(times, dtype=np.float64), key.time))
+        keys = list(self.keys)
+        for j in (i - 1, i):
+            if 0 <= j < len(keys):
+                keys[j] = _reset(keys[j])
+        keys.insert(i, key)
+        return KeyLayer(tuple(keys), self.body_line, self.span)
+
+    def with_key_moved(self, index: int, time: float) -> KeyLayer:
+        """A layer with key ``index`` moved to ``time``; the order must be kept.
+
+        The moved key and its neighbours get automatic intervals again.
+        """
+        m = len(self.keys)
+        if isinstance(index, bool) or not isinstance(index, int) or not -m <= index < m:
+            raise ShotError(f"key layer {self.body_line!r}: no key {index!r} (has {m})")
+        i = index % m
+        t = _finite(time, "move key: time")
+        if not 0.0 < t < 1.0:
+            raise ShotError(f"move key: {ERR_KEY_TIME}, got {t}")
+        lo = self.keys[i - 1].time if i > 0 else 0.0
+        hi = self.keys[i + 1].time if i + 1 < m else 1.0
+        if not lo < t < hi:
+            raise ShotError(
+                f"move key: time {t} would change the key order (must lie in ({lo}, {hi}))"
+            )
+        keys = list(self.keys)
+        keys[i] = SketchedKey(keys[i].stroke, t, None, keys[i].name)
+        for j in (i - 1, i + 1):
+            if 0 <= j < m:
+                keys[j] = _reset(keys[j])
+        return KeyLayer(tuple(keys), self.body_line, self.span)
+
+
+def _reset(key: SketchedKey) -> SketchedKey:
+    return SketchedKey(key.stroke, key.time, None, key.name)

@@ -1,0 +1,146 @@
+"""The twist layer (paper §5.3): cans (s, t, γ) interpolated into γ(s, t)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import ClassVar, Final
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._typing import FloatArray
+from ..dloa.polar import (
+    as_param,
+    hermite_catmull_rom,
+)
+from ..strokes.stroke import Stroke
+from .common import PRIMARY, ShotError, _check_name, _finite
+
+ERR_CAN_PLACE = "a can needs exactly one of 't' and 'key'"
+ERR_CAN_S = "can s must lie in [0, 1]"
+ERR_CAN_DUP = "two cans at the same (s, t)"
+
+
+#: Largest twist angle of a can, in radians (about 1600 turns).
+MAX_TWIST_ANGLE = 1e4
+ERR_CAN_ANGLE = "angle beyond the limit"
+
+
+# -- twist (§5.3) -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TwistCan:
+    """A can: twist ``angle`` (radians) at line parameter ``s`` and time ``t`` or key ``key``.
+
+    A can placed on a key (``key`` = the key's name) follows the key's time
+    when the key is moved. ``stroke`` is the can as drawn (role ``twist``),
+    kept for display only.
+    """
+
+    s: float
+    angle: float
+    t: float | None = None
+    key: str | None = None
+    stroke: Stroke | None = None
+
+    def __post_init__(self) -> None:
+        if (self.t is None) == (self.key is None):
+            raise ShotError(f"twist can: {ERR_CAN_PLACE}")
+        s = _finite(self.s, "twist can: s")
+        if not 0.0 <= s <= 1.0:
+            raise ShotError(f"twist can: {ERR_CAN_S}, got {s}")
+        object.__setattr__(self, "s", s)
+        angle = _finite(self.angle, "twist can: angle")
+        if abs(angle) > MAX_TWIST_ANGLE:  # its interpolation would overflow
+            raise ShotError(f"twist can: {ERR_CAN_ANGLE} ({MAX_TWIST_ANGLE:g}), got {angle}")
+        object.__setattr__(self, "angle", angle)
+        if self.t is not None:
+            t = _finite(self.t, "twist can: t")
+            if not 0.0 <= t <= 1.0:
+                raise ShotError(f"twist can: t must lie in [0, 1], got {t}")
+            object.__setattr__(self, "t", t)
+        elif not isinstance(self.key, str) or not self.key:
+            raise ShotError(f"twist can: key must be a key name, got {self.key!r}")
+
+
+@dataclass(frozen=True)
+class TwistLayer:
+    """Cans of one body line; see :meth:`field`."""
+
+    cans: tuple[TwistCan, ...]
+    body_line: str = PRIMARY
+    kind: ClassVar[str] = "twist"
+
+    def __post_init__(self) -> None:
+        _check_name(self.body_line, "twist layer")
+        object.__setattr__(self, "cans", tuple(self.cans))
+        if not self.cans:
+            raise ShotError("twist layer: needs at least one can")
+
+    def field(self, key_times: Mapping[str, float]) -> TwistField:
+        """γ(s, t) from the cans; ``key_times`` resolves cans placed on keys by name."""
+        placed: dict[float, dict[float, float]] = {}
+        for can in self.cans:
+            if can.key is not None:
+                if can.key not in key_times:
+                    raise ShotError(
+                        f"twist can: no key named {can.key!r} on {self.body_line!r} "
+                        "(or the name is not unique)"
+                    )
+                t = key_times[can.key]
+            else:
+                assert can.t is not None
+                t = can.t
+            row = placed.setdefault(t, {})
+            if can.s in row:
+                raise ShotError(f"twist layer {self.body_line!r}: {ERR_CAN_DUP} ({can.s}, {t})")
+            row[can.s] = can.angle
+        times = sorted(placed)
+        groups = tuple(
+            (
+                np.array(sorted(placed[t]), dtype=np.float64),
+                np.array([placed[t][s] for s in sorted(placed[t])], dtype=np.float64),
+            )
+            for t in times
+        )
+        return TwistField(np.array(times, dtype=np.float64), groups)
+
+
+@dataclass(frozen=True, eq=False)
+class TwistField:
+    """γ(s, t): Catmull-Rom Hermite in s across the cans of one time, then in t across times.
+
+    Cans of the same time give a C1 profile γ_j(s) (constant beyond the first
+    and last can); profiles of different times are interpolated with the
+    Hermite/Catmull-Rom spline of eq. 3 (held before the first and after the
+    last time). It passes exactly through every can. No cans: γ = 0.
+
+    Examples
+    --------
+    >>> f = TwistLayer((TwistCan(0.0, 0.0, t=0.0), TwistCan(1.0, 1.0, t=0.0))).field({})
+    >>> f.evaluate([0.0, 0.5, 1.0], [0.3]).tolist()
+    [[0.0, 0.5, 1.0]]
+    """
+
+    times: FloatArray
+    groups: tuple[tuple[FloatArray, FloatArray], ...] = field(default=())
+
+    def evaluate(self, s: ArrayLike, t: ArrayLike) -> FloatArray:
+        """Grid evaluation: s (S,), t (F,) -> (F, S)."""
+        ss = np.clip(as_param(s, "twist: s", ndim=1), 0.0, 1.0)
+        tt = as_param(t, "twist: t", ndim=1)
+        if not self.groups:
+            return np.zeros((tt.size, ss.size))
+        profiles = np.stack([hermite_catmull_rom(sk, gk, ss) for sk, gk in self.groups])
+        return hermite_catmull_rom(self.times, profiles, tt)
+
+    def evaluate_at(self, s: ArrayLike, t: ArrayLike) -> FloatArray:
+        """Pointwise γ: s and t broadcast together."""
+        ss, tt = np.broadcast_arrays(as_param(s, "twist: s"), as_param(t, "twist: t"))
+        s_u, s_i = np.unique(ss.reshape(-1), return_inverse=True)
+        t_u, t_i = np.unique(tt.reshape(-1), return_inverse=True)
+        grid = self.evaluate(s_u, t_u)
+        return np.asarray(grid[t_i, s_i].reshape(ss.shape), dtype=np.float64)
+
+
+ZERO_TWIST: Final = TwistField(np.zeros(0))

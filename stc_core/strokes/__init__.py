@@ -1,0 +1,1 @@
+"""Strokes: the drawn samples, their parameterisations, roles and placement."""

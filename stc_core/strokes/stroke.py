@@ -1,0 +1,276 @@
+"""The stroke model: validated pen samples and the curve c(u) they define (paper §4).
+
+A :class:`Stroke` holds N×2 points, optional sample times in seconds and an
+optional pressure. It can only exist in a valid state: construction validates
+and normalises its input.
+
+Duplicate samples
+-----------------
+Raw tablet and mouse input repeats the same position many times while the pen
+rests. A run of *exactly identical consecutive positions* is collapsed into its
+first sample. The time the pen rested is kept in :attr:`Stroke.dwell` (seconds
+from the first to the last sample of the run; 0 when there are no times) and
+the number of merged samples in :attr:`Stroke.multiplicity`. Pressure of a run
+is its mean. Sample times keep the time of the first sample of each run, so the
+stroke's duration is unchanged: the pause is the gap to the next sample, plus
+the dwell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._typing import FloatArray, IntArray
+from ..errors import StrokeError
+
+Parameterisation = Literal["uniform", "time", "arc_length"]
+PARAMETERISATIONS: tuple[Parameterisation, ...] = ("uniform", "time", "arc_length")
+
+
+ERR_SHAPE = "points must be an N×2 array"
+ERR_TOO_FEW = "needs at least 2 distinct points"
+ERR_NOT_FINITE = "non-finite value"
+ERR_TIMES_DECREASE = "sample times decrease"
+ERR_LENGTH_MISMATCH = "length does not match the number of points"
+ERR_NO_TIMES = "has no sample times"
+ERR_NO_DURATION = "has zero duration"
+ERR_PRESSURE_NEGATIVE = "negative pressure"
+ERR_UNKNOWN_PARAM = "unknown parameterisation"
+
+
+def _readonly(a: NDArray[np.generic]) -> NDArray[np.generic]:
+    a.setflags(write=False)
+    return a
+
+
+def _as_float_array(values: ArrayLike, label: str, what: str) -> FloatArray:
+    try:
+        arr = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise StrokeError(f"{label}: {what} are not numbers ({exc})") from None
+    return arr
+
+
+def _first_non_finite(arr: FloatArray) -> int | None:
+    bad = ~np.isfinite(arr)
+    if arr.ndim > 1:
+        bad = bad.any(axis=tuple(range(1, arr.ndim)))
+    idx = np.flatnonzero(bad)
+    return int(idx[0]) if idx.size else None
+
+
+@dataclass(frozen=True, eq=False)
+class Stroke:
+    """A validated pen stroke.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Sample positions.
+    times : array_like, shape (N,), optional
+        Sample times in seconds, non-decreasing.
+    pressure : array_like, shape (N,), optional
+        Pen pressure, non-negative.
+    label : str
+        Where the stroke comes from (file and index); used in error messages.
+
+    Raises
+    ------
+    StrokeError
+        If the input is not a usable stroke. The message names the stroke and
+        the first offending sample.
+
+    Examples
+    --------
+    >>> s = Stroke([[0, 0], [0, 0], [1, 0], [2, 0]], times=[0.0, 0.5, 0.6, 0.7])
+    >>> s.n_points, float(s.dwell[0]), float(s.length)
+    (3, 0.5, 2.0)
+    >>> s.curve("arc_length").evaluate(0.25).tolist()
+    [0.5, 0.0]
+    """
+
+    points: FloatArray
+    times: FloatArray | None = None
+    pressure: FloatArray | None = None
+    label: str = "stroke"
+    dwell: FloatArray = field(init=False, repr=False)
+    multiplicity: IntArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        label = self.label
+        pts = _as_float_array(self.points, label, "points")
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise StrokeError(f"{label}: {ERR_SHAPE}, got shape {pts.shape}")
+        n = pts.shape[0]
+        bad = _first_non_finite(pts)
+        if bad is not None:
+            raise StrokeError(f"{label}: point {bad}: {ERR_NOT_FINITE} {pts[bad].tolist()}")
+
+        times: FloatArray | None = None
+        if self.times is not None:
+            times = _as_float_array(self.times, label, "times").reshape(-1)
+            if times.shape[0] != n:
+                raise StrokeError(
+                    f"{label}: times: {ERR_LENGTH_MISMATCH} ({times.shape[0]} != {n})"
+                )
+            bad = _first_non_finite(times)
+            if bad is not None:
+                raise StrokeError(f"{label}: time {bad}: {ERR_NOT_FINITE} {times[bad]}")
+            back = np.flatnonzero(np.diff(times) < 0)
+            if back.size:
+                i = int(back[0]) + 1
+                raise StrokeError(
+                    f"{label}: time {i}: {ERR_TIMES_DECREASE} ({times[i - 1]} -> {times[i]})"
+                )
+
+        pressure: FloatArray | None = None
+        if self.pressure is not None:
+            pressure = _as_float_array(self.pressure, label, "pressure").reshape(-1)
+            if pressure.shape[0] != n:
+                raise StrokeError(
+                    f"{label}: pressure: {ERR_LENGTH_MISMATCH} ({pressure.shape[0]} != {n})"
+                )
+            bad = _first_non_finite(pressure)
+            if bad is not None:
+                raise StrokeError(f"{label}: pressure {bad}: {ERR_NOT_FINITE}")
+            neg = np.flatnonzero(pressure < 0)
+            if neg.size:
+                raise StrokeError(f"{label}: pressure {int(neg[0])}: {ERR_PRESSURE_NEGATIVE}")
+
+        if n == 0:
+            raise StrokeError(f"{label}: {ERR_TOO_FEW}, got no points")
+
+        # Collapse runs of identical consecutive positions into their first sample.
+        starts = np.ones(n, dtype=bool)
+        starts[1:] = np.any(pts[1:] != pts[:-1], axis=1)
+        first = np.flatnonzero(starts)
+        last = np.append(first[1:] - 1, n - 1)
+        if first.size < 2:
+            raise StrokeError(f"{label}: {ERR_TOO_FEW}, got {n} sample(s) at one position")
+        multiplicity = (last - first + 1).astype(np.int64)
+        dwell = np.zeros(first.size) if times is None else times[last] - times[first]
+        if pressure is not None:
+            sums = np.add.reduceat(pressure, first)
+            pressure = sums / multiplicity
+
+        object.__setattr__(self, "points", _readonly(np.ascontiguousarray(pts[first])))
+        object.__setattr__(self, "times", None if times is None else _readonly(times[first]))
+        object.__setattr__(self, "pressure", None if pressure is None else _readonly(pressure))
+        object.__setattr__(self, "dwell", _readonly(np.asarray(dwell, dtype=np.float64)))
+        object.__setattr__(self, "multiplicity", _readonly(multiplicity))
+
+    # -- basic measures ---------------------------------------------------
+    @property
+    def n_points(self) -> int:
+        """Number of samples after collapsing duplicates."""
+        return int(self.points.shape[0])
+
+    @property
+    def segment_lengths(self) -> FloatArray:
+        """Lengths of the N-1 polyline segments."""
+        d = np.diff(self.points, axis=0)
+        return np.asarray(np.hypot(d[:, 0], d[:, 1]), dtype=np.float64)
+
+    @property
+    def length(self) -> float:
+        """Total polyline length."""
+        return float(self.segment_lengths.sum())
+
+    @property
+    def duration(self) -> float | None:
+        """Seconds from first to last sample (including a final rest), or None."""
+        if self.times is None:
+            return None
+        return float(self.times[-1] + self.dwell[-1] - self.times[0])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Stroke):
+            return NotImplemented
+        return (
+            np.array_equal(self.points, other.points)
+            and _opt_equal(self.times, other.times)
+            and _opt_equal(self.pressure, other.pressure)
+            and np.array_equal(self.dwell, other.dwell)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # -- parameterisations (§4) ----------------------------------------------
+    def parameters(self, kind: Parameterisation = "uniform") -> FloatArray:
+        """Parameter values u_j in [0, 1] of the samples.
+
+        ``uniform`` spaces them evenly by sample index (the paper's default:
+        drawing speed becomes squash and stretch); ``time`` uses the sample
+        times; ``arc_length`` uses the cumulative chord length.
+
+        Examples
+        --------
+        >>> Stroke([[0, 0], [1, 0], [3, 0]]).parameters("arc_length").tolist()
+        [0.0, 0.3333333333333333, 1.0]
+        """
+        n = self.n_points
+        if kind == "uniform":
+            return np.linspace(0.0, 1.0, n)
+        if kind == "time":
+            if self.times is None:
+                raise StrokeError(f"{self.label}: {ERR_NO_TIMES} for a 'time' parameterisation")
+            span = float(self.times[-1] - self.times[0])
+            if span <= 0.0:
+                raise StrokeError(f"{self.label}: {ERR_NO_DURATION}, cannot parameterise by time")
+            return np.asarray((self.times - self.times[0]) / span, dtype=np.float64)
+        if kind == "arc_length":
+            cum = np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
+            return np.asarray(cum / cum[-1], dtype=np.float64)
+        raise StrokeError(f"{self.label}: {ERR_UNKNOWN_PARAM} {kind!r}")
+
+    def curve(self, kind: Parameterisation = "uniform") -> StrokeCurve:
+        """The piecewise-linear curve c(u) = C B(u) for a parameterisation."""
+        return StrokeCurve(u=self.parameters(kind), points=self.points, kind=kind)
+
+
+def _opt_equal(a: FloatArray | None, b: FloatArray | None) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return bool(np.array_equal(a, b))
+
+
+@dataclass(frozen=True, eq=False)
+class StrokeCurve:
+    """c(u) with piecewise-linear (hat) basis functions centred at ``u``.
+
+    Examples
+    --------
+    >>> c = Stroke([[0, 0], [1, 0], [1, 1]]).curve()
+    >>> c.evaluate([0.0, 0.25, 0.75]).tolist()
+    [[0.0, 0.0], [0.5, 0.0], [1.0, 0.5]]
+    """
+
+    u: FloatArray
+    points: FloatArray
+    kind: Parameterisation = "uniform"
+
+    def evaluate(self, u: ArrayLike) -> FloatArray:
+        """c(u) for any array of parameters (clamped to [0, 1]); shape ``u.shape + (2,)``."""
+        uu = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+        x = np.interp(uu, self.u, self.points[:, 0])
+        y = np.interp(uu, self.u, self.points[:, 1])
+        return np.stack([x, y], axis=-1)
+
+    def tangent(self, u: ArrayLike) -> FloatArray:
+        """dc/du of the segment containing each u (right segment at knots)."""
+        uu = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+        seg = np.clip(np.searchsorted(self.u, uu, side="right") - 1, 0, self.u.size - 2)
+        du = self.u[seg + 1] - self.u[seg]
+        dp = self.points[seg + 1] - self.points[seg]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(du[..., None] > 0, dp / np.where(du > 0, du, 1.0)[..., None], 0.0)
+        return np.asarray(t, dtype=np.float64)
+
+    @property
+    def length(self) -> float:
+        d = np.diff(self.points, axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
