@@ -24,22 +24,22 @@ _API_NAMES: tuple[str, ...] = (
 
 
 def register() -> None:
-    """Register the Blender extension (delegates to :mod:`.addon`)."""
-    from . import addon
+    """Register the Blender extension (see :mod:`.addon.registration`)."""
+    from .addon import registration  # lazy: imports bpy
 
-    addon.register()
+    registration.register()
 
 
 def unregister() -> None:
     """Unregister the Blender extension in exact reverse order."""
-    from . import addon
+    from .addon import registration  # lazy: imports bpy
 
-    addon.unregister()
+    registration.unregister()
 
 
 def __getattr__(name: str) -> Any:
     if name in _API_NAMES:
-        from .addon.batch import api
+        from .addon.batch import api  # lazy: imports bpy
 
         return getattr(api, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,33 +1,7 @@
-"""Blender side of Space-Time Sketch: registration, preferences, bpy I/O and the CLI.
+"""Blender side of Space-Time Sketch: bpy adapters, batch conversion, previews, the sketch session.
 
-Nothing is imported from ``bpy`` at module import time, so ``stc inspect`` and
-the pure core work without Blender. ``register`` follows Rigify's order:
-submodules (each registering its own classes), then the properties attached to
-Blender types, then handlers, the draw handler and the key map; ``unregister``
-is its exact reverse.
+Sub-packages: :mod:`.bridge` (bpy I/O), :mod:`.batch` (API, converter, ``stc``),
+:mod:`.preview` (headless pictures), :mod:`.sketch` (the interactive session);
+:mod:`.registration` registers everything. Nothing here imports ``bpy`` when the
+package itself is imported, so ``stc inspect`` and the pure core work without Blender.
 """
-
-from __future__ import annotations
-
-from types import ModuleType
-
-_registered: list[ModuleType] = []
-
-
-def _modules() -> tuple[ModuleType, ...]:
-    from .. import operators, panels
-    from .sketch import handlers, keymap, overlay, preferences, properties
-
-    # Key map items need their operators; handlers and overlay need Scene.stc.
-    return (preferences, properties, operators, panels, handlers, overlay, keymap)
-
-
-def register() -> None:
-    for module in _modules():
-        module.register()
-        _registered.append(module)
-
-
-def unregister() -> None:
-    while _registered:
-        _registered.pop().unregister()

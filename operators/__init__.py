@@ -13,13 +13,9 @@ def _menu_import(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.operator(import_strokes.STC_OT_import_strokes.bl_idname, text="Space-Time Strokes")
 
 
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
+def add_menu_entries() -> None:
     bpy.types.TOPBAR_MT_file_import.append(_menu_import)
 
 
-def unregister() -> None:
+def remove_menu_entries() -> None:
     bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)

@@ -33,3 +33,7 @@ class DloaError(StcError):
 
 class MatchError(StcError):
     """A rig or body line cannot be matched (unknown bones, broken chain...)."""
+
+
+class ShotError(StcError):
+    """A shot or one of its layers is inconsistent (bad times, unknown body line...)."""

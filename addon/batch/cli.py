@@ -14,22 +14,20 @@ import os
 import signal
 import sys
 from collections.abc import Iterator, Sequence
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from ...stc_core.errors import StcError
+from ...stc_core.io.readers import read_stroke_file
+from ...stc_core.io.summary import summarise_stroke_file
+from ..errors import UsageError
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 
 
-class UsageError(StcError):
-    """A command-line request that cannot be carried out as given."""
-
-
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("space-time-sketch")
     except PackageNotFoundError:
@@ -37,9 +35,6 @@ def _version() -> str:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from ...stc_core.io.readers import read_stroke_file
-    from ...stc_core.io.summary import summarise_stroke_file
-
     reports = []
     for path in args.files:
         if not Path(path).is_file():
@@ -147,7 +142,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
     # Blender prints while it loads and works: keep stdout for our summary.
     with _blender_stdout_to_stderr():
-        from .convert import ConvertOptions, convert_files  # imports bpy
+        from .convert import ConvertOptions, convert_files  # lazy: imports bpy
 
         _CtrlC.install()
         options = ConvertOptions(
@@ -191,7 +186,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.output_dir)
     with _blender_stdout_to_stderr():
-        from .demo import run_demo  # imports bpy
+        from .demo import run_demo  # lazy: imports bpy
 
         _CtrlC.install()
         written = run_demo(out, previews=not args.no_preview, force=True)

@@ -27,12 +27,11 @@ from ...stc_core.errors import StcError
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
 from ..bridge import compat, gpencil_io, keys
+from ..errors import ConvertError
+from ..preview import solution as solution_preview
+from .bake import solve, view_for
 
 MODES = ("auto", "path", "bounce", "roll", "keys")
-
-
-class ConvertError(StcError):
-    """A conversion request that cannot be carried out; names the file or object."""
 
 
 @dataclass(frozen=True)
@@ -160,9 +159,6 @@ def convert_file(
     shot: Shot | None = None,
 ) -> ConvertResult:
     """Convert one stroke file into ``output_path`` (a new .blend); see module docs."""
-    from ..preview import solution as solution_preview
-    from . import api
-
     t0 = time.perf_counter()
     src, out = Path(input_path), Path(output_path)
     if out.suffix.lower() != ".blend":
@@ -184,9 +180,7 @@ def convert_file(
     camera = find_camera(cam_name, str(options.rig)) if cam_name else None
     frames = options.frames or model.frame_range or (scene.frame_start, scene.frame_end)
     settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
-    sols = api.solve(
-        model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings
-    )
+    sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
     sol = sols[0]
     names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
 
@@ -201,7 +195,7 @@ def convert_file(
         action_name=f"STC {model.name or src.stem}",
         binding=f"{options.line[0]}:{options.line[1]}",
     )
-    view = api.view_for(model, scene, camera)
+    view = view_for(model, scene, camera)
     depth = None
     if camera is not None:
         # Camera strokes are shown on the plane through the body line's root.

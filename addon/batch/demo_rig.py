@@ -28,7 +28,9 @@ from mathutils import Matrix, Vector
 from numpy.typing import ArrayLike
 
 from ...stc_core._typing import FloatArray
-from ...stc_core.errors import StcError
+from ..bridge.keys import write_pose_action
+from ..errors import DemoRigError
+from ..preview import render as preview
 
 __all__ = [
     "DEMO_BONES",
@@ -42,10 +44,6 @@ __all__ = [
     "skin_of",
     "write_wave_action",
 ]
-
-
-class DemoRigError(StcError):
-    """The demo character cannot be built or framed here (wrong mode, bad target...)."""
 
 
 @dataclass(frozen=True)
@@ -456,8 +454,6 @@ def write_wave_action(
     A quick procedural motion for smoke tests and the demo sheet, written with the
     project's key writer (:func:`.keys.write_pose_action`).
     """
-    from ..bridge.keys import write_pose_action
-
     names = [b.name for b in DEMO_BONES if b.name.startswith(("spine", "tail", "head"))]
     f = np.asarray(frames, dtype=np.float64)
     phase = 2.0 * np.pi * f[:, None] / period + 0.6 * np.arange(len(names))[None, :]
@@ -480,8 +476,6 @@ def render_contact_sheet_demo(
 
     Returns the dragon (left in the scene with its camera and action, for inspection).
     """
-    from ..preview import render as preview
-
     rig = build_dragon(scene)
     cam = demo_camera(scene, rig)
     keyed = np.arange(1, 25)

@@ -24,9 +24,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...stc_core._typing import FloatArray
-from ...stc_core.errors import StcError
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
+from ..errors import GreasePencilError
 from . import compat, view_io
 
 __all__ = [
@@ -44,10 +44,6 @@ SEEN_ATTRIBUTE = "_stc_seen"
 
 To2D = Callable[[FloatArray], ArrayLike]
 To3D = Callable[[FloatArray], ArrayLike]
-
-
-class GreasePencilError(StcError):
-    """A Grease Pencil object, layer or frame cannot be read or written as asked."""
 
 
 # -- lookup ----------------------------------------------------------------------

@@ -30,7 +30,7 @@ import bpy
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...stc_core.errors import StcError
+from ..errors import KeyWriteError
 from . import compat
 
 __all__ = [
@@ -50,10 +50,6 @@ BINDING_KEY = "stc_binding"
 PREVIOUS_TRACK_PREFIX = "STC: previous "
 
 _LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
-
-
-class KeyWriteError(StcError):
-    """Keys cannot be written (bad arrays, unknown bones, non-editable data...)."""
 
 
 def is_stc_action(action: bpy.types.Action | None, binding: str | None = None) -> bool:

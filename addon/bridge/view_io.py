@@ -14,14 +14,10 @@ import bpy
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ...stc_core.errors import StcError
 from ...stc_core.matching.view import CameraView, PlaneView
+from ..errors import ViewError
 
 __all__ = ["ViewError", "camera_view", "plane_view", "render_size"]
-
-
-class ViewError(StcError):
-    """A view cannot be built from the given Blender object."""
 
 
 def render_size(scene: bpy.types.Scene) -> tuple[int, int]:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ...stc_core.errors import StcError
+from ..errors import GifError
 
 __all__ = [
     "EXTRA_GREYS",
@@ -57,10 +57,6 @@ ERR_BACKGROUND = "background must be three integers 0..255"
 _MIN_CODE_SIZE = 8  # 256-entry palette
 _MAX_CODE = 4096  # 12-bit codes
 _BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], dtype=np.float64)
-
-
-class GifError(StcError):
-    """Frames or settings that cannot be written as a GIF."""
 
 
 def _palette() -> NDArray[np.uint8]:

@@ -38,8 +38,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...stc_core._typing import FloatArray
-from ...stc_core.errors import StcError
 from ..bridge.view_io import camera_view
+from ..errors import PreviewError
 from . import gif
 
 __all__ = [
@@ -58,10 +58,6 @@ __all__ = [
 ENGINES: tuple[str, ...] = ("BLENDER_WORKBENCH", "CYCLES")
 #: Object types :func:`render_frames` hides by default: Grease Pencil v3 (and legacy 4.x GP).
 HIDDEN_TYPES: tuple[str, ...] = ("GREASEPENCIL", "GPENCIL")
-
-
-class PreviewError(StcError):
-    """Bad input to the preview functions (sizes, frames, overlays, images, paths)."""
 
 
 class Overlay(NamedTuple):

@@ -6,8 +6,9 @@ from typing import Any
 
 import bpy
 
-# "space_time_sketch" from pip, "bl_ext.user_default.space_time_sketch" as an extension.
-PACKAGE = __package__.rpartition(".")[0] if __package__ else "space_time_sketch"
+# "space_time_sketch" from pip, "bl_ext.user_default.space_time_sketch" as an extension:
+# the extension's package is this module's, less "addon.sketch".
+PACKAGE = __package__.removesuffix(".addon.sketch") if __package__ else "space_time_sketch"
 
 #: Defaults used when the preferences are not available (e.g. not registered).
 DEFAULTS: dict[str, Any] = {
@@ -72,13 +73,3 @@ def get(name: str) -> Any:
 
 
 CLASSES: tuple[type, ...] = (STC_AddonPreferences,)
-
-
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)

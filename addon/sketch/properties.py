@@ -280,13 +280,10 @@ CLASSES: tuple[type, ...] = (
 )
 
 
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
+def attach() -> None:
+    """Add ``Scene.stc`` (the classes are registered first, see :mod:`..registration`)."""
     bpy.types.Scene.stc = bpy.props.PointerProperty(type=STC_SceneSettings)
 
 
-def unregister() -> None:
+def detach() -> None:
     del bpy.types.Scene.stc
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)

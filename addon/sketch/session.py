@@ -32,6 +32,7 @@ from ...stc_core.matching.rig import RestPose
 from ...stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
 from ...stc_core.strokes.stroke import Stroke
 from ..bridge import compat, gpencil_io, keys, rig_io, view_io
+from ..errors import SketchError
 
 if TYPE_CHECKING:
     from ...stc_core.solve import Solution
@@ -65,10 +66,6 @@ PICKABLE_ROLES = ("stc", "key", "wave", "twist", "secondary")
 TIMED_ROLES = frozenset({"key", "secondary", "twist"})
 #: Twist of a new can (radians); edited in the panel afterwards.
 DEFAULT_CAN_ANGLE = 0.785398
-
-
-class SketchError(StcError):
-    """A sketching request that cannot be carried out (the message says why)."""
 
 
 # -- suspending update callbacks --------------------------------------------------

@@ -23,7 +23,14 @@ from numpy.typing import ArrayLike
 
 from .._typing import FloatArray
 from ..errors import DloaError
-from .polar import PolarLines, as_param
+from .polar import (
+    PolarLines,
+    align_turns,
+    as_param,
+    hermite_catmull_rom,
+    linear_in_time,
+    polar_decompose,
+)
 
 ERR_FRAME_RANGE = "frame_end must differ from frame_start"
 ERR_N_SEGMENTS = "n_segments must be an integer >= 1"
@@ -104,8 +111,6 @@ class Dloa(ABC):
         of 2π to stay closest to the previous frame, so they are continuous in
         t when the frames are dense enough.
         """
-        from .polar import align_turns, polar_decompose
-
         n = _check_n_segments(n_segments)
         pts = self.evaluate(np.linspace(0.0, 1.0, n + 1), t)
         theta, lengths, root = polar_decompose(pts)
@@ -197,8 +202,6 @@ class SampledDloa(GridDloa):
         self.t_interp = t_interp
 
     def lines(self, t: FloatArray) -> FloatArray:
-        from .polar import hermite_catmull_rom, linear_in_time
-
         if self.t_interp == "cubic":
             return hermite_catmull_rom(self.t_grid, self.points, t)
         return linear_in_time(self.t_grid, self.points, t)

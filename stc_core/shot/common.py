@@ -8,16 +8,12 @@ from typing import Final
 import numpy as np
 
 from ..dloa.classify import MAX_COORDINATE
-from ..errors import StcError
+from ..errors import ShotError
 from ..strokes.stroke import Stroke
 
 PRIMARY: Final = "primary"
 """Name of the body line the base DLOA drives."""
 ERR_NAME = "body line name must be a non-empty string"
-
-
-class ShotError(StcError):
-    """A shot or one of its layers is inconsistent (bad times, unknown body line...)."""
 
 
 def _finite(value: float, what: str) -> float:

@@ -57,8 +57,9 @@ from ..dloa.polar import (
     resample_line,
     smoothstep,
 )
+from ..errors import ShotError
 from ..strokes.stroke import Stroke
-from .common import PRIMARY, ShotError, _check_extent, _check_name, _finite
+from .common import PRIMARY, _check_extent, _check_name, _finite
 
 DEFAULT_SPAN: Final = 0.25
 """Half-width of an automatic key influence interval, in normalised time."""

@@ -46,9 +46,10 @@ from ..dloa.classify import Classification, synthesise
 from ..dloa.path import PathFollowingDloa, resolve_b
 from ..dloa.polar import PolarLines, polar_integrate, resample_line
 from ..dloa.surface import Dloa, GridDloa, frames_to_t
+from ..errors import ShotError
 from ..strokes.record import Plane, StrokeFile
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
-from .common import PRIMARY, ShotError
+from .common import PRIMARY
 from .keys import Keyframe, KeyLayer, SketchedKey, keyframed_dloa
 from .layer import Layer
 from .secondary import SecondaryLine

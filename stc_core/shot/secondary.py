@@ -11,8 +11,9 @@ import numpy as np
 from .._typing import FloatArray
 from ..dloa.keyframed import KeyframedDloa
 from ..dloa.surface import GridDloa
+from ..errors import ShotError
 from ..strokes.record import Plane
-from .common import PRIMARY, ShotError, _check_name, _finite
+from .common import PRIMARY, _check_name, _finite
 from .keys import ERR_KEY_ORDER, Keyframe, keyframed_dloa
 
 ERR_PERIOD = "period must be positive and longer than the span of the key times"

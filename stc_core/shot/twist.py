@@ -14,8 +14,9 @@ from ..dloa.polar import (
     as_param,
     hermite_catmull_rom,
 )
+from ..errors import ShotError
 from ..strokes.stroke import Stroke
-from .common import PRIMARY, ShotError, _check_name, _finite
+from .common import PRIMARY, _check_name, _finite
 
 ERR_CAN_PLACE = "a can needs exactly one of 't' and 'key'"
 ERR_CAN_S = "can s must lie in [0, 1]"

@@ -12,8 +12,9 @@ from .._typing import FloatArray
 from ..dloa.polar import (
     PolarLines,
 )
+from ..errors import ShotError
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
-from .common import PRIMARY, ShotError, _check_extent, _check_name, _finite
+from .common import PRIMARY, _check_extent, _check_name, _finite
 
 Wrap = Literal["repeat", "mirror"]
 WRAPS: Final[tuple[Wrap, ...]] = ("repeat", "mirror")

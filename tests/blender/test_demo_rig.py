@@ -11,7 +11,8 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Quaternion, Vector
 from space_time_sketch.addon.batch import demo_rig
-from space_time_sketch.addon.batch.demo_rig import DEMO_BONES, DemoRigError
+from space_time_sketch.addon.batch.demo_rig import DEMO_BONES
+from space_time_sketch.addon.errors import DemoRigError
 
 # (first bone, bone names in parent -> child order, parent of the first bone)
 CHAINS: list[tuple[str, list[str], str | None]] = [

@@ -9,13 +9,13 @@ from mathutils import Euler
 from space_time_sketch.addon.bridge import compat
 from space_time_sketch.addon.bridge.gpencil_io import (
     SEEN_ATTRIBUTE,
-    GreasePencilError,
     mark_seen,
     read_strokes,
     write_stroke_file_object,
     write_strokes,
 )
 from space_time_sketch.addon.bridge.view_io import camera_view, plane_view
+from space_time_sketch.addon.errors import GreasePencilError
 from space_time_sketch.stc_core.errors import StrokeError
 from space_time_sketch.stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
 from space_time_sketch.stc_core.strokes.stroke import Stroke

@@ -14,9 +14,9 @@ from space_time_sketch.addon.bridge.keys import (
     BINDING_KEY,
     MARKER_KEY,
     PREVIOUS_TRACK_PREFIX,
-    KeyWriteError,
     write_pose_action,
 )
+from space_time_sketch.addon.errors import KeyWriteError
 
 TOL = 1e-5
 

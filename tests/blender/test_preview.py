@@ -12,9 +12,9 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 from space_time_sketch.addon.batch import demo_rig
+from space_time_sketch.addon.errors import PreviewError
 from space_time_sketch.addon.preview import render as preview
 from space_time_sketch.addon.preview.gif import LEVELS
-from space_time_sketch.addon.preview.render import PreviewError
 
 W, H = 64, 48
 BG = (0.93, 0.93, 0.93)

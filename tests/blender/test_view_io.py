@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Euler, Vector
-from space_time_sketch.addon.bridge.view_io import ViewError, camera_view, plane_view
+from space_time_sketch.addon.bridge.view_io import camera_view, plane_view
+from space_time_sketch.addon.errors import ViewError
 from space_time_sketch.stc_core.errors import StcError
 
 N_POINTS = 1000

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from space_time_sketch.addon.errors import GifError
 from space_time_sketch.addon.preview.gif import (
     EXTRA_GREYS,
     LEVELS,
-    GifError,
     encode_gif,
     frame_delays_cs,
     write_gif,

@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
 from space_time_sketch.stc_core.dloa.polar import PolarLines, polar_integrate, resample_line
-from space_time_sketch.stc_core.shot.common import ShotError
+from space_time_sketch.stc_core.errors import ShotError
 from space_time_sketch.stc_core.shot.keys import Keyframe, KeyLayer, SketchedKey
 from space_time_sketch.stc_core.shot.model import LayeredDloa
 from space_time_sketch.stc_core.shot.secondary import LoopedDloa, SecondaryLine

@@ -9,9 +9,9 @@ import pytest
 from numpy.testing import assert_allclose
 from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
 from space_time_sketch.stc_core.dloa.polar import polar_integrate, resample_line
+from space_time_sketch.stc_core.errors import ShotError
 from space_time_sketch.stc_core.io._common import package_data_path
 from space_time_sketch.stc_core.io.readers import read_stroke_file
-from space_time_sketch.stc_core.shot.common import ShotError
 from space_time_sketch.stc_core.shot.keys import Keyframe, KeyLayer, SketchedKey, key_polar
 from space_time_sketch.stc_core.shot.model import KeyframedBase, Shot, StcBase, snap_roots
 from space_time_sketch.stc_core.shot.secondary import SecondaryLine

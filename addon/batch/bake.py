@@ -1,0 +1,139 @@
+"""Solving and baking on a live armature: the Blender half of :mod:`...stc_core.solve`.
+
+:func:`solve` gathers the rig's rest pose and the view from Blender and calls the
+core; :func:`bake` also writes the keys. :mod:`.api` re-exports both, and
+:mod:`.convert` uses them for files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol
+
+import bpy
+
+from ...stc_core.matching.view import CameraView, PlaneView
+from ...stc_core.shot.model import Shot
+from ...stc_core.solve import BakeSettings, Solution, load_shot, merge_solutions, solve_shot
+from ...stc_core.strokes.record import Plane, StrokeFile
+from ..bridge import keys, rig_io, view_io
+from ..errors import BakeError
+
+
+class _Placed(Protocol):
+    @property
+    def plane(self) -> Plane | None: ...
+    @property
+    def camera(self) -> str | None: ...
+
+
+def as_shot(shot: Shot | StrokeFile | str | Path) -> Shot:
+    """A :class:`Shot` from a shot, a loaded stroke file or a path to either."""
+    if isinstance(shot, Shot):
+        return shot
+    if isinstance(shot, StrokeFile):
+        return Shot.from_stroke_file(shot)
+    return load_shot(shot)
+
+
+def view_for(
+    placed: _Placed, scene: bpy.types.Scene, camera: bpy.types.Object | None
+) -> PlaneView | CameraView:
+    """The view strokes were drawn in: their plane, or *camera*."""
+    if placed.plane is not None:
+        p = placed.plane
+        return view_io.plane_view(p.origin, p.u, p.v)
+    if camera is None:
+        raise BakeError(f"drawn in camera {placed.camera!r}, but no camera was given")
+    return view_io.camera_view(scene, camera, bpy.context.evaluated_depsgraph_get())
+
+
+def solve(
+    shot: Shot | StrokeFile | str | Path,
+    armature_object: bpy.types.Object,
+    body_line: tuple[str, str],
+    *,
+    camera: bpy.types.Object | None = None,
+    frames: tuple[int, int] | None = None,
+    scene: bpy.types.Scene | None = None,
+    **settings: Any,
+) -> list[Solution]:
+    """Solve without writing anything: per body line, the DLOA, its evidence and the pose.
+
+    The first solution is the primary line on *body_line*; then come the
+    shot's secondary lines that ``shot.bindings`` binds to bones.
+    """
+    scene = scene or bpy.context.scene
+    model = as_shot(shot)
+    if armature_object is None or getattr(armature_object, "type", None) != "ARMATURE":
+        name = getattr(armature_object, "name", repr(armature_object))
+        raise BakeError(f"object {name!r} is not an armature")
+    if model.camera is not None and camera is None:
+        camera = bpy.data.objects.get(model.camera)
+        if camera is None or camera.type != "CAMERA":
+            raise BakeError(f"the strokes were drawn in camera {model.camera!r}, not in this file")
+    view = view_for(model, scene, camera)
+    rest = rig_io.rest_pose_from_armature(armature_object)
+    if frames is None:
+        frames = model.frame_range or (scene.frame_start, scene.frame_end)
+    secondary_views = {
+        sec.name: view_io.plane_view(sec.plane.origin, sec.plane.u, sec.plane.v)
+        for sec in model.secondaries
+    }
+    return solve_shot(
+        model, rest, body_line, view, BakeSettings(frames=frames, **settings), secondary_views
+    )
+
+
+def bake(
+    shot: Shot | StrokeFile | str | Path,
+    armature_object: bpy.types.Object,
+    body_line: tuple[str, str],
+    *,
+    camera: bpy.types.Object | None = None,
+    frames: tuple[int, int] | None = None,
+    scene: bpy.types.Scene | None = None,
+    action_name: str | None = None,
+    **settings: Any,
+) -> bpy.types.Action:
+    """Bake a shot or stroke file onto a live armature and return the new action.
+
+    Parameters
+    ----------
+    shot : Shot, StrokeFile or path
+        A shot (``stc-shot`` JSON), a stroke file (``.json``, ``.inkml``,
+        ``.svg``) or a loaded one.
+    armature_object : bpy.types.Object
+        The rig. Its existing action is kept (fake user and a muted NLA track).
+    body_line : (str, str)
+        The two end bones of the body line; the path between them in the bone
+        tree is matched to the dynamic line of action.
+    camera : bpy.types.Object, optional
+        The camera for strokes drawn in a camera's frame (default: the shot's
+        camera, by name).
+    frames : (int, int), optional
+        First and last frame (default: the shot's range, else the scene's).
+    settings
+        ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``: see
+        :class:`BakeSettings`.
+
+    Returns
+    -------
+    bpy.types.Action
+        The action holding the rotation, scale (and root location) keys.
+    """
+    model = as_shot(shot)
+    sols = solve(
+        model, armature_object, body_line, camera=camera, frames=frames, scene=scene, **settings
+    )
+    names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
+    return keys.write_pose_action(
+        armature_object,
+        names,
+        frame_numbers,
+        rotations,
+        scales,
+        locations=locations,
+        action_name=action_name or f"STC {model.name or 'shot'}",
+        binding=f"{body_line[0]}:{body_line[1]}",
+    )

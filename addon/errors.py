@@ -1,0 +1,51 @@
+"""Errors of the Blender side: each one is bad input to what was asked, named in its message.
+
+Every class derives from :class:`~..stc_core.errors.StcError` (a ``ValueError``), so
+the command line, the panel and the API treat them all as one thing: a request that
+cannot be carried out as given, reported in one line, with nothing changed. Anything
+else that escapes is an internal error (``stc`` exits 1, see :mod:`.batch.cli`).
+"""
+
+from __future__ import annotations
+
+from ..stc_core.errors import StcError
+
+
+class UsageError(StcError):
+    """A command-line request that cannot be carried out as given."""
+
+
+class ConvertError(StcError):
+    """A conversion request that cannot be carried out; names the file or object."""
+
+
+class BakeError(StcError):
+    """A bake request that cannot be carried out (wrong object type, missing camera...)."""
+
+
+class ViewError(StcError):
+    """A view cannot be built from the given Blender object."""
+
+
+class GreasePencilError(StcError):
+    """A Grease Pencil object, layer or frame cannot be read or written as asked."""
+
+
+class KeyWriteError(StcError):
+    """Keys cannot be written (bad arrays, unknown bones, non-editable data...)."""
+
+
+class SketchError(StcError):
+    """A sketching request that cannot be carried out (the message says why)."""
+
+
+class PreviewError(StcError):
+    """Bad input to the preview functions (sizes, frames, overlays, images, paths)."""
+
+
+class GifError(StcError):
+    """Frames or settings that cannot be written as a GIF."""
+
+
+class DemoRigError(StcError):
+    """The demo character cannot be built or framed here (wrong mode, bad target...)."""
