@@ -14,6 +14,7 @@ trap 'rm -rf "$BLENDER_USER_RESOURCES"' EXIT
 
 echo "== ruff"
 .venv/bin/ruff check --output-format concise .
+.venv/bin/ruff format --check .
 echo "== mypy"
 tools/mypy.sh
 
