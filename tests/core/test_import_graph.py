@@ -4,9 +4,10 @@ Every module of the package (a package's ``__init__`` is a module of its own) is
 parsed; relative, absolute and function-local imports that resolve inside the
 package are edges. Imports under ``if TYPE_CHECKING:`` are not run and are not
 edges. Importing ``a.b.c`` also runs ``a`` and ``a.b`` (edges to them, except
-to the importer's own ancestors, which are already running). A function-local import must say why on its line with a ``# lazy:``
-comment (only imports of Blender that must wait are expected), and nothing may
-load modules by name (``importlib``, ``__import__``).
+to the importer's own ancestors, which are already running). A function-local
+import must say why on its line with a ``# lazy:`` comment (only imports of
+Blender that must wait are expected), and nothing may load modules by name
+(``importlib``, ``__import__``).
 """
 
 from __future__ import annotations
@@ -176,7 +177,7 @@ def test_cycle_finder_finds_a_cycle() -> None:
 
 
 def test_function_local_imports_are_explained() -> None:
-    modules, edges = graph()
+    _, edges = graph()
     bad = [f"{e.source}:{e.line} imports {e.target}" for e in edges if e.local and not e.explained]
     assert bad == []
 
