@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from .._typing import FloatArray, IntArray
 from ..errors import StcError
@@ -78,6 +77,8 @@ def candidate_pairs(points: ArrayLike) -> IntArray:
     frac = (m + 0.5) / k[parent]
     mid = a[parent] + frac[:, None] * d[parent]
     # Pieces have length <= h: if they meet, their midpoints are within h.
+    from scipy.spatial import cKDTree  # lazy: scipy.spatial costs ~0.1 s at start-up
+
     tree = cKDTree(mid)
     pairs = tree.query_pairs(r=h * (1.0 + 1e-9), output_type="ndarray").astype(np.int64)
     si, sj = parent[pairs[:, 0]], parent[pairs[:, 1]]

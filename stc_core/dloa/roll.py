@@ -37,8 +37,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.ndimage import gaussian_filter1d
 
+from .._signal import gaussian_filter1d
 from .._typing import FloatArray
 from ..errors import DloaError
 from ..strokes.stroke import Parameterisation, Stroke, StrokeCurve
@@ -74,7 +74,7 @@ def smoothed_curve(stroke: Stroke, kind: Parameterisation, sigma: float) -> Stro
     q = np.stack(
         [np.interp(x, arc, stroke.points[:, 0]), np.interp(x, arc, stroke.points[:, 1])], -1
     )
-    q = gaussian_filter1d(q, sigma=sigma * (m - 1), axis=0, mode="nearest")
+    q = gaussian_filter1d(q, sigma * (m - 1), axis=0)
     pts = np.stack([np.interp(arc, x, q[:, 0]), np.interp(arc, x, q[:, 1])], -1)
     pts[[0, -1]] = stroke.points[[0, -1]]
     return StrokeCurve(u=stroke.parameters(kind), points=pts, kind=kind)

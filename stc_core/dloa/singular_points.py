@@ -32,9 +32,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-from scipy.signal import find_peaks
 
+from .._signal import find_peaks, gaussian_filter1d
 from .._typing import FloatArray
 from ..strokes.stroke import Stroke
 
@@ -154,7 +153,7 @@ def detect_singular_points(
     x = np.linspace(0.0, 1.0, m)
     q = np.stack([np.interp(x, u, stroke.points[:, 0]), np.interp(x, u, stroke.points[:, 1])], -1)
     step = 1.0 / (m - 1)
-    q = gaussian_filter1d(q, sigma=max(prm.smoothing / step, 0.5), axis=0, mode="nearest")
+    q = gaussian_filter1d(q, max(prm.smoothing / step, 0.5), axis=0)
     w = max(round(prm.window / step), 1)
     if m <= 2 * w + 2:
         return ()
@@ -170,7 +169,7 @@ def detect_singular_points(
     margin = x < prm.end_margin
     margin |= x > 1.0 - prm.end_margin
     turn[margin] = 0.0
-    peaks, _ = find_peaks(
+    peaks = find_peaks(
         turn,
         height=np.deg2rad(prm.min_turn_deg),
         distance=max(round(prm.min_separation / step), 1),
