@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ._typing import FloatArray
-from .dloa.classify import Classification
+from .dloa.classify import AUTO, MODE_SPECS, MODES, Classification
 from .dloa.surface import Dloa, frames_to_t
 from .errors import DloaError, MatchError
 from .io.readers import read_stroke_file
@@ -27,14 +27,14 @@ from .matching.fk import to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
 from .matching.view import View
+from .shot.build import build_shot, keyframe_by_keys
 from .shot.common import PRIMARY
-from .shot.keys import Keyframe, KeyLayer
-from .shot.model import EvaluatedShot, KeyframedBase, Shot, StcBase
+from .shot.keys import KeyLayer
+from .shot.model import EvaluatedShot, Shot, StcBase
 from .shot.twist import ZERO_TWIST, TwistLayer
 from .shot.wave import WaveLayer
 from .strokes.record import StrokeFile, StrokeRecord
 
-MODES = ("auto", "path", "bounce", "roll", "keys")
 #: Samples of the DLOA along s per bone of the body line (at least 65 in all).
 SAMPLES_PER_BONE = 8
 
@@ -101,31 +101,23 @@ def projected_body_length(rest: RestPose, line: BodyLine, view: View) -> float:
 def prepare_shot(shot: Shot, body_length: float, mode: str = "auto") -> Shot:
     """The shot with the body's length (eq. 6) and a mode override applied to its base.
 
-    ``mode="keys"`` turns a shot whose base is an STC into one keyframed by its
-    over-sketched keys; any other override replaces the STC's mode.
+    A mode that does not use the STC (``keys``) turns a shot whose base is an
+    STC into one keyframed by its over-sketched keys
+    (:func:`~.shot.build.keyframe_by_keys`); any other override replaces the
+    STC's mode.
     """
+    if mode not in MODES:
+        raise DloaError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
     base = shot.base
     if isinstance(base, StcBase):
-        if mode == "keys":
-            key_layers = [
-                x for x in shot.layers if isinstance(x, KeyLayer) and x.body_line == PRIMARY
-            ]
-            keys = [k for layer in key_layers for k in layer.keys]
-            if len(keys) < 2:
-                raise DloaError("mode 'keys' needs at least 2 key strokes")
-            new_base = KeyframedBase(
-                tuple(
-                    Keyframe(k.stroke, k.time, k.name) for k in sorted(keys, key=lambda k: k.time)
-                )
-            )
-            rest_layers = tuple(x for x in shot.layers if x not in key_layers)
-            return dataclasses.replace(shot, base=new_base, layers=rest_layers)
+        if not MODE_SPECS[mode].from_stc:
+            return keyframe_by_keys(shot)
         if base.b is None and base.body_length is None:
             base = dataclasses.replace(base, body_length=body_length)
-        if mode != "auto":
+        if mode != AUTO:
             base = dataclasses.replace(base, mode=mode)
         return dataclasses.replace(shot, base=base)
-    if mode not in ("auto", "keys"):
+    if MODE_SPECS[mode].from_stc and mode != AUTO:
         raise DloaError(f"mode {mode!r} needs a space-time curve; this shot has only key lines")
     return shot
 
@@ -241,7 +233,7 @@ def solve_stroke_file(
     settings: BakeSettings,
 ) -> Solution:
     """Solve a plain stroke file (its STC or keys, key and wave strokes as layers)."""
-    return solve_shot(Shot.from_stroke_file(sf), rest, body_line, view, settings)[0]
+    return solve_shot(build_shot(sf), rest, body_line, view, settings)[0]
 
 
 def merge_solutions(
@@ -271,7 +263,7 @@ def load_shot(path: str | Path) -> Shot:
     p = Path(path)
     if p.suffix.lower() == ".json":
         return read_shot_file(p)
-    return Shot.from_stroke_file(read_stroke_file(p))
+    return build_shot(read_stroke_file(p))
 
 
 def display_strokes(shot: Shot, source: str = "<shot>") -> StrokeFile:

@@ -13,6 +13,7 @@ from typing import Any, Protocol
 import bpy
 
 from ...stc_core.matching.view import CameraView, PlaneView
+from ...stc_core.shot.build import build_shot
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import BakeSettings, Solution, load_shot, merge_solutions, solve_shot
 from ...stc_core.strokes.record import Plane, StrokeFile
@@ -32,7 +33,7 @@ def as_shot(shot: Shot | StrokeFile | str | Path) -> Shot:
     if isinstance(shot, Shot):
         return shot
     if isinstance(shot, StrokeFile):
-        return Shot.from_stroke_file(shot)
+        return build_shot(shot)
     return load_shot(shot)
 
 

@@ -17,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from ...stc_core.dloa.classify import MODES
 from ...stc_core.errors import StcError
 from ...stc_core.io.readers import read_stroke_file
 from ...stc_core.io.summary import summarise_stroke_file
@@ -217,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--mode",
         default="auto",
-        choices=["auto", "path", "bounce", "roll", "keys"],
+        choices=MODES,
         help="classify as this kind instead of automatically",
     )
     p.set_defaults(func=cmd_inspect)
@@ -243,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--mode",
         default="auto",
-        choices=["auto", "path", "bounce", "roll", "keys"],
+        choices=MODES,
         help="how the stroke becomes motion (default: classify it)",
     )
     p.add_argument(

@@ -23,6 +23,7 @@ from typing import Any
 import bpy
 import numpy as np
 
+from ...stc_core.dloa.classify import MODES
 from ...stc_core.errors import StcError
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
@@ -30,8 +31,6 @@ from ..bridge import compat, gpencil_io, keys
 from ..errors import ConvertError
 from ..preview import solution as solution_preview
 from .bake import solve, view_for
-
-MODES = ("auto", "path", "bounce", "roll", "keys")
 
 
 @dataclass(frozen=True)

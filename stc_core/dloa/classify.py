@@ -13,14 +13,18 @@
 ``keys`` (a static key line: the stroke itself) is only chosen by override.
 A ``mode`` other than ``"auto"`` always wins; the evidence is still reported.
 
-:func:`synthesise` classifies and builds the DLOA of that kind.
+:func:`synthesise` classifies and builds the DLOA of that kind through
+:data:`MODE_SPECS`, the one table of modes: mode -> synthesiser, plus the
+names the UI shows. Every list of modes (the CLI, the converter, the shot
+model and file reader, the Blender enum) is read from it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from types import MappingProxyType
-from typing import Any, Literal, get_args
+from typing import Any, Final
 
 import numpy as np
 
@@ -35,9 +39,6 @@ from .roll import rolling
 from .singular_points import SingularParams, SingularPoint, detect_singular_points
 from .surface import Dloa
 
-Kind = Literal["path", "bounce", "roll", "keys"]
-Mode = Literal["auto", "path", "bounce", "roll", "keys"]
-MODES: tuple[str, ...] = get_args(Mode)
 MAX_LISTED_INTERSECTIONS = 100
 STATIC_KEY_POINTS = 65
 ROLL_EPS = 1e-3
@@ -81,7 +82,7 @@ class Loop:
 class Classification:
     """The kind chosen for a stroke and the evidence behind it."""
 
-    kind: Kind
+    kind: str
     mode: str
     reason: str
     singular_points: tuple[SingularPoint, ...]
@@ -195,9 +196,9 @@ def classify(
     lps = find_loops(stroke, xs, lp_params)
     thresholds = {f"singular.{k}": v for k, v in sp_params.to_dict().items()}
     thresholds.update({f"loop.{k}": v for k, v in lp_params.to_dict().items()})
-    kind: Kind
-    if mode != "auto":
-        kind = mode  # type: ignore[assignment]  # checked by _check_mode
+    kind: str
+    if mode != AUTO:
+        kind = mode
         reason = f"mode override {mode!r}"
     elif lps:
         kind, reason = "roll", f"{len(lps)} significant self-intersection loop(s)"
@@ -248,7 +249,8 @@ def synthesise(
     b : float, optional
         Window width as a fraction of the stroke instead of ``body_length``
         (not both; neither: :data:`~.path_following.DEFAULT_B`).
-    mode : {"auto", "path", "bounce", "roll", "keys"}
+    mode : str
+        One of :data:`MODES`.
     parameterisation : {"uniform", "time", "arc_length"}
         Used by the path-following parts (path, and the loop of a roll).
 
@@ -269,15 +271,65 @@ def synthesise(
         raise DloaError(f"{stroke.label}: unknown parameterisation {parameterisation!r}")
     bb = resolve_b(stroke, b, body_length)
     c = classify(stroke, mode=mode)
-    dloa: Dloa
-    if c.kind == "path":
-        dloa = PathFollowingDloa(stroke.curve(parameterisation), bb)
-    elif c.kind == "bounce":
-        dloa = bouncing(stroke, [p.u for p in c.singular_points], b=bb)
-    elif c.kind == "roll":
-        if not c.loops:
-            raise DloaError(f"{stroke.label}: rolling needs a self-intersection loop; none found")
-        dloa = rolling(stroke, roll_parameters(c), b=bb, parameterisation=parameterisation)
-    else:
-        dloa = KeyframedDloa([0.0], [resample_line(stroke.points, STATIC_KEY_POINTS)])
-    return dloa, c
+    synthesiser = MODE_SPECS[c.kind].synthesise
+    assert synthesiser is not None  # classify returns a kind, never "auto"
+    return synthesiser(stroke, c, bb, parameterisation), c
+
+
+# -- the modes -----------------------------------------------------------------------------
+Synthesiser = Callable[[Stroke, Classification, float, Parameterisation], Dloa]
+"""Builds the DLOA of one kind: (stroke, classification, window width b, parameterisation)."""
+
+
+def _path(stroke: Stroke, c: Classification, b: float, param: Parameterisation) -> Dloa:
+    return PathFollowingDloa(stroke.curve(param), b)
+
+
+def _bounce(stroke: Stroke, c: Classification, b: float, param: Parameterisation) -> Dloa:
+    return bouncing(stroke, [p.u for p in c.singular_points], b=b)
+
+
+def _roll(stroke: Stroke, c: Classification, b: float, param: Parameterisation) -> Dloa:
+    if not c.loops:
+        raise DloaError(f"{stroke.label}: rolling needs a self-intersection loop; none found")
+    return rolling(stroke, roll_parameters(c), b=b, parameterisation=param)
+
+
+def _static_key(stroke: Stroke, c: Classification, b: float, param: Parameterisation) -> Dloa:
+    return KeyframedDloa([0.0], [resample_line(stroke.points, STATIC_KEY_POINTS)])
+
+
+@dataclass(frozen=True)
+class ModeSpec:
+    """One mode: how its DLOA is built and how the UI names it.
+
+    ``synthesise`` is None for ``auto`` (the classifier picks a kind).
+    ``from_stc`` is False for ``keys``: over a shot, that mode keyframes the key
+    lines and ignores the space-time curve (a shot's STC base takes the others).
+    """
+
+    name: str
+    label: str
+    description: str
+    synthesise: Synthesiser | None
+    from_stc: bool = True
+
+
+AUTO: Final = "auto"
+MODE_SPECS: Final = MappingProxyType(
+    {
+        m.name: m
+        for m in (
+            ModeSpec(AUTO, "Auto", "Classify the space-time curve by its shape", None),
+            ModeSpec("path", "Path", "The line of action follows the drawn path", _path),
+            ModeSpec("bounce", "Bounce", "Bounce between the contacts of the curve", _bounce),
+            ModeSpec("roll", "Roll", "Roll along the loops of the curve", _roll),
+            ModeSpec("keys", "Keys", "Interpolate the key lines only", _static_key, False),
+        )
+    }
+)
+"""Every mode by name, in the order the CLI and the UI list them."""
+
+MODES: Final[tuple[str, ...]] = tuple(MODE_SPECS)
+STC_MODES: Final[tuple[str, ...]] = tuple(m.name for m in MODE_SPECS.values() if m.from_stc)
+"""Modes a shot's space-time-curve base takes (``keys`` turns it into key lines)."""

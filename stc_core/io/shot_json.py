@@ -10,7 +10,7 @@ exactly once, with the role its use requires.
 Reading is strict and total: every malformed input raises
 :class:`~.errors.StrokeFileError` ``(source, where, problem)``, nothing else.
 A plain ``stc-stroke`` v1 document is read too, as a shot with just a base
-(:meth:`~.shot.Shot.from_stroke_file`), so stroke-only files keep working.
+(:func:`~.shot.build.build_shot`), so stroke-only files keep working.
 Writing then reading gives an equal shot (floats are written with ``repr``).
 """
 
@@ -22,13 +22,12 @@ from pathlib import Path
 from typing import Any, Final, TypeVar
 
 from ..errors import StcError, StrokeFileError
+from ..shot.build import build_shot
 from ..shot.common import PRIMARY
-from ..shot.keys import Keyframe, KeyLayer, SketchedKey
-from ..shot.layer import Layer
-from ..shot.model import MODES, Base, KeyframedBase, Shot, StcBase
+from ..shot.keys import Keyframe
+from ..shot.layer import LAYER_KINDS, Layer
+from ..shot.model import DEFAULT_SEGMENTS, MODES, Base, KeyframedBase, Shot, StcBase
 from ..shot.secondary import SecondaryLine
-from ..shot.twist import TwistCan, TwistLayer
-from ..shot.wave import WRAPS, WaveLayer
 from ..strokes.record import StrokeFile, StrokeRecord
 from ._common import _read_bytes, parse_json_tree
 from .stroke_json import FORMAT_NAME as STROKE_FORMAT
@@ -61,13 +60,8 @@ STROKE_FILE_KEYS: Final = frozenset(
     {"format", "version", "name", "plane", "camera", "fps", "frame_range", "strokes"}
 )
 BASE_KEYS: Final = frozenset({"stroke", "mode", "b", "body_length", "keys"})
-LAYER_KEYS: Final = {
-    "keys": frozenset({"type", "body_line", "span", "keys"}),
-    "wave": frozenset({"type", "body_line", "stroke", "cycles", "width", "phase", "wrap"}),
-    "twist": frozenset({"type", "body_line", "cans"}),
-}
-SKETCHED_KEY_KEYS: Final = frozenset({"stroke", "interval"})
-CAN_KEYS: Final = frozenset({"s", "t", "key", "angle", "stroke"})
+#: Fields of each layer type, from the layer-kind registry.
+LAYER_KEYS: Final = {kind: cls.fields for kind, cls in LAYER_KINDS.items()}
 SECONDARY_KEYS: Final = frozenset({"name", "parent", "plane", "period", "snap", "keys"})
 
 ERR_UNUSED = "is not used by the base, a layer or a secondary line"
@@ -158,70 +152,7 @@ class _ShotReader(_Reader):
             raise self.fail(f"{where}.type", f"unknown layer type {kind!r:.40}")
         d = self.obj(value, where, LAYER_KEYS[kind])
         line = self.name(d, "body_line", where, PRIMARY)
-        if kind == "keys":
-            span = self.number(d.get("span", 0.25), f"{where}.span")
-            keys = [
-                self.sketched_key(k, f"{where}.keys[{j}]")
-                for j, k in enumerate(self.array(d.get("keys"), f"{where}.keys"))
-            ]
-            return self.build(where, lambda: KeyLayer(tuple(keys), line, span))
-        if kind == "wave":
-            if "stroke" not in d:
-                raise self.fail(f"{where}.stroke", "is required")
-            rec = self.ref(d["stroke"], f"{where}.stroke", "wave")
-            cycles = self.number(d.get("cycles", 1.0), f"{where}.cycles")
-            width = self.number(d.get("width", 0.5), f"{where}.width")
-            phase = self.number(d.get("phase", 0.0), f"{where}.phase")
-            wrap = self.string(d.get("wrap", "repeat"), f"{where}.wrap")
-            if wrap not in WRAPS:
-                raise self.fail(f"{where}.wrap", f"must be one of {WRAPS}, got {wrap!r:.40}")
-            return self.build(
-                where,
-                lambda: WaveLayer(
-                    rec.stroke,
-                    cycles,
-                    width,
-                    phase,
-                    wrap,
-                    line,
-                    rec.name,
-                    rec.parameterisation,
-                ),
-            )
-        cans = [
-            self.can(c, f"{where}.cans[{j}]")
-            for j, c in enumerate(self.array(d.get("cans"), f"{where}.cans"))
-        ]
-        return self.build(where, lambda: TwistLayer(tuple(cans), line))
-
-    def sketched_key(self, value: object, where: str) -> SketchedKey:
-        d = self.obj(value, where, SKETCHED_KEY_KEYS)
-        if "stroke" not in d:
-            raise self.fail(f"{where}.stroke", "is required")
-        rec = self.ref(d["stroke"], f"{where}.stroke", "key")
-        time = self.timed(rec, where)
-        interval: tuple[float, float] | None = None
-        if "interval" in d:
-            iv = self.array(d["interval"], f"{where}.interval")
-            if len(iv) != 2:
-                raise self.fail(f"{where}.interval", f"must be [lo, hi], got {len(iv)} values")
-            interval = (
-                self.number(iv[0], f"{where}.interval[0]"),
-                self.number(iv[1], f"{where}.interval[1]"),
-            )
-        return self.build(where, lambda: SketchedKey(rec.stroke, time, interval, rec.name))
-
-    def can(self, value: object, where: str) -> TwistCan:
-        d = self.obj(value, where, CAN_KEYS)
-        for key in ("s", "angle"):
-            if key not in d:
-                raise self.fail(f"{where}.{key}", "is required")
-        s = self.number(d["s"], f"{where}.s")
-        angle = self.number(d["angle"], f"{where}.angle")
-        t = self.opt_number(d, "t", where)
-        key_name = self.string(d["key"], f"{where}.key") if "key" in d else None
-        stroke = self.ref(d["stroke"], f"{where}.stroke", "twist").stroke if "stroke" in d else None
-        return self.build(where, lambda: TwistCan(s, angle, t, key_name, stroke))
+        return LAYER_KINDS[kind].from_json(d, where, line, self)
 
     def secondary(self, value: object, i: int) -> SecondaryLine:
         where = f"secondaries[{i}]"
@@ -274,7 +205,7 @@ class _ShotReader(_Reader):
         shared["format"] = STROKE_FORMAT
         sf = self.document(shared)
         self.records = sf.strokes
-        n_segments = 64
+        n_segments = DEFAULT_SEGMENTS
         if "n_segments" in d:
             n_segments = self.integer(d["n_segments"], "n_segments")
             if not 1 <= n_segments <= MAX_SEGMENTS:
@@ -330,7 +261,7 @@ def loads_shot_json(data: str | bytes, source: str = "<string>") -> Shot:
     fmt = tree.get("format")
     if fmt == STROKE_FORMAT:
         sf = reader.document(tree)
-        return reader.build("", lambda: Shot.from_stroke_file(sf))
+        return reader.build("", lambda: build_shot(sf))
     if fmt != FORMAT_NAME:
         raise reader.fail("format", f"{ERR_FORMAT}, got {fmt!r:.60}")
     if "version" not in tree:
@@ -373,38 +304,6 @@ class _Writer:
             "keys": [self.add(StrokeRecord(k.stroke, "key", k.time, k.name)) for k in base.keys]
         }
 
-    def layer(self, layer: Layer) -> dict[str, Any]:
-        out: dict[str, Any] = {"type": layer.kind, "body_line": layer.body_line}
-        if isinstance(layer, KeyLayer):
-            out["span"] = layer.span
-            keys = []
-            for k in layer.keys:
-                item: dict[str, Any] = {
-                    "stroke": self.add(StrokeRecord(k.stroke, "key", k.time, k.name))
-                }
-                if k.interval is not None:
-                    item["interval"] = list(k.interval)
-                keys.append(item)
-            out["keys"] = keys
-        elif isinstance(layer, WaveLayer):
-            out["stroke"] = self.add(
-                StrokeRecord(layer.stroke, "wave", None, layer.name, layer.parameterisation)
-            )
-            out.update(cycles=layer.cycles, width=layer.width, phase=layer.phase, wrap=layer.wrap)
-        else:
-            cans = []
-            for c in layer.cans:
-                can: dict[str, Any] = {"s": c.s, "angle": c.angle}
-                if c.t is not None:
-                    can["t"] = c.t
-                if c.key is not None:
-                    can["key"] = c.key
-                if c.stroke is not None:
-                    can["stroke"] = self.add(StrokeRecord(c.stroke, "twist"))
-                cans.append(can)
-            out["cans"] = cans
-        return out
-
     def secondary(self, sec: SecondaryLine) -> dict[str, Any]:
         out: dict[str, Any] = {"name": sec.name, "parent": sec.parent, "plane": sec.plane.to_json()}
         if sec.period is not None:
@@ -428,7 +327,7 @@ def dumps_shot_json(shot: Shot) -> str:
     """
     w = _Writer()
     base = w.base(shot.base)
-    layers = [w.layer(x) for x in shot.layers]
+    layers = [x.to_json(w.add) for x in shot.layers]
     secondaries = [w.secondary(s) for s in shot.secondaries]
     # The stroke writer keeps collapsed samples and rest times exact.
     stroke_text = dumps_stroke_json(StrokeFile(tuple(w.records), camera="-"))

@@ -33,13 +33,13 @@ from ..strokes.record import (
     ERR_ROLE,
     ERR_TIME_RANGE,
     ERR_ZERO,
-    ROLES,
     Plane,
     StrokeFile,
     StrokeRecord,
     Vec3,
     make_stroke,
 )
+from ..strokes.roles import ROLES
 from ..strokes.stroke import PARAMETERISATIONS, Stroke
 from ._common import (
     ERR_MISSING,

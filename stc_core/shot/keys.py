@@ -40,9 +40,10 @@ are continuous in s and t.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import ClassVar, Final
+from types import MappingProxyType
+from typing import Any, ClassVar, Final
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -58,8 +59,9 @@ from ..dloa.polar import (
     smoothstep,
 )
 from ..errors import ShotError
+from ..strokes.record import StrokeRecord
 from ..strokes.stroke import Stroke
-from .common import PRIMARY, _check_extent, _check_name, _finite
+from .common import PRIMARY, FieldReader, StrokeAdder, _check_extent, _check_name, _finite
 
 DEFAULT_SPAN: Final = 0.25
 """Half-width of an automatic key influence interval, in normalised time."""
@@ -68,6 +70,8 @@ ERR_KEY_TIME = "over-sketched key time must lie in (0, 1)"
 ERR_KEY_ORDER = "key times must be strictly increasing"
 ERR_INTERVAL = "interval must satisfy 0 <= lo < time < hi <= 1"
 ERR_SPAN = "span must be in (0, 1]"
+#: Fields of an over-sketched key in a shot file.
+SKETCHED_KEY_FIELDS: Final = frozenset({"stroke", "interval"})
 
 
 def key_polar(stroke: Stroke, n_segments: int) -> PolarLines:
@@ -152,6 +156,8 @@ class KeyLayer:
     body_line: str = PRIMARY
     span: float = DEFAULT_SPAN
     kind: ClassVar[str] = "keys"
+    fields: ClassVar[frozenset[str]] = frozenset({"type", "body_line", "span", "keys"})
+    defaults: ClassVar[Mapping[str, float | str]] = MappingProxyType({"span": DEFAULT_SPAN})
 
     def __post_init__(self) -> None:
         _check_name(self.body_line, "key layer")
@@ -213,6 +219,26 @@ class KeyLayer:
             root += wi * (kp.root - polar.root)
         return PolarLines(theta=theta, lengths=lengths, root=root)
 
+    @classmethod
+    def from_json(cls, d: dict[str, Any], where: str, body_line: str, r: FieldReader) -> KeyLayer:
+        """The layer of a shot-file ``keys`` object; each key is a ``key`` stroke with a time."""
+        span = r.number(d.get("span", DEFAULT_SPAN), f"{where}.span")
+        keys = [
+            _sketched_key_from_json(k, f"{where}.keys[{j}]", r)
+            for j, k in enumerate(r.array(d.get("keys"), f"{where}.keys"))
+        ]
+        return r.build(where, lambda: cls(tuple(keys), body_line, span))
+
+    def to_json(self, add: StrokeAdder) -> dict[str, Any]:
+        """The shot-file object: the span and each key's stroke (and explicit interval)."""
+        keys = []
+        for k in self.keys:
+            item: dict[str, Any] = {"stroke": add(StrokeRecord(k.stroke, "key", k.time, k.name))}
+            if k.interval is not None:
+                item["interval"] = list(k.interval)
+            keys.append(item)
+        return {"type": self.kind, "body_line": self.body_line, "span": self.span, "keys": keys}
+
     def with_key(self, key: SketchedKey) -> KeyLayer:
         """A layer with ``key`` inserted in time order; its neighbours' intervals reset."""
         times = [k.time for k in self.keys]
@@ -250,6 +276,24 @@ class KeyLayer:
             if 0 <= j < m:
                 keys[j] = _reset(keys[j])
         return KeyLayer(tuple(keys), self.body_line, self.span)
+
+
+def _sketched_key_from_json(value: object, where: str, r: FieldReader) -> SketchedKey:
+    d = r.obj(value, where, SKETCHED_KEY_FIELDS)
+    if "stroke" not in d:
+        raise r.fail(f"{where}.stroke", "is required")
+    rec = r.ref(d["stroke"], f"{where}.stroke", "key")
+    time = r.timed(rec, where)
+    interval: tuple[float, float] | None = None
+    if "interval" in d:
+        iv = r.array(d["interval"], f"{where}.interval")
+        if len(iv) != 2:
+            raise r.fail(f"{where}.interval", f"must be [lo, hi], got {len(iv)} values")
+        interval = (
+            r.number(iv[0], f"{where}.interval[0]"),
+            r.number(iv[1], f"{where}.interval[1]"),
+        )
+    return r.build(where, lambda: SketchedKey(rec.stroke, time, interval, rec.name))
 
 
 def _reset(key: SketchedKey) -> SketchedKey:

@@ -1,12 +1,31 @@
-"""The layer union and the layer-kind registry."""
+"""The layer-kind registry: one line per kind of refinement layer (paper §5).
+
+:data:`LAYER_KINDS` maps the ``type`` of a shot-file layer to its class; the
+class carries the rest (see :class:`~.common.Layer`): the fields it takes, their
+defaults, ``from_json`` and ``to_json``. The shot model, the shot-file reader
+and writer and the UI defaults read it.
+
+Examples
+--------
+>>> list(LAYER_KINDS)
+['keys', 'wave', 'twist']
+>>> dict(LAYER_KINDS["wave"].defaults)["cycles"]
+1.0
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Final
 
+from .common import Layer, ShapeLayer
 from .keys import KeyLayer
 from .twist import TwistLayer
 from .wave import WaveLayer
 
-Layer = KeyLayer | WaveLayer | TwistLayer
-LAYER_KINDS: Final = {"keys": KeyLayer, "wave": WaveLayer, "twist": TwistLayer}
+__all__ = ["LAYER_KINDS", "Layer", "ShapeLayer"]
+
+LAYER_KINDS: Final[Mapping[str, type[Layer]]] = MappingProxyType(
+    {cls.kind: cls for cls in (KeyLayer, WaveLayer, TwistLayer)}
+)

@@ -42,19 +42,18 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import FloatArray
-from ..dloa.classify import Classification, synthesise
+from ..dloa.classify import STC_MODES, Classification, synthesise
 from ..dloa.path import PathFollowingDloa, resolve_b
 from ..dloa.polar import PolarLines, polar_integrate, resample_line
 from ..dloa.surface import Dloa, GridDloa, frames_to_t
 from ..errors import ShotError
-from ..strokes.record import Plane, StrokeFile
+from ..strokes.record import Plane
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
 from .common import PRIMARY
 from .keys import Keyframe, KeyLayer, SketchedKey, keyframed_dloa
-from .layer import Layer
+from .layer import LAYER_KINDS, Layer, ShapeLayer
 from .secondary import SecondaryLine
 from .twist import ZERO_TWIST, TwistField, TwistLayer
-from .wave import WaveLayer
 
 __all__ = [
     "MODES",
@@ -68,7 +67,7 @@ __all__ = [
     "snap_roots",
 ]
 
-MODES: Final = ("auto", "path", "bounce", "roll")
+MODES: Final = STC_MODES
 DEFAULT_SEGMENTS: Final = 64
 TIME_SEARCH_SAMPLES: Final = 1001
 KEY_TIME_MARGIN: Final = 1e-3
@@ -130,7 +129,7 @@ Base = StcBase | KeyframedBase
 class LayeredDloa(GridDloa):
     """A base DLOA with layers applied in polar form, on ``n_segments`` uniform segments."""
 
-    def __init__(self, base: Dloa, layers: tuple[KeyLayer | WaveLayer, ...], n_segments: int):
+    def __init__(self, base: Dloa, layers: tuple[ShapeLayer, ...], n_segments: int):
         self.base = base
         self.layers = layers
         self.n_segments = int(n_segments)
@@ -325,7 +324,7 @@ class Shot:
                 )
             names.append(sec.name)
         for i, layer in enumerate(self.layers):
-            if not isinstance(layer, KeyLayer | WaveLayer | TwistLayer):
+            if not isinstance(layer, tuple(LAYER_KINDS.values())):
                 raise ShotError(f"shot: layers[{i}] is not a layer: {layer!r:.60}")
             if layer.body_line not in names:
                 raise ShotError(f"shot: layers[{i}] names unknown body line {layer.body_line!r}")
@@ -404,11 +403,11 @@ class Shot:
         twist = {name: self._twist(name) for name in self.body_lines}
         return EvaluatedShot(dict[str, Dloa](dloas), twist, planes, cls)
 
-    def _shape_layers(self, body_line: str) -> tuple[KeyLayer | WaveLayer, ...]:
+    def _shape_layers(self, body_line: str) -> tuple[ShapeLayer, ...]:
         return tuple(
             layer
             for layer in self.layers
-            if isinstance(layer, KeyLayer | WaveLayer) and layer.body_line == body_line
+            if isinstance(layer, ShapeLayer) and layer.body_line == body_line
         )
 
     def _twist(self, body_line: str) -> TwistField:
@@ -482,55 +481,6 @@ class Shot:
         layers = list(self.layers)
         layers[i] = layer.with_key_moved(index, time)
         return dataclasses.replace(self, layers=tuple(layers))
-
-    # -- from a plain stroke file ------------------------------------------------------------
-    @classmethod
-    def from_stroke_file(cls, sf: StrokeFile, *, mode: str = "auto") -> Shot:
-        """A shot from an ``stc-stroke`` file: its STC (or keys) as the base.
-
-        With an STC, key strokes become over-sketched keys (times clamped into
-        (0, 1)); without one they are the keyframed base. Wave strokes become
-        wave layers with default parameters. Twist and secondary strokes need
-        the parameters only a shot file holds, so they are refused.
-        """
-        stcs = [r for r in sf.strokes if r.role == "stc"]
-        keys = sorted((r for r in sf.strokes if r.role == "key"), key=lambda r: float(r.time or 0))
-        other = sorted({r.role for r in sf.strokes} - {"stc", "key", "wave"})
-        if other:
-            raise ShotError(f"{sf.source}: strokes with role(s) {other} need an stc-shot file")
-        if len(stcs) > 1:
-            raise ShotError(f"{sf.source}: {len(stcs)} strokes have role 'stc'; a shot has one")
-        layers: list[Layer] = []
-        base: Base
-        if stcs:
-            r = stcs[0]
-            base = StcBase(r.stroke, mode, parameterisation=r.parameterisation, name=r.name)
-            if keys:
-                sk = tuple(
-                    SketchedKey(k.stroke, _clamp_key_time(float(k.time or 0.0)), None, k.name)
-                    for k in keys
-                )
-                layers.append(KeyLayer(sk))
-        elif keys:
-            base = KeyframedBase(
-                tuple(Keyframe(k.stroke, float(k.time or 0.0), k.name) for k in keys)
-            )
-        else:
-            raise ShotError(f"{sf.source}: needs a stroke with role 'stc' or 'key'")
-        layers.extend(
-            WaveLayer(r.stroke, name=r.name, parameterisation=r.parameterisation)
-            for r in sf.strokes
-            if r.role == "wave"
-        )
-        return cls(
-            base,
-            tuple(layers),
-            plane=sf.plane,
-            camera=sf.camera,
-            fps=sf.fps,
-            frame_range=sf.frame_range,
-            name=sf.name,
-        )
 
 
 def _clamp_key_time(t: float) -> float:

@@ -4,19 +4,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import ClassVar, Final
+from types import MappingProxyType
+from typing import Any, ClassVar, Final
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import FloatArray
-from ..dloa.polar import (
-    as_param,
-    hermite_catmull_rom,
-)
+from ..dloa.polar import as_param, hermite_catmull_rom
 from ..errors import ShotError
+from ..strokes.record import StrokeRecord
 from ..strokes.stroke import Stroke
-from .common import PRIMARY, _check_name, _finite
+from .common import PRIMARY, FieldReader, StrokeAdder, _check_name, _finite
 
 ERR_CAN_PLACE = "a can needs exactly one of 't' and 'key'"
 ERR_CAN_S = "can s must lie in [0, 1]"
@@ -26,6 +25,10 @@ ERR_CAN_DUP = "two cans at the same (s, t)"
 #: Largest twist angle of a can, in radians (about 1600 turns).
 MAX_TWIST_ANGLE = 1e4
 ERR_CAN_ANGLE = "angle beyond the limit"
+#: Twist of a can drawn without an angle (radians, about 45 degrees); edited afterwards.
+DEFAULT_CAN_ANGLE: Final = 0.785398
+#: Fields of a can in a shot file.
+CAN_FIELDS: Final = frozenset({"s", "t", "key", "angle", "stroke"})
 
 
 # -- twist (§5.3) -------------------------------------------------------------------------
@@ -71,12 +74,37 @@ class TwistLayer:
     cans: tuple[TwistCan, ...]
     body_line: str = PRIMARY
     kind: ClassVar[str] = "twist"
+    fields: ClassVar[frozenset[str]] = frozenset({"type", "body_line", "cans"})
+    defaults: ClassVar[Mapping[str, float | str]] = MappingProxyType({"angle": DEFAULT_CAN_ANGLE})
 
     def __post_init__(self) -> None:
         _check_name(self.body_line, "twist layer")
         object.__setattr__(self, "cans", tuple(self.cans))
         if not self.cans:
             raise ShotError("twist layer: needs at least one can")
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any], where: str, body_line: str, r: FieldReader) -> TwistLayer:
+        """The layer of a shot-file ``twist`` object: its cans, each at ``t`` or on a ``key``."""
+        cans = [
+            _can_from_json(c, f"{where}.cans[{j}]", r)
+            for j, c in enumerate(r.array(d.get("cans"), f"{where}.cans"))
+        ]
+        return r.build(where, lambda: cls(tuple(cans), body_line))
+
+    def to_json(self, add: StrokeAdder) -> dict[str, Any]:
+        """The shot-file object: every can, with its drawn stroke when it has one."""
+        cans = []
+        for c in self.cans:
+            can: dict[str, Any] = {"s": c.s, "angle": c.angle}
+            if c.t is not None:
+                can["t"] = c.t
+            if c.key is not None:
+                can["key"] = c.key
+            if c.stroke is not None:
+                can["stroke"] = add(StrokeRecord(c.stroke, "twist"))
+            cans.append(can)
+        return {"type": self.kind, "body_line": self.body_line, "cans": cans}
 
     def field(self, key_times: Mapping[str, float]) -> TwistField:
         """γ(s, t) from the cans; ``key_times`` resolves cans placed on keys by name."""
@@ -105,6 +133,19 @@ class TwistLayer:
             for t in times
         )
         return TwistField(np.array(times, dtype=np.float64), groups)
+
+
+def _can_from_json(value: object, where: str, r: FieldReader) -> TwistCan:
+    d = r.obj(value, where, CAN_FIELDS)
+    for key in ("s", "angle"):
+        if key not in d:
+            raise r.fail(f"{where}.{key}", "is required")
+    s = r.number(d["s"], f"{where}.s")
+    angle = r.number(d["angle"], f"{where}.angle")
+    t = r.number(d["t"], f"{where}.t") if "t" in d else None
+    key_name = r.string(d["key"], f"{where}.key") if "key" in d else None
+    stroke = r.ref(d["stroke"], f"{where}.stroke", "twist").stroke if "stroke" in d else None
+    return r.build(where, lambda: TwistCan(s, angle, t, key_name, stroke))
 
 
 @dataclass(frozen=True, eq=False)

@@ -2,25 +2,32 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar, Final, Literal
+from types import MappingProxyType
+from typing import Any, ClassVar, Final, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import FloatArray
-from ..dloa.polar import (
-    PolarLines,
-)
+from ..dloa.polar import PolarLines
 from ..errors import ShotError
+from ..strokes.record import StrokeRecord
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
-from .common import PRIMARY, _check_extent, _check_name, _finite
+from .common import PRIMARY, FieldReader, StrokeAdder, _check_extent, _check_name, _finite
 
 Wrap = Literal["repeat", "mirror"]
 WRAPS: Final[tuple[Wrap, ...]] = ("repeat", "mirror")
 ERR_WIDTH = "width must be in (0, 1]"
 ERR_WRAP = "wrap must be 'repeat' or 'mirror'"
 ERR_NO_REF = "wave stroke has coincident end points (no reference axis c(1) - c(0))"
+#: Passes of the window through the wave per shot, and its width, when not given.
+DEFAULT_CYCLES: Final = 1.0
+DEFAULT_WIDTH: Final = 0.5
+
+
+_NUMBERS: Final = ("cycles", "width", "phase")
 
 
 # -- waves (§5.2) -----------------------------------------------------------------------
@@ -46,14 +53,20 @@ class WaveLayer:
     """
 
     stroke: Stroke
-    cycles: float = 1.0
-    width: float = 0.5
+    cycles: float = DEFAULT_CYCLES
+    width: float = DEFAULT_WIDTH
     phase: float = 0.0
     wrap: Wrap = "repeat"
     body_line: str = PRIMARY
     name: str | None = None
     parameterisation: Parameterisation = "arc_length"
     kind: ClassVar[str] = "wave"
+    fields: ClassVar[frozenset[str]] = frozenset(
+        {"type", "body_line", "stroke", "cycles", "width", "phase", "wrap"}
+    )
+    defaults: ClassVar[Mapping[str, float | str]] = MappingProxyType(
+        {"cycles": DEFAULT_CYCLES, "width": DEFAULT_WIDTH, "phase": 0.0, "wrap": "repeat"}
+    )
 
     def __post_init__(self) -> None:
         _check_name(self.body_line, "wave layer")
@@ -69,6 +82,43 @@ class WaveLayer:
         if not np.any(self.stroke.points[-1] != self.stroke.points[0]):
             raise ShotError(f"wave layer {self.name!r}: {ERR_NO_REF}")
         self.stroke.parameters(self.parameterisation)  # fails early for "time" without times
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any], where: str, body_line: str, r: FieldReader) -> WaveLayer:
+        """The layer of a shot-file ``wave`` object; its ``stroke`` has role ``wave``."""
+        if "stroke" not in d:
+            raise r.fail(f"{where}.stroke", "is required")
+        rec = r.ref(d["stroke"], f"{where}.stroke", "wave")
+        num = {k: r.number(d.get(k, cls.defaults[k]), f"{where}.{k}") for k in _NUMBERS}
+        wrap = r.string(d.get("wrap", cls.defaults["wrap"]), f"{where}.wrap")
+        if wrap not in WRAPS:
+            raise r.fail(f"{where}.wrap", f"must be one of {WRAPS}, got {wrap!r:.40}")
+        return r.build(
+            where,
+            lambda: cls(
+                rec.stroke,
+                num["cycles"],
+                num["width"],
+                num["phase"],
+                wrap,
+                body_line,
+                rec.name,
+                rec.parameterisation,
+            ),
+        )
+
+    def to_json(self, add: StrokeAdder) -> dict[str, Any]:
+        """The shot-file object: the wave stroke and the window parameters."""
+        rec = StrokeRecord(self.stroke, "wave", None, self.name, self.parameterisation)
+        return {
+            "type": self.kind,
+            "body_line": self.body_line,
+            "stroke": add(rec),
+            "cycles": self.cycles,
+            "width": self.width,
+            "phase": self.phase,
+            "wrap": self.wrap,
+        }
 
     def profile(self) -> tuple[FloatArray, FloatArray]:
         """Δθ(u): segment mid-parameters (K,) and their angles to x_ref (K,), unwrapped.

@@ -13,9 +13,9 @@ from numpy.typing import ArrayLike
 from .._typing import FloatArray
 from ..errors import StrokeError, StrokeFileError
 from ..io._common import ERR_TOO_MANY, MAX_POINTS_PER_STROKE
+from .roles import ROLES
 from .stroke import PARAMETERISATIONS, Parameterisation, Stroke
 
-ROLES: Final[tuple[str, ...]] = ("stc", "key", "wave", "twist", "secondary")
 ERR_PLACEMENT = "needs exactly one of 'plane' or 'camera'"
 ERR_PARALLEL = "u and v are parallel"
 ERR_ZERO = "is the zero vector"

@@ -12,6 +12,7 @@ from space_time_sketch.stc_core.dloa.polar import polar_integrate, resample_line
 from space_time_sketch.stc_core.errors import ShotError
 from space_time_sketch.stc_core.io._common import package_data_path
 from space_time_sketch.stc_core.io.readers import read_stroke_file
+from space_time_sketch.stc_core.shot.build import build_shot
 from space_time_sketch.stc_core.shot.keys import Keyframe, KeyLayer, SketchedKey, key_polar
 from space_time_sketch.stc_core.shot.model import KeyframedBase, Shot, StcBase, snap_roots
 from space_time_sketch.stc_core.shot.secondary import SecondaryLine
@@ -63,7 +64,7 @@ def test_base_only_shot_evaluates_to_the_base_on_its_grid():
 
 def test_keyframed_base_from_a_stroke_file_matches_the_keyframed_dloa():
     sf = read_stroke_file(package_data_path("strokes", "keys.json"))
-    shot = Shot.from_stroke_file(sf)
+    shot = build_shot(sf)
     assert isinstance(shot.base, KeyframedBase)
     times = [r.time for r in sf.strokes]
     ref = KeyframedDloa(times, [r.stroke.points for r in sf.strokes], n_points=65)
@@ -99,7 +100,7 @@ def test_key_time_centres_the_window_on_the_key(b, mid_x):
 
 def test_key_time_of_a_keyframed_base_is_the_best_match():
     sf = read_stroke_file(package_data_path("strokes", "keys.json"))
-    shot = Shot.from_stroke_file(sf)
+    shot = build_shot(sf)
     base = shot.base_dloa()[0]
     target_t = 0.37
     line = base.evaluate(np.linspace(0.0, 1.0, 21), [target_t])[0]
@@ -205,7 +206,7 @@ def test_a_key_layer_above_a_wave_reaches_the_key_exactly():
 def test_redrawing_needs_an_stc_base():
     sf = read_stroke_file(package_data_path("strokes", "keys.json"))
     with pytest.raises(ShotError, match="keyframed"):
-        Shot.from_stroke_file(sf).with_base_stroke(_stc())
+        build_shot(sf).with_base_stroke(_stc())
 
 
 # -- secondary lines ------------------------------------------------------------------------------
