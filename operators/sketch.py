@@ -1,26 +1,34 @@
 """Sketching operators (paper §7.1): shots, strokes, bindings, bake and clear.
 
-Each operator is thin: it checks the request, calls :mod:`addon.sketch_session`
+Each operator is thin: it checks the request, calls the :mod:`addon.sketch` modules
 and reports a count or the reason it could not run; on an error nothing is
 changed and ``{'CANCELLED'}`` is returned.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import bpy
 
 from ..addon.bridge import compat
-from ..addon.sketch import preferences
-from ..addon.sketch import session as sketch_session
+from ..addon.errors import SketchError
+from ..addon.sketch import body_lines, cache, pickup, preferences, shots, solving
+from ..addon.sketch.properties import STC_Shot
 from ..stc_core.errors import StcError
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
 
 
-def _shot(context: bpy.types.Context) -> Any:
-    return sketch_session.active_shot(context.scene)
+def _shot(context: bpy.types.Context) -> STC_Shot | None:
+    return shots.active_shot(context.scene)
+
+
+def _polled_shot(context: bpy.types.Context) -> STC_Shot:
+    """The active shot, in ``execute``: the operator's ``poll`` made sure there is one."""
+    shot = _shot(context)
+    assert shot is not None
+    return shot
 
 
 def _armature_and_line(context: bpy.types.Context) -> tuple[bpy.types.Object, tuple[str, str]]:
@@ -33,14 +41,14 @@ def _armature_and_line(context: bpy.types.Context) -> tuple[bpy.types.Object, tu
         and context.mode == "POSE"
         and any(compat.bone_select_get(ob, pb.name) for pb in ob.pose.bones)
     ):
-        return ob, sketch_session.body_line_from_selection(ob)
+        return ob, body_lines.body_line_from_selection(ob)
     arm = st.armature
     if arm is None and ob is not None and ob.type == "ARMATURE":
         arm = ob
     if arm is None:
-        raise sketch_session.SketchError("no armature: pick one in the Space-Time panel")
+        raise SketchError("no armature: pick one in the Space-Time panel")
     if not st.from_bone or not st.to_bone:
-        raise sketch_session.SketchError(
+        raise SketchError(
             f"{arm.name}: choose the body line (From/To bones, or select bones in pose mode)"
         )
     return arm, (st.from_bone, st.to_bone)
@@ -71,9 +79,7 @@ class STC_OT_new_shot(bpy.types.Operator):
             arm, line = _armature_and_line(context)
             rv3d = context.region_data
             rotation = getattr(rv3d, "view_rotation", None) if self.view == "PLANE" else None
-            shot = sketch_session.new_shot(
-                context.scene, arm, line, view=self.view, view_rotation=rotation
-            )
+            shot = shots.new_shot(context.scene, arm, line, view=self.view, view_rotation=rotation)
         except StcError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -98,7 +104,7 @@ class STC_OT_bones_from_selection(bpy.types.Operator):
     def execute(self, context: bpy.types.Context) -> set[str]:
         ob = context.active_object
         try:
-            a, b = sketch_session.body_line_from_selection(ob)
+            a, b = body_lines.body_line_from_selection(ob)
         except StcError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -122,8 +128,9 @@ class STC_OT_draw(bpy.types.Operator):
         return shot is not None and shot.sketch is not None
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
+        shot = _polled_shot(context)
         sketch = shot.sketch
+        assert sketch is not None  # poll
         if sketch.name not in context.view_layer.objects:
             self.report({"ERROR"}, f"{sketch.name}: not in the current view layer")
             return {"CANCELLED"}
@@ -191,14 +198,14 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         scene = context.scene
-        shot = _shot(context)
+        shot = _polled_shot(context)
         role = scene.stc.next_role if self.role == "NEXT" else self.role
         try:
-            ref = sketch_session.pick_up_stroke(scene, shot, role, timing=self.timing)
+            ref = pickup.pick_up_stroke(scene, shot, role, timing=self.timing)
         except StcError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        if not sketch_session.resolve_shot(scene, shot, self.report):
+        if not solving.resolve_shot(scene, shot, self.report):
             return {"CANCELLED"}
         what = {"stc": "space-time curve", "wave": "wave"}.get(role, f"{role} at frame {ref.frame}")
         self.report({"INFO"}, f"{shot.name}: {what}; {shot.status}")
@@ -218,10 +225,10 @@ class STC_OT_remove_stroke(bpy.types.Operator):
         return shot is not None and 0 <= shot.stroke_index < len(shot.strokes)
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
-        sketch_session.remove_stroke(context.scene, shot, shot.stroke_index)
+        shot = _polled_shot(context)
+        pickup.remove_stroke(context.scene, shot, shot.stroke_index)
         if shot.strokes:
-            sketch_session.resolve_shot(context.scene, shot, self.report)
+            solving.resolve_shot(context.scene, shot, self.report)
         return {"FINISHED"}
 
 
@@ -238,8 +245,8 @@ class STC_OT_bake(bpy.types.Operator):
         return shot is not None and len(shot.strokes) > 0 and len(shot.bindings) > 0
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
-        if not sketch_session.resolve_shot(context.scene, shot, self.report):
+        shot = _polled_shot(context)
+        if not solving.resolve_shot(context.scene, shot, self.report):
             return {"CANCELLED"}
         self.report({"INFO"}, f"{shot.name}: {shot.status}")
         return {"FINISHED"}
@@ -258,8 +265,8 @@ class STC_OT_clear(bpy.types.Operator):
         return shot is not None and len(shot.bindings) > 0
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
-        n = sketch_session.clear_keys(shot)
+        shot = _polled_shot(context)
+        n = solving.clear_keys(shot)
         self.report({"INFO"}, f"{shot.name}: cleared keys on {n} armature(s)")
         return {"FINISHED"}
 
@@ -276,30 +283,30 @@ class STC_OT_add_binding(bpy.types.Operator):
         return _shot(context) is not None
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
+        shot = _polled_shot(context)
         try:
             arm, (a, b) = _armature_and_line(context)
-            sketch_session.check_body_line(arm, a, b)
+            body_lines.check_body_line(arm, a, b)
             if any(x.armature == arm and (x.from_bone, x.to_bone) == (a, b) for x in shot.bindings):
-                raise sketch_session.SketchError(f"{shot.name}: already drives {a} -> {b}")
+                raise SketchError(f"{shot.name}: already drives {a} -> {b}")
         except StcError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         if shot.strokes:
             # Try before changing anything: the new line must solve too.
-            with sketch_session.suspended():
+            with solving.suspended():
                 item = shot.bindings.add()
                 item.armature, item.from_bone, item.to_bone = arm, a, b
             try:
-                sketch_session.solve_shot(context.scene, shot)
+                solving.solve_sketch(context.scene, shot)
             except StcError as exc:
-                with sketch_session.suspended():
+                with solving.suspended():
                     shot.bindings.remove(len(shot.bindings) - 1)
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-            sketch_session.resolve_shot(context.scene, shot, self.report)
+            solving.resolve_shot(context.scene, shot, self.report)
         else:
-            with sketch_session.suspended():
+            with solving.suspended():
                 item = shot.bindings.add()
                 item.armature, item.from_bone, item.to_bone = arm, a, b
         shot.binding_index = len(shot.bindings) - 1
@@ -320,13 +327,13 @@ class STC_OT_remove_binding(bpy.types.Operator):
         return shot is not None and 0 <= shot.binding_index < len(shot.bindings)
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
-        sketch_session.clear_keys(shot)
-        with sketch_session.suspended():
+        shot = _polled_shot(context)
+        solving.clear_keys(shot)
+        with solving.suspended():
             shot.bindings.remove(shot.binding_index)
             shot.binding_index = min(shot.binding_index, len(shot.bindings) - 1)
         if shot.strokes and shot.bindings:
-            sketch_session.resolve_shot(context.scene, shot, self.report)
+            solving.resolve_shot(context.scene, shot, self.report)
         return {"FINISHED"}
 
 
@@ -354,7 +361,7 @@ class STC_OT_add_secondary(bpy.types.Operator):
         return _shot(context) is not None and context.mode in {"OBJECT", "POSE"}
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
+        shot = _polled_shot(context)
         try:
             arm, line = _armature_and_line(context)
             rotation = None
@@ -362,7 +369,7 @@ class STC_OT_add_secondary(bpy.types.Operator):
             if axis == "VIEW":
                 rotation = getattr(context.region_data, "view_rotation", None)
                 axis = "RIGHT"
-            sec = sketch_session.add_secondary(
+            sec = shots.add_secondary(
                 context.scene, shot, arm, line, view_rotation=rotation, axis=axis
             )
         except StcError as exc:
@@ -385,19 +392,19 @@ class STC_OT_remove_secondary(bpy.types.Operator):
         return shot is not None and 0 <= shot.secondary_index < len(shot.secondaries)
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _shot(context)
+        shot = _polled_shot(context)
         sec = shot.secondaries[shot.secondary_index]
         name = sec.name
-        sketch_session.clear_keys(shot)
-        with sketch_session.suspended():
+        solving.clear_keys(shot)
+        with solving.suspended():
             for i in reversed(range(len(shot.strokes))):
                 ref = shot.strokes[i]
                 if ref.role == "secondary" and ref.line == name:
-                    sketch_session.remove_stroke(context.scene, shot, i)
+                    pickup.remove_stroke(context.scene, shot, i)
             shot.secondaries.remove(shot.secondary_index)
             shot.secondary_index = min(shot.secondary_index, len(shot.secondaries) - 1)
         if shot.strokes:
-            sketch_session.resolve_shot(context.scene, shot, self.report)
+            solving.resolve_shot(context.scene, shot, self.report)
         return {"FINISHED"}
 
 
@@ -414,10 +421,10 @@ class STC_OT_delete_shot(bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         st = context.scene.stc
-        with sketch_session.suspended():
+        with solving.suspended():
             st.shots.remove(st.shot_index)
             st.shot_index = max(0, min(st.shot_index, len(st.shots) - 1))
-        sketch_session.clear_cache()
+        cache.clear_cache()
         return {"FINISHED"}
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import bpy
+
+from ..addon.sketch import shots
+from ..addon.sketch.properties import STC_Binding, STC_SecondaryLine, STC_Shot, STC_StrokeRef
+from ..stc_core.strokes.roles import TIMED_ROLES
 
 ROLE_ICONS = {
     "stc": "CURVE_PATH",
@@ -22,13 +24,13 @@ class STC_UL_shots(bpy.types.UIList):
 
     def draw_item(
         self,
-        context: Any,
-        layout: Any,
-        data: Any,
-        item: Any,
-        icon: Any,
-        active_data: Any,
-        active_propname: Any,
+        context: bpy.types.Context,
+        layout: bpy.types.UILayout,
+        data: object,
+        item: STC_Shot,
+        icon: int,
+        active_data: object,
+        active_propname: str,
         index: int = 0,
     ) -> None:
         row = layout.row(align=True)
@@ -43,19 +45,19 @@ class STC_UL_strokes(bpy.types.UIList):
 
     def draw_item(
         self,
-        context: Any,
-        layout: Any,
-        data: Any,
-        item: Any,
-        icon: Any,
-        active_data: Any,
-        active_propname: Any,
+        context: bpy.types.Context,
+        layout: bpy.types.UILayout,
+        data: object,
+        item: STC_StrokeRef,
+        icon: int,
+        active_data: object,
+        active_propname: str,
         index: int = 0,
     ) -> None:
         row = layout.row(align=True)
         label = item.bl_rna.properties["role"].enum_items[item.role].name
         row.label(text=f"{label} {item.uid}", icon=ROLE_ICONS.get(item.role, "DOT"))
-        if item.role in {"key", "secondary", "twist"}:
+        if item.role in TIMED_ROLES:
             row.prop(item, "frame", text="")
         if item.role == "twist":
             row.prop(item, "angle", text="")
@@ -71,13 +73,13 @@ class STC_UL_bindings(bpy.types.UIList):
 
     def draw_item(
         self,
-        context: Any,
-        layout: Any,
-        data: Any,
-        item: Any,
-        icon: Any,
-        active_data: Any,
-        active_propname: Any,
+        context: bpy.types.Context,
+        layout: bpy.types.UILayout,
+        data: object,
+        item: STC_Binding,
+        icon: int,
+        active_data: object,
+        active_propname: str,
         index: int = 0,
     ) -> None:
         name = item.armature.name if item.armature is not None else "?"
@@ -91,13 +93,13 @@ class STC_UL_secondaries(bpy.types.UIList):
 
     def draw_item(
         self,
-        context: Any,
-        layout: Any,
-        data: Any,
-        item: Any,
-        icon: Any,
-        active_data: Any,
-        active_propname: Any,
+        context: bpy.types.Context,
+        layout: bpy.types.UILayout,
+        data: object,
+        item: STC_SecondaryLine,
+        icon: int,
+        active_data: object,
+        active_propname: str,
         index: int = 0,
     ) -> None:
         arm = item.armature.name if item.armature is not None else "?"
@@ -146,16 +148,13 @@ class STC_PT_shot(bpy.types.Panel):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        from ..addon.sketch import session as sketch_session
-
-        return sketch_session.active_shot(context.scene) is not None
+        return shots.active_shot(context.scene) is not None
 
     def draw(self, context: bpy.types.Context) -> None:
-        from ..addon.sketch import session as sketch_session
-
         layout = self.layout
         st = context.scene.stc
-        shot = sketch_session.active_shot(context.scene)
+        shot = shots.active_shot(context.scene)
+        assert shot is not None  # poll
         col = layout.column(align=True)
         col.operator("stc.draw", icon="GREASEPENCIL")
         row = col.row(align=True)

@@ -98,6 +98,26 @@ def projected_body_length(rest: RestPose, line: BodyLine, view: View) -> float:
     return float(np.linalg.norm(ends2d[:, 1] - ends2d[:, 0], axis=-1).sum())
 
 
+def drawn_body_length(rest: RestPose, body_line: tuple[str, str], view: View) -> float:
+    """:func:`projected_body_length` of the body line *body_line*, refused when it is ~0.
+
+    Raises
+    ------
+    MatchError
+        The line has no length in the view (eq. 6 would divide by ~0).
+    """
+    line = body_line_path(rest, *body_line)
+    length = projected_body_length(rest, line, view)
+    # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
+    if not length > 1e-9 * float(rest.lengths[list(line.bones)].sum()):
+        # Otherwise eq. 6 divides by ~0 and the error would not say which line is at fault.
+        raise MatchError(
+            f"body line {body_line[0]}:{body_line[1]}: it has no length in the view "
+            "(its bones have zero length or point along the view direction)"
+        )
+    return length
+
+
 def prepare_shot(shot: Shot, body_length: float, mode: str = "auto") -> Shot:
     """The shot with the body's length (eq. 6) and a mode override applied to its base.
 
@@ -205,15 +225,7 @@ def solve_shot(
     line name) to the bones ``shot.bindings`` gives them; a secondary line
     without a binding or a view is left out.
     """
-    line = body_line_path(rest, *body_line)
-    length = projected_body_length(rest, line, view)
-    # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
-    if not length > 1e-9 * float(rest.lengths[list(line.bones)].sum()):
-        # Otherwise eq. 6 divides by ~0 and the error would not say which line is at fault.
-        raise MatchError(
-            f"body line {body_line[0]}:{body_line[1]}: it has no length in the view "
-            "(its bones have zero length or point along the view direction)"
-        )
+    length = drawn_body_length(rest, body_line, view)
     prepared = prepare_shot(shot, length, settings.mode)
     evaluated = evaluate_shot(prepared)
     out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]

@@ -16,14 +16,16 @@ the overlay shows the reopened or restored shot.
 from __future__ import annotations
 
 import contextlib
-from typing import Any
+from collections.abc import Callable
 
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
 from ...stc_core.errors import StcError
-from . import session as sketch_session
+from ..bridge import gpencil_io
+from . import cache, pickup, solving
+from .properties import STC_Shot
 
 __all__ = ["DEBOUNCE_SECONDS", "process_new_strokes"]
 
@@ -39,7 +41,7 @@ def _watched_data(scene: bpy.types.Scene) -> set[str]:
     return {ob.data.name for ob in sketches if ob is not None}
 
 
-def _target(scene: bpy.types.Scene, shot: Any) -> tuple[Any, str] | None:
+def _target(scene: bpy.types.Scene, shot: STC_Shot) -> tuple[bpy.types.Object, str] | None:
     """(sketch, layer) the next stroke is expected on: the active secondary's for 'secondary'."""
     if scene.stc.next_role == "secondary":
         if not 0 <= shot.secondary_index < len(shot.secondaries):
@@ -49,9 +51,7 @@ def _target(scene: bpy.types.Scene, shot: Any) -> tuple[Any, str] | None:
     return (shot.sketch, shot.layer) if shot.sketch is not None else None
 
 
-def _has_unseen(sketch: Any, layer_name: str) -> bool:
-    from ..bridge import gpencil_io
-
+def _has_unseen(sketch: bpy.types.Object, layer_name: str) -> bool:
     layer = sketch.data.layers.get(layer_name)
     fr = layer.current_frame() if layer is not None else None
     if fr is None:
@@ -82,15 +82,13 @@ def process_new_strokes(scene: bpy.types.Scene) -> int:
         if target is None or not _has_unseen(*target):
             continue
         try:
-            sketch_session.pick_up_stroke(scene, shot, scene.stc.next_role)
+            pickup.pick_up_stroke(scene, shot, scene.stc.next_role)
         except StcError as exc:
-            from ..bridge import gpencil_io
-
             shot.status = str(exc)
             with contextlib.suppress(StcError):
                 gpencil_io.mark_seen(target[0], layer=target[1])
             continue
-        sketch_session.resolve_shot(scene, shot)
+        solving.resolve_shot(scene, shot)
         taken += 1
     return taken
 
@@ -114,7 +112,7 @@ def _timer() -> None:
 
 
 @persistent
-def _on_depsgraph(scene: bpy.types.Scene, depsgraph: Any) -> None:
+def _on_depsgraph(scene: bpy.types.Scene, depsgraph: bpy.types.Depsgraph) -> None:
     watched = _watched_data(scene)
     if not watched:
         return
@@ -128,23 +126,23 @@ def _on_depsgraph(scene: bpy.types.Scene, depsgraph: Any) -> None:
             return
 
 
-def _refresh(*_args: Any) -> None:
-    sketch_session.clear_cache()
+def _refresh(*_args: object) -> None:
+    cache.clear_cache()
     for scene in bpy.data.scenes:
-        sketch_session.refresh_cache(scene)
+        solving.refresh_cache(scene)
 
 
 @persistent
-def _on_load(*args: Any) -> None:
+def _on_load(*args: object) -> None:
     _refresh()
 
 
 @persistent
-def _on_undo(*args: Any) -> None:
+def _on_undo(*args: object) -> None:
     _refresh()
 
 
-HANDLERS: tuple[tuple[str, Any], ...] = (
+HANDLERS: tuple[tuple[str, Callable[..., None]], ...] = (
     ("depsgraph_update_post", _on_depsgraph),
     ("load_post", _on_load),
     ("undo_post", _on_undo),
@@ -166,4 +164,4 @@ def unregister() -> None:
             lst.remove(fn)
     if bpy.app.timers.is_registered(_timer):
         bpy.app.timers.unregister(_timer)
-    sketch_session.clear_cache()
+    cache.clear_cache()

@@ -1,7 +1,7 @@
 """Viewport overlay: the dynamic line of action at the current frame, ghosts, the STC and its marks.
 
 :func:`overlay_shapes` gathers what to draw as plain arrays (world-space
-polylines and points) from the cached solves of :mod:`.sketch_session`; it
+polylines and points) from the cached solves of :mod:`.cache`; it
 never solves. :func:`draw_overlay` draws them with the ``gpu`` module, either
 inside a viewport's ``POST_VIEW`` draw handler (Blender has set the matrices) or
 with explicit view/projection matrices, e.g. into a ``gpu.types.GPUOffScreen``
@@ -13,16 +13,18 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import bpy
+import mathutils
 import numpy as np
 from numpy.typing import NDArray
 
 from ...stc_core._typing import FloatArray
+from ...stc_core.dloa.intersections import stroke_self_intersections
+from ...stc_core.dloa.singular_points import detect_singular_points
 from ...stc_core.errors import StcError
-from . import preferences
-from . import session as sketch_session
+from ...stc_core.matching.view import View
+from . import cache, preferences
 
 __all__ = ["OverlayShape", "draw_overlay", "draw_shapes", "overlay_shapes"]
 
@@ -39,10 +41,10 @@ class OverlayShape:
 
 
 # Stroke marks are pure functions of the STC: computed once per cached solve.
-_marks: dict[tuple[str, int], tuple[Any, FloatArray, FloatArray]] = {}
+_marks: dict[tuple[str, int], tuple[cache.CacheEntry, FloatArray, FloatArray]] = {}
 
 
-def _stroke_marks(key: tuple[str, int], entry: Any) -> tuple[FloatArray, FloatArray]:
+def _stroke_marks(key: tuple[str, int], entry: cache.CacheEntry) -> tuple[FloatArray, FloatArray]:
     """2D singular points and loop crossings of the entry's STC (the classifier's, if any)."""
     memo = _marks.get(key)
     if memo is not None and memo[0] is entry:
@@ -50,7 +52,7 @@ def _stroke_marks(key: tuple[str, int], entry: Any) -> tuple[FloatArray, FloatAr
     singular = np.zeros((0, 2))
     loops = np.zeros((0, 2))
     cls = entry.solutions[0].classification if entry.solutions else None
-    if cls is not None and hasattr(cls, "singular_points") and hasattr(cls, "loops"):
+    if cls is not None:
         # What the classifier saw: its singular points and significant loops.
         if cls.singular_points:
             singular = np.array([p.position for p in cls.singular_points], dtype=np.float64)
@@ -58,22 +60,19 @@ def _stroke_marks(key: tuple[str, int], entry: Any) -> tuple[FloatArray, FloatAr
             loops = np.array([lp.point for lp in cls.loops], dtype=np.float64)
     elif entry.stc is not None:
         try:
-            from ...stc_core.dloa.intersections import stroke_self_intersections
-            from ...stc_core.dloa.singular_points import detect_singular_points
-
             sp = detect_singular_points(entry.stc)
             if sp:
                 singular = np.array([p.position for p in sp], dtype=np.float64)
             xs = stroke_self_intersections(entry.stc)
             if xs:
                 loops = np.array([x.point for x in xs], dtype=np.float64)
-        except (StcError, ImportError):
+        except StcError:
             pass
     _marks[key] = (entry, singular, loops)
     return singular, loops
 
 
-def _lift(view: Any, points2d: FloatArray, plane_point: FloatArray) -> NDArray[np.float32]:
+def _lift(view: View, points2d: FloatArray, plane_point: FloatArray) -> NDArray[np.float32]:
     pts = view.unproject_to_plane(np.asarray(points2d, dtype=np.float64), plane_point)
     return np.ascontiguousarray(pts, dtype=np.float32)
 
@@ -103,7 +102,7 @@ def overlay_shapes(scene: bpy.types.Scene, frame: int | None = None) -> list[Ove
     mark_c = preferences.get("mark_color")
     shapes: list[OverlayShape] = []
     for shot in st.shots:
-        entry = sketch_session.cached(scene, shot)
+        entry = cache.cached(scene, shot)
         if entry is None or not entry.solutions:
             continue
         try:
@@ -160,8 +159,8 @@ def draw_shapes(shapes: Sequence[OverlayShape], viewport_size: tuple[int, int]) 
     """Draw *shapes* with the current gpu matrices; returns how many were drawn."""
     if not shapes:
         return 0
-    import gpu
-    from gpu_extras.batch import batch_for_shader
+    import gpu  # lazy: bpy-only, needs a GPU context to be used
+    from gpu_extras.batch import batch_for_shader  # lazy: bpy-only, as gpu
 
     line_shader = gpu.shader.from_builtin("POLYLINE_UNIFORM_COLOR")
     point_shader = gpu.shader.from_builtin("POINT_UNIFORM_COLOR")
@@ -196,8 +195,8 @@ def draw_shapes(shapes: Sequence[OverlayShape], viewport_size: tuple[int, int]) 
 
 def draw_overlay(
     scene: bpy.types.Scene,
-    view_matrix: Any = None,
-    projection_matrix: Any = None,
+    view_matrix: mathutils.Matrix | None = None,
+    projection_matrix: mathutils.Matrix | None = None,
     viewport_size: tuple[int, int] | None = None,
     frame: int | None = None,
 ) -> int:
@@ -229,7 +228,7 @@ def draw_overlay(
         viewport_size = (region.width, region.height) if region is not None else (1, 1)
     if view_matrix is None or projection_matrix is None:
         return draw_shapes(shapes, viewport_size)
-    import gpu
+    import gpu  # lazy: bpy-only, needs a GPU context to be used
 
     with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
         gpu.matrix.load_matrix(view_matrix)
@@ -238,7 +237,7 @@ def draw_overlay(
 
 
 # -- the viewport draw handler -------------------------------------------------------
-_handle: Any = None
+_handle: object | None = None
 
 
 def _draw_callback() -> None:

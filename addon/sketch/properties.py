@@ -5,48 +5,59 @@ Grease Pencil object holding the strokes, the view they were drawn in (a camera
 or a plane), the frame range, the solve options and the *bindings* — the body
 lines of one or more armatures that play it. Strokes are not copied: each
 :class:`STC_StrokeRef` names a curve of the shot's GP drawing through a
-per-curve integer attribute (:data:`sketch_session.ID_ATTRIBUTE`) that Blender
-keeps with the curve when other strokes are added or deleted, so the shot stays
+per-curve integer attribute (:data:`.canvas.ID_ATTRIBUTE`) that Blender keeps
+with the curve when other strokes are added or deleted, so the shot stays
 editable after saving and reopening.
 
 Everything hangs off ``Scene.stc`` (:class:`STC_SceneSettings`). Editing a
-property that changes the motion re-solves the shot and rewrites our own action
-(see :func:`sketch_session.resolve_shot`).
+property that changes the motion calls the function given to :func:`attach`
+(:func:`.solving.on_motion_change`: re-solve the shot and rewrite our own
+action). The enum items and defaults come from the core's tables of roles,
+modes and layer kinds. Each group's ``TYPE_CHECKING`` block gives its
+attributes' Python types to the type checker (Blender builds them at run time).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 import bpy
 
+from ...stc_core.dloa.classify import AUTO, MODE_SPECS
+from ...stc_core.shot.layer import LAYER_KINDS
+from ...stc_core.strokes.roles import ROLE_SPECS, ROLES
 from ..bridge import compat
 
-ROLE_ITEMS = (
-    ("stc", "Space-Time Curve", "The stroke whose shape and drawing speed give the motion"),
-    ("key", "Key Line", "A line of action the body takes at one frame"),
-    ("wave", "Wave", "A periodic wave layered on the motion"),
-    ("twist", "Twist Can", "A twist angle placed along the curve"),
-    ("secondary", "Secondary Key", "A key line of a secondary body line, from another view"),
-)
-MODE_ITEMS = (
-    ("auto", "Auto", "Classify the space-time curve by its shape"),
-    ("path", "Path", "The line of action follows the drawn path"),
-    ("bounce", "Bounce", "Bounce between the contacts of the curve"),
-    ("roll", "Roll", "Roll along the loops of the curve"),
-    ("keys", "Keys", "Interpolate the key lines only"),
-)
+T_co = TypeVar("T_co", covariant=True)
+
+ROLE_ITEMS = tuple((r.name, r.label, r.description) for r in ROLE_SPECS.values())
+MODE_ITEMS = tuple((m.name, m.label, m.description) for m in MODE_SPECS.values())
 VIEW_ITEMS = (
     ("CAMERA", "Camera", "Strokes are drawn through the scene camera"),
     ("PLANE", "Plane", "Strokes are drawn on a plane through the body line's root"),
 )
-NEXT_ROLE_ITEMS = (
-    ("stc", "Curve", "The next stroke is (re)drawn as the space-time curve"),
-    ("key", "Key", "The next stroke is a key line of action at the current frame"),
-    ("wave", "Wave", "The next stroke is a wave layered on the motion"),
-    ("twist", "Twist", "The next stroke places a twist can on the line at the current frame"),
-    ("secondary", "Secondary", "The next stroke is a key of the active secondary line"),
-)
+NEXT_ROLE_ITEMS = tuple((r.name, r.short_label, r.prompt) for r in ROLE_SPECS.values())
+#: Parameters of a new stroke (edited in the panel afterwards), from the layer kinds.
+DEFAULT_CAN_ANGLE = float(LAYER_KINDS["twist"].defaults["angle"])
+DEFAULT_WAVE_CYCLES = float(LAYER_KINDS["wave"].defaults["cycles"])
+DEFAULT_WAVE_WIDTH = float(LAYER_KINDS["wave"].defaults["width"])
+
+if TYPE_CHECKING:
+
+    class Collection(Protocol, Generic[T_co]):
+        """What a ``CollectionProperty`` of items ``T_co`` offers (``bpy_prop_collection``)."""
+
+        def add(self) -> T_co: ...
+        def remove(self, index: int) -> None: ...
+        def get(self, key: str) -> T_co | None: ...
+        def __len__(self) -> int: ...
+        def __getitem__(self, index: int) -> T_co: ...
+        def __iter__(self) -> Iterator[T_co]: ...
+
+
+MotionChanged = Callable[[bpy.types.Scene, "STC_Shot"], None]
+_on_motion_change: list[MotionChanged] = []
 
 
 def _is_armature(self: Any, ob: bpy.types.Object) -> bool:
@@ -61,23 +72,19 @@ def _is_sketch(self: Any, ob: bpy.types.Object) -> bool:
     return ob.type == compat.GP_OBJECT_TYPE
 
 
-def _shot_of(owner: Any) -> Any:
+def _shot_of(owner: Any) -> STC_Shot:
     """The STC_Shot that owns a property (the shot itself, or its stroke/binding item)."""
     path = owner.path_from_id()
     # e.g. 'stc.shots[0].strokes[2].frame' -> 'stc.shots[0]'
     head = path.split(".strokes[")[0].split(".bindings[")[0].split(".secondaries[")[0]
-    return owner.id_data.path_resolve(head)
+    shot: STC_Shot = owner.id_data.path_resolve(head)
+    return shot
 
 
 def _changed(self: Any, context: bpy.types.Context) -> None:
-    """A motion input changed: re-solve the shot and rewrite its keys."""
-    from . import session as sketch_session
-
-    if sketch_session.is_suspended():
-        return
-    shot = _shot_of(self)
-    if shot.strokes:
-        sketch_session.resolve_shot(self.id_data, shot, report=None)
+    """A motion input changed: hand the shot to the function given to :func:`attach`."""
+    for fn in _on_motion_change:
+        fn(self.id_data, _shot_of(self))
 
 
 class STC_StrokeRef(bpy.types.PropertyGroup):
@@ -87,7 +94,7 @@ class STC_StrokeRef(bpy.types.PropertyGroup):
         name="Stroke Id", description="Value of the curve's id attribute in the sketch", default=0
     )
     role: bpy.props.EnumProperty(  # type: ignore[valid-type]
-        name="Role", items=ROLE_ITEMS, default="stc", update=_changed
+        name="Role", items=ROLE_ITEMS, default=ROLES[0], update=_changed
     )
     frame: bpy.props.IntProperty(  # type: ignore[valid-type]
         name="Frame", description="Frame of a key line", default=1, update=_changed
@@ -99,7 +106,7 @@ class STC_StrokeRef(bpy.types.PropertyGroup):
         name="Angle",
         description="Twist angle of a twist can",
         subtype="ANGLE",
-        default=0.785398,
+        default=DEFAULT_CAN_ANGLE,
         update=_changed,
     )
     line: bpy.props.StringProperty(  # type: ignore[valid-type]
@@ -108,7 +115,7 @@ class STC_StrokeRef(bpy.types.PropertyGroup):
     cycles: bpy.props.FloatProperty(  # type: ignore[valid-type]
         name="Cycles",
         description="How many times a wave runs through the line in the shot",
-        default=1.0,
+        default=DEFAULT_WAVE_CYCLES,
         soft_min=-10.0,
         soft_max=10.0,
         update=_changed,
@@ -116,11 +123,21 @@ class STC_StrokeRef(bpy.types.PropertyGroup):
     width: bpy.props.FloatProperty(  # type: ignore[valid-type]
         name="Width",
         description="Part of the wave stroke the line covers at once",
-        default=0.5,
+        default=DEFAULT_WAVE_WIDTH,
         min=0.01,
         max=1.0,
         update=_changed,
     )
+
+    if TYPE_CHECKING:
+        uid: int  # type: ignore[no-redef]
+        role: str  # type: ignore[no-redef]
+        frame: int  # type: ignore[no-redef]
+        gp_frame: int  # type: ignore[no-redef]
+        angle: float  # type: ignore[no-redef]
+        line: str  # type: ignore[no-redef]
+        cycles: float  # type: ignore[no-redef]
+        width: float  # type: ignore[no-redef]
 
 
 class STC_Binding(bpy.types.PropertyGroup):
@@ -136,6 +153,12 @@ class STC_Binding(bpy.types.PropertyGroup):
         name="To", description="Last bone of the body line", update=_changed
     )
     status: bpy.props.StringProperty(name="Status")  # type: ignore[valid-type]
+
+    if TYPE_CHECKING:
+        armature: bpy.types.Object | None  # type: ignore[no-redef]
+        from_bone: str  # type: ignore[no-redef]
+        to_bone: str  # type: ignore[no-redef]
+        status: str  # type: ignore[no-redef]
 
 
 class STC_SecondaryLine(bpy.types.PropertyGroup):
@@ -168,6 +191,18 @@ class STC_SecondaryLine(bpy.types.PropertyGroup):
         update=_changed,
         description="Snap the line's root to where its plane cuts the main line of action",
     )
+
+    if TYPE_CHECKING:
+        name: str
+        armature: bpy.types.Object | None  # type: ignore[no-redef]
+        from_bone: str  # type: ignore[no-redef]
+        to_bone: str  # type: ignore[no-redef]
+        sketch: bpy.types.Object | None  # type: ignore[no-redef]
+        layer: str  # type: ignore[no-redef]
+        plane_origin: Sequence[float]  # type: ignore[no-redef]
+        plane_u: Sequence[float]  # type: ignore[no-redef]
+        plane_v: Sequence[float]  # type: ignore[no-redef]
+        snap: bool  # type: ignore[no-redef]
 
 
 class STC_Shot(bpy.types.PropertyGroup):
@@ -203,7 +238,7 @@ class STC_Shot(bpy.types.PropertyGroup):
         name="End", default=48, update=_changed
     )
     mode: bpy.props.EnumProperty(  # type: ignore[valid-type]
-        name="Mode", items=MODE_ITEMS, default="auto", update=_changed
+        name="Mode", items=MODE_ITEMS, default=AUTO, update=_changed
     )
     stretch: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Squash and Stretch", default=True, update=_changed
@@ -223,6 +258,30 @@ class STC_Shot(bpy.types.PropertyGroup):
     status: bpy.props.StringProperty(  # type: ignore[valid-type]
         name="Status", description="Result or error of the last solve"
     )
+
+    if TYPE_CHECKING:
+        name: str
+        uid: int  # type: ignore[no-redef]
+        sketch: bpy.types.Object | None  # type: ignore[no-redef]
+        layer: str  # type: ignore[no-redef]
+        view: str  # type: ignore[no-redef]
+        camera: bpy.types.Object | None  # type: ignore[no-redef]
+        plane_origin: Sequence[float]  # type: ignore[no-redef]
+        plane_u: Sequence[float]  # type: ignore[no-redef]
+        plane_v: Sequence[float]  # type: ignore[no-redef]
+        frame_start: int  # type: ignore[no-redef]
+        frame_end: int  # type: ignore[no-redef]
+        mode: str  # type: ignore[no-redef]
+        stretch: bool  # type: ignore[no-redef]
+        volume: bool  # type: ignore[no-redef]
+        strokes: Collection[STC_StrokeRef]  # type: ignore[no-redef]
+        stroke_index: int  # type: ignore[no-redef]
+        secondaries: Collection[STC_SecondaryLine]  # type: ignore[no-redef]
+        secondary_index: int  # type: ignore[no-redef]
+        bindings: Collection[STC_Binding]  # type: ignore[no-redef]
+        binding_index: int  # type: ignore[no-redef]
+        kind: str  # type: ignore[no-redef]
+        status: str  # type: ignore[no-redef]
 
 
 class STC_SceneSettings(bpy.types.PropertyGroup):
@@ -246,7 +305,7 @@ class STC_SceneSettings(bpy.types.PropertyGroup):
     next_role: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="Next Stroke",
         items=NEXT_ROLE_ITEMS,
-        default="stc",
+        default=ROLES[0],
         description="What the next picked-up stroke becomes",
     )
     auto_mode: bpy.props.BoolProperty(  # type: ignore[valid-type]
@@ -270,6 +329,19 @@ class STC_SceneSettings(bpy.types.PropertyGroup):
         name="Ghost Step", default=3, min=1, max=50, description="Frames between ghosts"
     )
 
+    if TYPE_CHECKING:
+        shots: Collection[STC_Shot]  # type: ignore[no-redef]
+        shot_index: int  # type: ignore[no-redef]
+        next_uid: int  # type: ignore[no-redef]
+        armature: bpy.types.Object | None  # type: ignore[no-redef]
+        from_bone: str  # type: ignore[no-redef]
+        to_bone: str  # type: ignore[no-redef]
+        next_role: str  # type: ignore[no-redef]
+        auto_mode: bool  # type: ignore[no-redef]
+        show_overlay: bool  # type: ignore[no-redef]
+        ghosts: int  # type: ignore[no-redef]
+        ghost_step: int  # type: ignore[no-redef]
+
 
 CLASSES: tuple[type, ...] = (
     STC_StrokeRef,
@@ -280,10 +352,15 @@ CLASSES: tuple[type, ...] = (
 )
 
 
-def attach() -> None:
-    """Add ``Scene.stc`` (the classes are registered first, see :mod:`..registration`)."""
+def attach(on_motion_change: MotionChanged) -> None:
+    """Add ``Scene.stc``; *on_motion_change* (scene, shot) runs when a motion input changes.
+
+    The classes are registered first, see :mod:`..registration`.
+    """
+    _on_motion_change[:] = [on_motion_change]
     bpy.types.Scene.stc = bpy.props.PointerProperty(type=STC_SceneSettings)
 
 
 def detach() -> None:
     del bpy.types.Scene.stc
+    _on_motion_change.clear()

@@ -278,7 +278,7 @@ def test_live_bake_twice_keeps_every_user_action_key_and_strip(
 def test_ui_operations_then_undo_restore_the_user_animation(
     empty_scene: bpy.types.Scene, registered: None
 ) -> None:
-    from space_time_sketch.addon.sketch import session as sketch_session
+    from space_time_sketch.addon.sketch import shots
     from test_ui_support import arc_stroke_2d, ctx, draw_into_shot, scene_with_rig
 
     arm, _cam = scene_with_rig(empty_scene, n_bones=6)
@@ -293,7 +293,7 @@ def test_ui_operations_then_undo_restore_the_user_animation(
     with ctx(empty_scene, arm):
         assert bpy.ops.stc.new_shot("EXEC_DEFAULT", True, view="CAMERA") == {"FINISHED"}
     steps += 1
-    shot = sketch_session.active_shot(bpy.context.scene)
+    shot = shots.active_shot(bpy.context.scene)
     pts, t = arc_stroke_2d()
     draw_into_shot(bpy.context.scene, shot, pts, t)
     bpy.ops.ed.undo_push(message="drew")

@@ -13,8 +13,7 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon.sketch import overlay
-from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.addon.sketch import cache, overlay, shots
 from test_ui_support import ctx, draw_into_shot, scene_with_rig, stc_shot
 
 W, H = 160, 120  # same aspect as the 320×240 render of scene_with_rig
@@ -52,7 +51,7 @@ def test_shapes_follow_the_dloa_at_the_frame(
     _arm, _cam, shot = _shot(empty_scene)
     st = empty_scene.stc
     st.ghosts, st.ghost_step = ghosts, step
-    entry = sketch_session.cached(empty_scene, shot)
+    entry = cache.cached(empty_scene, shot)
     assert entry is not None
     sol = entry.solutions[0]
     shapes = overlay.overlay_shapes(empty_scene, frame=frame)
@@ -128,8 +127,8 @@ def test_overlay_pixels_light_up_where_the_dloa_projects(
     scene = empty_scene
     _arm, cam, shot = _shot(scene)
     scene.stc.ghosts = 0
-    sol = sketch_session.cached(scene, shot).solutions[0]
-    stc_pts = sketch_session.cached(scene, shot).stc.points
+    sol = cache.cached(scene, shot).solutions[0]
+    stc_pts = cache.cached(scene, shot).stc.points
 
     images = {f: _render_overlay(scene, cam, f) for f in (5, 40)}
     for f, img in images.items():
@@ -168,13 +167,13 @@ def test_curve_marks_are_the_classifier_evidence(
     st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
     with ctx(scene, arm):
         bpy.ops.stc.new_shot(view="PLANE")  # faces the camera: the front (X-Z) plane
-    shot = sketch_session.active_shot(scene)
+    shot = shots.active_shot(scene)
     stroke = read_stroke_file(package_data_path("strokes", f"{name}.json")).strokes[0].stroke
     draw_into_shot(scene, shot, stroke.points, stroke.times)
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
     assert shot.kind == kind
-    entry = sketch_session.cached(scene, shot)
+    entry = cache.cached(scene, shot)
     cls = entry.solutions[0].classification
     expected = np.array(
         [p.point for p in cls.loops]

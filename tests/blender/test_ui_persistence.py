@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 import pytest
 from space_time_sketch.addon.bridge import keys
-from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.addon.sketch import cache, shots, solving
 from test_ui_support import (
     arc_stroke_2d,
     ctx,
@@ -68,12 +68,12 @@ def test_save_and_reload_keeps_the_shot_editable(
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
 
     scene = bpy.context.scene
-    shot = sketch_session.active_shot(scene)
+    shot = shots.active_shot(scene)
     arm = bpy.data.objects["Chain"]
     assert _state(scene) == state_before
     assert shot.sketch is not None and shot.bindings[0].armature == arm
     # The load handler solved again (no keys written) so the overlay can draw at once.
-    assert sketch_session.cached(scene, shot) is not None
+    assert cache.cached(scene, shot) is not None
     # The strokes are found again through their id attribute: re-baking gives the same keys.
     with ctx(scene):
         assert bpy.ops.stc.bake() == {"FINISHED"}
@@ -122,6 +122,6 @@ def test_undo_restores_previous_keys_and_shot(
     assert (
         shot.sketch.data.layers["STC"].current_frame().drawing.attributes.domain_size("CURVE") == 2
     )
-    assert sketch_session.cached(scene, shot) is not None
+    assert cache.cached(scene, shot) is not None
     act = bpy.data.objects["Chain"].animation_data.action
-    assert keys.is_stc_action(act, sketch_session.binding_id(shot))
+    assert keys.is_stc_action(act, solving.binding_id(shot))

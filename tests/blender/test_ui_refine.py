@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from rigs import straight_chain
 from space_time_sketch.addon.bridge import keys
-from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.addon.errors import SketchError
+from space_time_sketch.addon.sketch import cache, pickup, shots, solving
+from space_time_sketch.addon.sketch.canvas import secondary_canvas
 from space_time_sketch.stc_core.dloa.polar import resample_line
 from test_ui_support import (
     arc_stroke_2d,
@@ -31,7 +33,7 @@ def _stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
 
 
 def _dloa(scene: bpy.types.Scene, shot: Any) -> np.ndarray:
-    entry = sketch_session.cached(scene, shot)
+    entry = cache.cached(scene, shot)
     assert entry is not None, shot.status
     return entry.solutions[0].dloa_points
 
@@ -127,7 +129,7 @@ def test_twist_can_angle(empty_scene: bpy.types.Scene, registered: None) -> None
     scene = empty_scene
     arm, shot = _stc_shot(scene)
     base_keys = _rot(arm)
-    entry = sketch_session.cached(scene, shot)
+    entry = cache.cached(scene, shot)
     at = entry.solutions[0].dloa_points[20 - shot.frame_start]
     mid = at[len(at) // 2]
     can = np.c_[mid[0] + np.linspace(-0.02, 0.02, 12), mid[1] + 0.01 * np.sin(np.arange(12))]
@@ -171,8 +173,8 @@ def test_strokes_that_cannot_be_used_are_refused(
 ) -> None:
     _arm, shot = _stc_shot(empty_scene)
     draw_into_shot(empty_scene, shot, *key_stroke_2d())
-    with pytest.raises(sketch_session.SketchError, match=match):
-        sketch_session.pick_up_stroke(empty_scene, shot, role)
+    with pytest.raises(SketchError, match=match):
+        pickup.pick_up_stroke(empty_scene, shot, role)
     assert len(shot.strokes) == 1
 
 
@@ -186,7 +188,7 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
     st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
     with ctx(scene, arm):
         assert bpy.ops.stc.new_shot(view="PLANE") == {"FINISHED"}
-    shot = sketch_session.active_shot(scene)
+    shot = shots.active_shot(scene)
     pts, t = arc_stroke_2d()
     draw_into_shot(scene, shot, (pts - [0.5, 0.45]) * 6.0 + [0.0, 1.0], t)  # metres on the plane
     with ctx(scene):
@@ -201,25 +203,25 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
         assert bpy.ops.stc.add_secondary(axis="RIGHT") == {"FINISHED"}
     sec = shot.secondaries[0]
     np.testing.assert_allclose(np.cross(sec.plane_u, sec.plane_v), [1.0, 0.0, 0.0], atol=1e-9)
-    canvas = sketch_session.secondary_canvas(shot, sec)
+    canvas = secondary_canvas(shot, sec)
     for frame, bend in ((1, -0.3), (48, 0.3)):
         scene.frame_set(frame)
         v = np.linspace(0.0, 1.0, 30)
         pts = np.c_[bend * np.sin(np.pi * v), 0.5 + 0.8 * v]  # (y, z) on the side plane
         draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view, sec.plane_origin)
         if frame == 1:  # one key alone does not solve yet
-            sketch_session.pick_up_stroke(scene, shot, "secondary", check=False)
+            pickup.pick_up_stroke(scene, shot, "secondary", check=False)
         else:
             with ctx(scene):
                 assert bpy.ops.stc.use_last_stroke(role="secondary") == {"FINISHED"}, shot.status
     assert [(r.role, r.line) for r in shot.strokes[1:]] == [("secondary", sec.name)] * 2
-    assert keys.is_stc_action(wing.animation_data.action, sketch_session.binding_id(shot))
+    assert keys.is_stc_action(wing.animation_data.action, solving.binding_id(shot))
     # The wing moves between its keys; the main line's keys are those of the STC alone.
     wing_rot = _rot(wing)
     assert np.max(np.abs(wing_rot[:, 0] - wing_rot[:, -1])) > 1e-2
     for p, val in main_keys.items():
         np.testing.assert_allclose(pose_key_values(arm)[p], val, atol=1e-5, err_msg=p)
-    entry = sketch_session.cached(scene, shot)
+    entry = cache.cached(scene, shot)
     main, side = entry.solutions
     # Snapped: the secondary root lies on the main DLOA in 3D, every frame.
     main_3d = shot_plane_world(shot, main.dloa_points)
@@ -236,7 +238,7 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
     assert np.max(gap[cuts]) < 0.02, gap[cuts].max()
     # Turning snapping off re-solves: the root goes back to where it was drawn.
     sec.snap = False
-    free = sketch_session.cached(scene, shot).solutions[1].dloa_points
+    free = cache.cached(scene, shot).solutions[1].dloa_points
     assert not np.allclose(free[:, 0], side.dloa_points[:, 0], atol=1e-3)
 
 

@@ -150,7 +150,7 @@ def ctx(scene: bpy.types.Scene, active: Any = None) -> Any:
 
 def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
     """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot)."""
-    from space_time_sketch.addon.sketch import session as sketch_session
+    from space_time_sketch.addon.sketch import shots
 
     arm, cam = scene_with_rig(scene)
     st = scene.stc
@@ -158,7 +158,7 @@ def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
     st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
     with ctx(scene, arm):
         bpy.ops.stc.new_shot(view="CAMERA")
-    shot = sketch_session.active_shot(scene)
+    shot = shots.active_shot(scene)
     draw_into_shot(scene, shot, *arc_stroke_2d())
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}

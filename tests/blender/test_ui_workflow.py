@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from rigs import BoneSpec, build_rig, straight_chain
 from space_time_sketch.addon.bridge import compat, keys
-from space_time_sketch.addon.sketch import handlers
-from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.addon.errors import SketchError
+from space_time_sketch.addon.sketch import body_lines, handlers, pickup, shots, solving
 from test_ui_support import (
     arc_stroke_2d,
     ctx,
@@ -31,7 +31,7 @@ def _shot_for(scene: bpy.types.Scene, arm: Any, view: str = "CAMERA") -> Any:
     st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
     with ctx(scene, arm):
         assert bpy.ops.stc.new_shot(view=view) == {"FINISHED"}
-    return sketch_session.active_shot(scene)
+    return shots.active_shot(scene)
 
 
 def _stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
@@ -69,7 +69,7 @@ def test_body_line_from_selected_pose_bones(
     names = [b.name for b in arm.data.bones]
     for i in selected:
         compat.bone_select_set(arm, names[i], True)
-    got = sketch_session.body_line_from_selection(arm)
+    got = body_lines.body_line_from_selection(arm)
     assert set(got) == {names[expected[0]], names[expected[1]]}
 
 
@@ -81,8 +81,8 @@ def test_selection_off_one_chain_is_an_error(
     arm = midroot_rig(empty_scene)
     for name in ("side.L", "side.R", "fwd.005"):
         compat.bone_select_set(arm, name, True)
-    with pytest.raises(sketch_session.SketchError, match="not on one chain"):
-        sketch_session.body_line_from_selection(arm)
+    with pytest.raises(SketchError, match="not on one chain"):
+        body_lines.body_line_from_selection(arm)
 
 
 # -- making a shot -------------------------------------------------------------------
@@ -141,7 +141,7 @@ def test_use_last_stroke_solves_and_writes_keys(
     assert shot.kind in {"path", "bounce", "roll"}
     assert unseen_count(shot.sketch) == 0
     act = arm.animation_data.action
-    assert keys.is_stc_action(act, sketch_session.binding_id(shot))
+    assert keys.is_stc_action(act, solving.binding_id(shot))
     k = pose_key_values(arm)
     n_bones = len(arm.data.bones)
     assert sum("rotation_quaternion" in p for p in k) >= 4 * n_bones
@@ -201,7 +201,7 @@ def test_keyframed_shot_and_editable_key_timing(
     scene.frame_set(1)
     draw_into_shot(scene, shot, *key_stroke_2d(bend=-0.15))
     # One key alone does not solve (a keyframed DLOA needs two): adopt it unchecked.
-    sketch_session.pick_up_stroke(scene, shot, "key", check=False)
+    pickup.pick_up_stroke(scene, shot, "key", check=False)
     scene.frame_set(48)
     draw_into_shot(scene, shot, *key_stroke_2d(bend=0.15))
     with ctx(scene):
@@ -322,7 +322,7 @@ def test_same_shot_on_a_second_armature(empty_scene: bpy.types.Scene, registered
     with ctx(scene, other):
         assert bpy.ops.stc.add_binding() == {"FINISHED"}
     assert len(shot.bindings) == 2
-    assert keys.is_stc_action(other.animation_data.action, sketch_session.binding_id(shot))
+    assert keys.is_stc_action(other.animation_data.action, solving.binding_id(shot))
     before = _rotations(other)
     shot.frame_end = 30  # an edit re-solves every binding
     assert pose_key_values(other)[next(iter(pose_key_values(other)))].shape[0] == 30
@@ -360,7 +360,7 @@ def test_auto_mode_picks_up_new_stroke_after_quiet_time(
     assert handlers._timer() is None  # fire it by hand: no event loop runs timers here
     assert [r.role for r in shot.strokes] == ["stc"]
     assert unseen_count(shot.sketch) == 0
-    assert keys.is_stc_action(arm.animation_data.action, sketch_session.binding_id(shot))
+    assert keys.is_stc_action(arm.animation_data.action, solving.binding_id(shot))
     assert handlers.process_new_strokes(scene) == 0  # nothing new
     # A stroke too short for a key line is reported in the status and not retried.
     scene.stc.next_role = "key"

@@ -93,9 +93,11 @@ def test_mode_table_has_a_synthesiser_for_every_kind() -> None:
 
 def test_role_table_and_its_views() -> None:
     assert tuple(ROLE_SPECS) == ROLES
-    assert all(r.label and r.short_label and r.description and r.prompt for r in ROLE_SPECS.values())
-    assert TIMED_ROLES == {"key", "twist", "secondary"}
-    assert STROKE_FILE_ROLES == {"stc", "key", "wave"}
+    assert all(
+        r.label and r.short_label and r.description and r.prompt for r in ROLE_SPECS.values()
+    )
+    assert {"key", "twist", "secondary"} == TIMED_ROLES
+    assert {"stc", "key", "wave"} == STROKE_FILE_ROLES
 
 
 # -- every consumer reads the tables ---------------------------------------------------------
@@ -139,7 +141,7 @@ def test_shot_file_mode_is_read_from_the_table() -> None:
         doc["base"] = {"stroke": 0, "mode": mode}
         assert shot_json.loads_shot_json(json.dumps(doc)).base.mode == mode  # type: ignore[union-attr]
     doc["base"] = {"stroke": 0, "mode": "keys"}
-    with pytest.raises(StrokeFileError, match="base.mode"):
+    with pytest.raises(StrokeFileError, match=r"base\.mode"):
         shot_json.loads_shot_json(json.dumps(doc))
 
 

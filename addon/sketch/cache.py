@@ -1,0 +1,113 @@
+"""The solve cache the viewport overlay draws from, one entry per shot.
+
+An entry is current while the shot's :func:`signature` (every input of its
+solve) is unchanged; the cache is dropped on undo, redo and file load.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from dataclasses import dataclass
+
+import bpy
+
+from ...stc_core.matching.view import View
+from ...stc_core.solve import Solution
+from ...stc_core.strokes.record import StrokeFile
+from ...stc_core.strokes.stroke import Stroke
+from .properties import STC_Shot
+
+__all__ = ["CacheEntry", "Solved", "cached", "clear_cache", "signature", "store"]
+
+
+@dataclass(frozen=True, eq=False)
+class Solved:
+    """One solved body line: the armature it keys, the solution, the view it was drawn in."""
+
+    armature: bpy.types.Object
+    solution: Solution
+    view: View
+
+
+@dataclass(frozen=True, eq=False)
+class CacheEntry:
+    """What the overlay draws for one shot: every solved body line, and the STC."""
+
+    signature: tuple[Hashable, ...]
+    solved: tuple[Solved, ...]
+    stc: Stroke | None
+
+    @property
+    def solutions(self) -> tuple[Solution, ...]:
+        return tuple(s.solution for s in self.solved)
+
+    @property
+    def view(self) -> View:
+        """The view of the main line (the first solved)."""
+        return self.solved[0].view
+
+
+_cache: dict[tuple[str, int], CacheEntry] = {}
+
+
+def clear_cache() -> None:
+    """Forget every cached solution (after undo, redo or loading a file)."""
+    _cache.clear()
+
+
+def forget(scene: bpy.types.Scene, shot: STC_Shot) -> None:
+    """Drop the cached solve of one shot."""
+    _cache.pop((scene.name, shot.uid), None)
+
+
+def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
+    """Every input of the shot's solve, to tell whether a cached solve is current."""
+    refs = tuple(
+        (r.uid, r.role, r.frame, r.line, round(r.angle, 9), round(r.cycles, 9), round(r.width, 9))
+        for r in shot.strokes
+    )
+    binds = tuple(
+        (b.armature.name if b.armature else "", b.from_bone, b.to_bone) for b in shot.bindings
+    )
+    secs = tuple(
+        (
+            s.name,
+            s.armature.name if s.armature else "",
+            s.from_bone,
+            s.to_bone,
+            s.snap,
+            tuple(s.plane_origin),
+            tuple(s.plane_u),
+            tuple(s.plane_v),
+        )
+        for s in shot.secondaries
+    )
+    return (
+        shot.mode,
+        shot.stretch,
+        shot.volume,
+        shot.frame_start,
+        shot.frame_end,
+        shot.view,
+        shot.camera.name if shot.camera else "",
+        tuple(shot.plane_origin),
+        tuple(shot.plane_u),
+        tuple(shot.plane_v),
+        refs,
+        binds,
+        secs,
+    )
+
+
+def cached(scene: bpy.types.Scene, shot: STC_Shot) -> CacheEntry | None:
+    """The cached solve of *shot* if it is current, else None (never solves)."""
+    entry = _cache.get((scene.name, shot.uid))
+    if entry is None or entry.signature != signature(shot):
+        return None
+    return entry
+
+
+def store(scene: bpy.types.Scene, shot: STC_Shot, solved: list[Solved], sf: StrokeFile) -> None:
+    """Cache a fresh solve of *shot* (*sf* is the strokes it was solved from)."""
+    stc = next((r.stroke for r in sf.strokes if r.role == "stc"), None)
+    _cache[(scene.name, shot.uid)] = CacheEntry(signature(shot), tuple(solved), stc)

@@ -1,0 +1,175 @@
+"""Canvases: where a shot's strokes are drawn (a GP layer seen through a view), and reading them.
+
+A stroke of a shot is a curve of its Grease Pencil drawing tagged with the
+per-curve ``INT`` attribute :data:`ID_ATTRIBUTE` (0, the default, on curves
+that are not part of the shot). The main strokes are on the shot's own sketch,
+seen through its camera or plane; a secondary line's keys are on its own
+sketch, seen orthographically on its plane.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import bpy
+import numpy as np
+from numpy.typing import NDArray
+
+from ...stc_core.matching.view import View
+from ...stc_core.strokes.stroke import Stroke
+from ..bridge import compat, gpencil_io, view_io
+from ..errors import SketchError
+from .properties import STC_SecondaryLine, STC_Shot, STC_StrokeRef
+
+__all__ = [
+    "ID_ATTRIBUTE",
+    "Canvas",
+    "canvas_of",
+    "primary_canvas",
+    "secondary_canvas",
+    "shot_strokes",
+    "shot_view",
+]
+
+#: Per-curve INT attribute: the shot-wide id of a stroke (0 = not in a shot).
+ID_ATTRIBUTE = "_stc_id"
+
+# GP v3 layers and drawings have no Python types of their own to name here.
+GPLayer = Any
+GPDrawing = Any
+
+
+@dataclass(frozen=True, eq=False)
+class Canvas:
+    """Where strokes of a shot are drawn: a GP object's layer seen through a view."""
+
+    sketch: bpy.types.Object | None
+    layer: str
+    view: View
+    label: str
+
+
+def shot_view(scene: bpy.types.Scene, shot: STC_Shot) -> View:
+    """The :mod:`stc_core.matching.view` view the shot's main strokes are drawn in."""
+    if shot.view == "CAMERA":
+        if shot.camera is None:
+            raise SketchError(f"{shot.name}: its camera is missing")
+        return view_io.camera_view(scene, shot.camera, bpy.context.evaluated_depsgraph_get())
+    return view_io.plane_view(shot.plane_origin, shot.plane_u, shot.plane_v)
+
+
+def primary_canvas(scene: bpy.types.Scene, shot: STC_Shot) -> Canvas:
+    """The shot's own sketch, seen through its camera or plane."""
+    return Canvas(shot.sketch, shot.layer, shot_view(scene, shot), shot.name)
+
+
+def secondary_canvas(shot: STC_Shot, sec: STC_SecondaryLine) -> Canvas:
+    """A secondary line's sketch, seen orthographically on its plane."""
+    view = view_io.plane_view(sec.plane_origin, sec.plane_u, sec.plane_v)
+    return Canvas(sec.sketch, sec.layer, view, f"{shot.name}/{sec.name}")
+
+
+def secondary_of(shot: STC_Shot, name: str) -> STC_SecondaryLine:
+    """The shot's secondary line called *name*."""
+    sec = shot.secondaries.get(name)
+    if sec is None:
+        raise SketchError(f"{shot.name}: no secondary line {name!r}")
+    return sec
+
+
+def canvas_of(scene: bpy.types.Scene, shot: STC_Shot, ref: STC_StrokeRef) -> Canvas:
+    """The canvas a stroke of the shot is drawn on (its role says which)."""
+    if ref.role == "secondary":
+        return secondary_canvas(shot, secondary_of(shot, ref.line))
+    return primary_canvas(scene, shot)
+
+
+def gp_layer(canvas: Canvas) -> GPLayer:
+    """The canvas's GP layer; a missing sketch object or layer is refused by name."""
+    ob = canvas.sketch
+    if ob is None or ob.type != compat.GP_OBJECT_TYPE:
+        raise SketchError(f"{canvas.label}: its sketch object is missing")
+    layer = ob.data.layers.get(canvas.layer)
+    if layer is None:
+        raise SketchError(f"{canvas.label}: sketch {ob.name!r} has no layer {canvas.layer!r}")
+    return layer
+
+
+def drawing_at(layer: GPLayer, frame: int | None) -> tuple[GPDrawing, int] | None:
+    """The drawing shown at *frame* (default the current one) and its keyframe number."""
+    fr = layer.current_frame() if frame is None else layer.get_frame_at(int(frame))
+    if fr is None:
+        return None
+    return fr.drawing, int(fr.frame_number)
+
+
+def curve_ints(drawing: GPDrawing, name: str) -> NDArray[np.int32]:
+    """Per-curve INT attribute *name* of a drawing (zeros where it is absent)."""
+    n = drawing.attributes.domain_size("CURVE")
+    out = np.zeros(n, dtype=np.int32)
+    attr = drawing.attributes.get(name)
+    if attr is not None and n:
+        attr.data.foreach_get("value", out)
+    return out
+
+
+def set_curve_id(drawing: GPDrawing, index: int, uid: int) -> None:
+    """Tag curve *index* of a drawing as the shot's stroke *uid*."""
+    attr = drawing.attributes.get(ID_ATTRIBUTE)
+    if attr is None:
+        attr = drawing.attributes.new(ID_ATTRIBUTE, "INT", "CURVE")
+    ids = curve_ints(drawing, ID_ATTRIBUTE)
+    ids[index] = uid
+    attr.data.foreach_set("value", ids)
+
+
+def _curve_index(label: str) -> int:
+    # gpencil_io.read_strokes labels strokes "<object>/<layer>/frame <f>/stroke <i>".
+    return int(label.rsplit("stroke ", 1)[1])
+
+
+def read_canvas(
+    canvas: Canvas, frame: int | None, only_unseen: bool
+) -> tuple[list[tuple[int, Stroke]], GPDrawing, int] | None:
+    """(curve index, stroke) pairs of the drawing at *frame*, with the drawing and its frame."""
+    layer = gp_layer(canvas)
+    found = drawing_at(layer, frame)
+    if found is None:
+        return None
+    drawing, fnum = found
+    strokes = gpencil_io.read_strokes(
+        canvas.sketch,
+        layer=layer.name,
+        frame=fnum,
+        only_unseen=only_unseen,
+        to_2d=canvas.view.project,
+    )
+    return [(_curve_index(s.label), s) for s in strokes], drawing, fnum
+
+
+def _canvas_strokes(canvas: Canvas, gp_frames: set[int]) -> dict[int, Stroke]:
+    out: dict[int, Stroke] = {}
+    for gp_frame in sorted(gp_frames):
+        got = read_canvas(canvas, gp_frame, only_unseen=False)
+        if got is None:
+            continue
+        pairs, drawing, _ = got
+        ids = curve_ints(drawing, ID_ATTRIBUTE)
+        for i, stroke in pairs:
+            if ids[i] > 0:
+                out[int(ids[i])] = stroke
+    return out
+
+
+def shot_strokes(scene: bpy.types.Scene, shot: STC_Shot) -> dict[int, Stroke]:
+    """Every stroke of the shot by uid, in its canvas's 2D coordinates (deleted ones left out)."""
+    out: dict[int, Stroke] = {}
+    main = [r for r in shot.strokes if r.role != "secondary"]
+    if main:
+        out.update(_canvas_strokes(primary_canvas(scene, shot), {r.gp_frame for r in main}))
+    for sec in shot.secondaries:
+        refs = [r for r in shot.strokes if r.role == "secondary" and r.line == sec.name]
+        if refs:
+            out.update(_canvas_strokes(secondary_canvas(shot, sec), {r.gp_frame for r in refs}))
+    return out

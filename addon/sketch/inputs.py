@@ -1,0 +1,171 @@
+"""What a sketched shot hands the solver: its strokes as a StrokeFile, its secondary lines.
+
+The main strokes (space-time curve, key lines, waves, cans) become one
+:class:`~stc_core.strokes.record.StrokeFile` in the shot's view; each
+secondary line with keys becomes a :class:`~stc_core.shot.secondary.SecondaryLine`
+on its own plane. A stroke not adopted yet (:class:`NewStroke`) can be added
+as if it were, to try it before anything changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+
+from ...stc_core.matching.view import View
+from ...stc_core.shot.build import StrokeParams
+from ...stc_core.shot.keys import Keyframe
+from ...stc_core.shot.secondary import SecondaryLine
+from ...stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
+from ...stc_core.strokes.roles import TIMED_ROLES
+from ...stc_core.strokes.stroke import Parameterisation, Stroke
+from ..bridge import view_io
+from ..errors import SketchError
+from .canvas import shot_strokes
+from .properties import STC_Shot, STC_StrokeRef
+
+__all__ = [
+    "NEW_STROKE",
+    "NewStroke",
+    "SecondaryTarget",
+    "secondary_lines",
+    "shot_stroke_file",
+    "stroke_params",
+]
+
+#: Record name of the stroke being tried (see :class:`NewStroke`).
+NEW_STROKE = "new stroke"
+
+
+@dataclass(frozen=True, eq=False)
+class NewStroke:
+    """A stroke not adopted yet, to try before changing anything (see :func:`shot_stroke_file`)."""
+
+    role: str
+    stroke: Stroke
+    frame: int
+    line: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class SecondaryTarget:
+    """A secondary line ready to solve: the stc_core line and the bones it drives."""
+
+    line: SecondaryLine
+    armature: bpy.types.Object | None
+    bones: tuple[str, str]
+    view: View
+
+
+def record_name(ref: STC_StrokeRef) -> str:
+    """Name of a stroke reference's record in the shot's StrokeFile."""
+    return f"stroke {ref.uid}"
+
+
+def stroke_params(shot: STC_Shot) -> dict[str, StrokeParams]:
+    """The refinement parameters kept on each stroke reference, by record name."""
+    out = {record_name(r): StrokeParams(r.angle, r.cycles, r.width) for r in shot.strokes}
+    out[NEW_STROKE] = StrokeParams()
+    return out
+
+
+def key_time(shot: STC_Shot, frame: int) -> float:
+    """Normalised time of *frame* in the shot; a frame outside it is refused."""
+    start, end = shot.frame_start, shot.frame_end
+    if not start < end:
+        raise SketchError(f"{shot.name}: start frame {start} must be before end frame {end}")
+    if not start <= frame <= end:
+        raise SketchError(
+            f"{shot.name}: a stroke at frame {frame} is outside the shot ({start}-{end})"
+        )
+    return (frame - start) / (end - start)
+
+
+def _stroke_of(strokes: dict[int, Stroke], shot: STC_Shot, ref: STC_StrokeRef) -> Stroke:
+    stroke = strokes.get(ref.uid)
+    if stroke is None:
+        raise SketchError(f"{shot.name}: stroke {ref.uid} ({ref.role}) was deleted from the sketch")
+    return stroke
+
+
+def _record(stroke: Stroke, role: str, time: float | None, name: str) -> StrokeRecord:
+    # A wave's shape, not its drawing speed, matters (the wave layer's own default).
+    param: Parameterisation = "arc_length" if role == "wave" else "uniform"
+    return StrokeRecord(stroke, role=role, time=time, name=name, parameterisation=param)
+
+
+def shot_stroke_file(
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    extra: NewStroke | None = None,
+    strokes: dict[int, Stroke] | None = None,
+) -> StrokeFile:
+    """The shot's main strokes as a :class:`StrokeFile` (what ``stc_core`` solves).
+
+    *extra* is a stroke not adopted yet, added as if it were (a new space-time
+    curve replaces the old one). Secondary keys are not in it: see
+    :func:`secondary_lines`.
+    """
+    strokes = shot_strokes(scene, shot) if strokes is None else strokes
+    records: list[StrokeRecord] = []
+    for ref in shot.strokes:
+        if ref.role == "secondary" or (
+            extra is not None and extra.role == "stc" and ref.role == "stc"
+        ):
+            continue
+        time = key_time(shot, ref.frame) if ref.role in TIMED_ROLES else None
+        records.append(_record(_stroke_of(strokes, shot, ref), ref.role, time, record_name(ref)))
+    if extra is not None and extra.role != "secondary":
+        time = key_time(shot, extra.frame) if extra.role in TIMED_ROLES else None
+        records.append(_record(extra.stroke, extra.role, time, NEW_STROKE))
+    if not records:
+        raise SketchError(f"{shot.name}: no strokes yet: draw the space-time curve first")
+    fps = scene.render.fps / scene.render.fps_base
+    common = {"fps": fps, "frame_range": (shot.frame_start, shot.frame_end), "name": shot.name}
+    source = f"shot {shot.name!r}"
+    if shot.view == "CAMERA":
+        if shot.camera is None:
+            raise SketchError(f"{shot.name}: its camera is missing")
+        return StrokeFile(tuple(records), camera=shot.camera.name, source=source, **common)
+    plane = Plane(tuple(shot.plane_origin), tuple(shot.plane_u), tuple(shot.plane_v))
+    return StrokeFile(tuple(records), plane=plane, source=source, **common)
+
+
+def secondary_lines(
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    extra: NewStroke | None = None,
+    strokes: dict[int, Stroke] | None = None,
+) -> list[SecondaryTarget]:
+    """The shot's secondary lines that have keys, each with the bones and view it is solved in."""
+    strokes = shot_strokes(scene, shot) if strokes is None else strokes
+    out: list[SecondaryTarget] = []
+    for sec in shot.secondaries:
+        keyed = [
+            (key_time(shot, r.frame), _stroke_of(strokes, shot, r), record_name(r))
+            for r in shot.strokes
+            if r.role == "secondary" and r.line == sec.name
+        ]
+        if extra is not None and extra.role == "secondary" and extra.line == sec.name:
+            keyed.append((key_time(shot, extra.frame), extra.stroke, NEW_STROKE))
+        if not keyed:
+            continue
+        keyed.sort(key=lambda k: k[0])
+        plane = Plane(tuple(sec.plane_origin), tuple(sec.plane_u), tuple(sec.plane_v))
+        line = SecondaryLine(
+            sec.name,
+            tuple(Keyframe(s, t, n) for t, s, n in keyed),
+            plane,
+            # Snapping needs the main line's 3D plane; camera shots float free.
+            snap=bool(sec.snap and shot.view == "PLANE"),
+        )
+        out.append(
+            SecondaryTarget(
+                line,
+                sec.armature,
+                (sec.from_bone, sec.to_bone),
+                view_io.plane_view(sec.plane_origin, sec.plane_u, sec.plane_v),
+            )
+        )
+    return out
