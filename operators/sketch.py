@@ -16,6 +16,7 @@ from ..addon.errors import SketchError
 from ..addon.sketch import body_lines, cache, pickup, preferences, shots, solving
 from ..addon.sketch.properties import STC_Shot
 from ..stc_core.errors import StcError
+from ..stc_core.strokes.roles import ROLE_SPECS
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
 
@@ -166,15 +167,7 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
         name="As",
         items=(
             ("NEXT", "Panel Choice", "What the panel's 'Next stroke' says"),
-            ("stc", "Space-Time Curve", "(Re)draw the space-time curve"),
-            ("key", "Key Line", "A key line of action over-sketched at the current frame"),
-            ("wave", "Wave", "A wave layered on the motion"),
-            ("twist", "Twist Can", "A twist can on the line at the current frame"),
-            (
-                "secondary",
-                "Secondary Key",
-                "A key of the active secondary line, at the current frame, drawn on its sketch",
-            ),
+            *((r.name, r.label, r.prompt) for r in ROLE_SPECS.values()),
         ),
         default="NEXT",
     )

@@ -48,7 +48,7 @@ class BakeSettings:
     """
 
     frames: tuple[int, int]
-    mode: str = "auto"
+    mode: str = AUTO
     stretch: bool = True
     volume: bool = True
 
@@ -118,7 +118,7 @@ def drawn_body_length(rest: RestPose, body_line: tuple[str, str], view: View) ->
     return length
 
 
-def prepare_shot(shot: Shot, body_length: float, mode: str = "auto") -> Shot:
+def prepare_shot(shot: Shot, body_length: float, mode: str = AUTO) -> Shot:
     """The shot with the body's length (eq. 6) and a mode override applied to its base.
 
     A mode that does not use the STC (``keys``) turns a shot whose base is an
@@ -190,7 +190,7 @@ def match_line(
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
     cls = evaluated.classification if name == PRIMARY else None
-    kind = getattr(cls, "kind", "keys") if name == PRIMARY else "keys"
+    kind = cls.kind if cls is not None else "keys"
     return Solution(
         line_name=name,
         kind=kind,

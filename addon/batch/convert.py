@@ -23,7 +23,7 @@ from typing import Any
 import bpy
 import numpy as np
 
-from ...stc_core.dloa.classify import MODES
+from ...stc_core.dloa.classify import AUTO, MODES
 from ...stc_core.errors import StcError
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
@@ -43,7 +43,7 @@ class ConvertOptions:
     camera: str | None = None
     frames: tuple[int, int] | None = None
     fps: float | None = None
-    mode: str = "auto"
+    mode: str = AUTO
     stretch: bool = True
     volume: bool = True
     force: bool = False

@@ -39,6 +39,8 @@ from .roll import rolling
 from .singular_points import SingularParams, SingularPoint, detect_singular_points
 from .surface import Dloa
 
+AUTO: Final = "auto"
+"""The mode in which the classifier picks the kind."""
 MAX_LISTED_INTERSECTIONS = 100
 STATIC_KEY_POINTS = 65
 ROLL_EPS = 1e-3
@@ -172,7 +174,7 @@ def _check_magnitude(stroke: Stroke) -> None:
 def classify(
     stroke: Stroke,
     *,
-    mode: str = "auto",
+    mode: str = AUTO,
     singular: SingularParams | None = None,
     loops: LoopParams | None = None,
 ) -> Classification:
@@ -236,7 +238,7 @@ def synthesise(
     *,
     body_length: float | None = None,
     b: float | None = None,
-    mode: str = "auto",
+    mode: str = AUTO,
     parameterisation: Parameterisation = "uniform",
 ) -> tuple[Dloa, Classification]:
     """Classify a stroke and build its DLOA; the one entry point other code calls.
@@ -315,7 +317,6 @@ class ModeSpec:
     from_stc: bool = True
 
 
-AUTO: Final = "auto"
 MODE_SPECS: Final = MappingProxyType(
     {
         m.name: m

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._typing import FloatArray
-from ..dloa.classify import STC_MODES, Classification, synthesise
+from ..dloa.classify import AUTO, STC_MODES, Classification, synthesise
 from ..dloa.path import PathFollowingDloa, resolve_b
 from ..dloa.polar import PolarLines, polar_integrate, resample_line
 from ..dloa.surface import Dloa, GridDloa, frames_to_t
@@ -82,7 +82,7 @@ class StcBase:
     """
 
     stroke: Stroke
-    mode: str = "auto"
+    mode: str = AUTO
     b: float | None = None
     body_length: float | None = None
     parameterisation: Parameterisation = "uniform"

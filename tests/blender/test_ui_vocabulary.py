@@ -43,8 +43,10 @@ def test_new_stroke_defaults_are_the_layer_kinds_defaults(registered: None) -> N
     assert rna["width"].default == pytest.approx(float(wave["width"]), abs=F32)
 
 
-def test_every_role_has_an_icon_in_the_stroke_list() -> None:
+def test_every_role_has_an_icon_and_a_pick_up_choice(registered: None) -> None:
     assert set(ROLE_ICONS) == set(ROLES)
+    rna = bpy.ops.stc.use_last_stroke.get_rna_type()
+    assert [i.identifier for i in rna.properties["role"].enum_items] == ["NEXT", *ROLES]
 
 
 @pytest.mark.parametrize("mode", MODES)
