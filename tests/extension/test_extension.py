@@ -50,7 +50,7 @@ def test_zip_contents(built_zips: list[Path]) -> None:
         names = zf.namelist()
     assert "blender_manifest.toml" in names
     assert "__init__.py" in names
-    assert "stc_core/stroke.py" in names
+    assert "stc_core/strokes/stroke.py" in names
     # Tests, benchmarks, tools and dev files stay out of the zip.
     for prefix in ("tests/", "bench/", "tools/", ".ci/", ".git/", "pyproject.toml", ".venv"):
         assert not any(n.startswith(prefix) for n in names), prefix
