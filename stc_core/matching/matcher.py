@@ -1,46 +1,55 @@
 """Pose a body line so that its projection follows a DLOA every frame (paper §6).
 
-Closed form, vectorised over frames, one pass along the chain. Every frame
-starts from the rest pose (no drift). For the body line (see
+Closed form, vectorised over frames and, where the maths allows, over bones. Every
+frame starts from the rest pose (no drift). For the body line (see
 :mod:`.body_line`) and the DLOA sampled in 2D at ``s_grid``:
 
 1. The DLOA is cast onto the plane through the top bone's rest head facing the
-   view, giving ``z(s, t)``; ``z_k`` are the points at the path joints' ``s_k``.
+   view, giving ``z(s, t)``; ``z_k`` are the points at the path joints' ``s_k``
+   (:func:`_line_targets`).
 2. The top bone's head is moved onto the line (``z`` at its head's s) through
    its pose location, unless it is connected to its parent (then it stays
-   where the hierarchy puts it and only directions are matched).
-3. Bones are matched from the top bone outward in both directions. For a bone
-   with head ``h`` (after its parents are posed), ``θ`` is the signed angle,
-   about the viewing ray through ``h``, from the bone's current direction to
-   the DLOA segment ``±(z_{k+1} - z_k)`` (the sign follows the bone's
-   direction along the path). For an orthographic view this is the angle
-   between ``P x_{i+1} - P x_i`` and ``z_{i+1} - z_i`` on the plane; for a
-   perspective camera rotating about the ray through the head makes the
-   *image* direction of the bone match exactly. The bone's world orientation
-   is pre-multiplied by ``Q(θ, v)``; its local rotation is
-   ``q_i = Q_{i-1}^{-1} Q(θ, v) Q_i``. When the inherited matrix M is sheared
-   or non-uniformly scaled (a stretched parent), the local Y axis is solved as
-   ``M^-1 d`` so the posed direction stays exact, and the local X axis is that
-   rotation's X made orthogonal to it.
+   where the hierarchy puts it and only directions are matched) (:func:`_top_bone`).
+3. Directions. For a bone with inherited Y axis ``y``, ``θ`` is the signed
+   angle, about the viewing ray ``v`` through its head, from ``y`` to the DLOA
+   segment ``±(z_{k+1} - z_k)`` (the sign follows the bone's direction along
+   the path): the component of ``y`` along ``v`` is kept and the rest is turned
+   onto the segment, so the *image* direction of the bone matches exactly. The
+   bone's world orientation is pre-multiplied by ``Q(θ, v)``; its local rotation
+   is ``q_i = Q_{i-1}^{-1} Q(θ, v) Q_i``.
+   Orthographic views: turning about ``v`` leaves ``vᵀ W`` of every bone's frame
+   ``W`` unchanged, so ``v`` in each bone's frame is a product of rest offsets
+   and twists down the chain, known before any θ is solved; every bone's target
+   direction and X axis then follow for all bones and frames at once
+   (:func:`_view_in_bones`, :func:`_ortho_directions`).
 4. Twist: ``Δγ_i = γ(σ_i) - γ(σ_parent)`` is applied about the bone's own
    local Y axis, ``σ_i`` being the s of the bone's tail (the top bone gets
    ``γ(σ_top)``): every bone's accumulated twist equals γ at its tail. Twist
    turns about the stroke's direction (increasing s), so for bones the path
    runs tail -> head the local angle is ``-Δγ_i``; a constant γ turns the
-   whole line rigidly about itself.
+   whole line rigidly about itself (:func:`_twist_rotations`).
 5. Length: ``l_i(t) = a_i(t) l_i(0) / a_i(0)``, ``a_i(t) = |z_{i+1} - z_i|``
    and ``a_i(0)`` the projected length of the bone after it has been rotated
-   onto the line (for an orthographic view without twist this is its rest
-   projected length). The stretch ``k = l_i(t)/l_i(0)`` is clamped to
+   onto the line. The stretch ``k = l_i(t)/l_i(0)`` is clamped to
    ``[min_stretch, max_stretch]``.
-6. Scale: pose-bone scale is chosen so that, after Blender evaluates the pose
-   (inherited scale per ``inherit_scale``), each line bone's Y axis has length
-   exactly ``k`` (tail at ``k l_i(0)``), X and Z ``1/sqrt(k)`` with volume
-   preservation (Blender's Stretch To convention) or 1 without. Scale a bone
-   inherits from a stretched parent is divided out; bones hanging off the line
-   (and their descendants) get the inverse of what they inherit, so a parent's
-   length is not carried to its children (paper §6) and every bone keeps the
-   length :attr:`MatchResult.lengths` reports.
+6. Rotation and scale (:func:`_pose_chain`): with ``M`` what the bone inherits
+   (``P_parent O_i``), the local Y axis is ``u ∝ M⁻¹ d̂`` so the posed direction
+   is exact even when ``M`` is sheared or non-uniformly scaled (a stretched
+   parent), and the local X axis is ``M⁻¹`` of the target X axis made orthogonal
+   to ``u``. Pose-bone scale makes each line bone's Y axis exactly ``k`` long
+   (tail at ``k l_i(0)``), X and Z ``1/sqrt(k)`` with volume preservation
+   (Blender's Stretch To convention) or 1 without. This is the one pass along
+   the chain: a parent's stretch shears what its child inherits. Bones hanging
+   off the line (and their descendants) get the inverse of the scale they
+   inherit, so a parent's length is not carried to its children (paper §6) and
+   every bone keeps the length :attr:`MatchResult.lengths` reports.
+
+Perspective views (each bone turns about the ray through its own head, which
+depends on its parents' poses) and line bones that do not inherit rotation and
+scale in full go bone by bone through the same steps (:func:`_general_chain`).
+Without shear (no stretch, or a parent's scale not inherited) both give the
+same pose; with it, the orthographic solve keeps each bone's angle to the view
+from the unsheared chain and the general one from the sheared ``M``.
 
 Degenerate cases
 ----------------
@@ -60,10 +69,10 @@ Degenerate cases
 
 Cost
 ----
-The chain loop is sequential, so its cost is about a hundred small numpy calls
-per line bone, each over all frames; everything that does not depend on the
-previous bone (targets, twist rotations, quaternions, θ, output layout) is done
-for all bones at once outside it. See ``bench/bench_matching.py``.
+Orthographic, fully inheriting lines: everything but :func:`_pose_chain` is a
+few numpy calls over all bones and frames; the chain pass is about thirty small
+calls a bone. The general pass is about a hundred a bone. See
+``bench/bench_matching.py``.
 """
 
 from __future__ import annotations
@@ -412,7 +421,724 @@ def _quat_from_elements(c: list[FloatArray]) -> FloatArray:
     return quat.from_matrix_elements(flat).T.reshape(4, *a0.shape)
 
 
+# -- step 1: the joints' targets on the plane ------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Targets:
+    """The DLOA at the path joints, bone-major and component-major.
+
+    ``s`` (K+1,) joint parameters; ``z`` (K+1, 3, F) the joints' targets ``z_k`` in
+    armature space; ``seg`` (K, 3, F) ``z_{k+1} - z_k`` and ``seg_len``/``tiny`` (K, F)
+    its length and whether it is (nearly) zero; ``twist`` (K, 2, 2, F) each bone's
+    twist as a rotation of its (x, z) axes about its own Y, or None.
+    """
+
+    s: FloatArray
+    z: FloatArray
+    seg: FloatArray
+    seg_len: FloatArray
+    tiny: BoolArray
+    twist: FloatArray | None
+
+
+def _line_targets(
+    rest: RestPose,
+    line: BodyLine,
+    view: View,
+    pts: FloatArray,
+    sg: FloatArray,
+    tw: FloatArray | None,
+) -> _Targets:
+    """Step 1: cast the DLOA onto the plane through the top bone's rest head, facing the
+    view, and take ``z(s, t)`` at the path joints' ``s_k`` (and γ for step 4)."""
+    s = line.s_values(rest, view)
+    z_world = view.unproject_to_plane(_sample(pts, sg, s), line.plane_point(rest))
+    winv = np.linalg.inv(rest.world)
+    if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
+        z = z_world + winv[:3, 3]
+    else:
+        z = z_world @ winv[:3, :3].T + winv[:3, 3]
+    z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
+    seg = z_k[1:] - z_k[:-1]
+    seg_len = np.sqrt(np.einsum("kif,kif->kf", seg, seg))
+    line_scale = float(seg_len.sum(axis=0).max())
+    tiny = seg_len <= 1e-9 * max(line_scale, 1e-12)
+    twist = None
+    if tw is not None:
+        twist = _twist_rotations(line, _sample(tw[:, :, None], sg, s)[:, :, 0])
+    return _Targets(s, z_k, seg, seg_len, tiny, twist)
+
+
+def _twist_rotations(line: BodyLine, gamma: FloatArray) -> FloatArray:
+    """Step 4: ``Δγ_i = γ(σ_i) - γ(σ_parent)`` as (K, 2, 2, F) rotations of (x, z).
+
+    ``gamma`` (F, K+1) is γ at the joints; ``σ_i`` is the s of bone i's tail (the top
+    bone gets ``γ(σ_top)``). Twist turns about the stroke's direction, so bones the path
+    runs tail -> head turn by ``-Δγ_i`` about their own +Y.
+    """
+    k_count, top = line.n_bones, line.top
+    signs = line.directions.astype(np.float64)
+    tails_s = np.array([line.tail_s_index(k) for k in range(k_count)])
+    parent_k = np.array([k - 1 if k > top else k + 1 for k in range(k_count)])
+    parent_k[top] = top
+    is_top = np.arange(k_count) == top
+    d_gamma = signs * (gamma[:, tails_s] - np.where(is_top, 0.0, gamma[:, tails_s[parent_k]]))
+    rot = np.empty((k_count, 2, 2, gamma.shape[0]))
+    np.cos(d_gamma.T, out=rot[:, 0, 0])
+    np.sin(d_gamma.T, out=rot[:, 1, 0])
+    np.negative(rot[:, 1, 0], out=rot[:, 0, 1])
+    rot[:, 1, 1] = rot[:, 0, 0]
+    return rot
+
+
+def _chain_order(line: BodyLine) -> tuple[list[int], list[int]]:
+    """Path positions from the top bone outward in both directions (parents first), and
+    each position's parent on the path (-1 for the top bone)."""
+    top, k_count = line.top, line.n_bones
+    order = [top, *range(top + 1, k_count), *range(top - 1, -1, -1)]
+    parent = [k - 1 if k > top else k + 1 for k in range(k_count)]
+    parent[top] = -1
+    return order, parent
+
+
+# -- step 2: the top bone -------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Top:
+    """What the top bone inherits from the rest of the rig (which stays at rest), after
+    root placement: rotscale ``m`` (3, 3, F), ``head`` (3, F), ``post`` scale or None,
+    and the pose location (F, 3) or None when the root was not placed."""
+
+    m: FloatArray
+    head: FloatArray
+    post: FloatArray | None
+    location: FloatArray | None
+
+
+def _top_bone(
+    rest: RestPose, line: BodyLine, targets: _Targets, opts: MatchOptions, full: bool
+) -> _Top:
+    """Step 2: move the top bone's head onto the line (``z`` at its head's s) through its
+    pose location, unless it is connected to its parent."""
+    f_count = targets.z.shape[2]
+    b = line.top_bone
+    m, head, loc_m3, post = _inherited(rest, b, {}, f_count, full)
+    if not opts.place_root or rest.connected[b]:
+        return _Top(m, head, post, None)
+    loc_f = _frames_major(loc_m3)
+    loc = _solve3(loc_f, (targets.z[line.head_s_index(line.top)] - head).T)
+    head = head + np.einsum("fij,fj->if", loc_f, loc)
+    return _Top(m, head, post, loc)
+
+
+# -- step 3, orthographic: every bone's direction at once ---------------------------------
+
+
+def _ortho_goals(targets: _Targets, line: BodyLine, a: FloatArray) -> FloatArray:
+    """Each bone's goal ``ĝ``: its DLOA segment ``±(z_{k+1} - z_k)`` (the sign follows
+    the bone along the path) made perpendicular to the viewing direction ``v``, and its
+    turn ``v × ĝ``; shape (K, 2, 3, F)."""
+    seg = targets.seg
+    out = np.empty((seg.shape[0], 2, 3, seg.shape[2]))
+    goal = np.multiply(seg, line.directions.astype(np.float64)[:, None, None], out=out[:, 0])
+    goal -= np.matmul(a, goal)[:, None, :] * a[:, None]
+    goal /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal, goal)), 1e-300)[:, None, :]
+    ax, ay, az = a
+    a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
+    np.matmul(a_cross, goal, out=out[:, 1])
+    return out
+
+
+def _gram_schmidt_frame(m: FloatArray) -> FloatArray:
+    """Rows (x, y, z) of the orthonormal frame of column-major 3×3 ``m`` (``m[j]`` the
+    j-th column), Y first."""
+    ny = m[1] / np.linalg.norm(m[1])
+    xp = m[0] - (m[0] @ ny) * ny
+    nx = xp / np.linalg.norm(xp)
+    return np.stack([nx, ny, np.cross(nx, ny)])
+
+
+def _view_in_bones(
+    rest: RestPose, line: BodyLine, top: _Top, a: FloatArray, twist: FloatArray | None
+) -> tuple[FloatArray, FloatArray]:
+    """The viewing direction ``v`` in each bone's own frame, before and after its twist,
+    each (K, 3, F).
+
+    Rotating a bone about ``v`` leaves ``vᵀ W`` unchanged, so for bone i with parent p
+    ``Wᵢᵀ v = Ry(Δγᵢ)ᵀ Oᵢᵀ Wₚᵀ v``: a product of the rest offsets ``Oᵢ`` and twists
+    down the chain, known before any θ is solved. Two small products per bone.
+    """
+    order, parent_k = _chain_order(line)
+    f_count = top.m.shape[2]
+    k_count = line.n_bones
+    pre = np.empty((k_count, 3, f_count))
+    post = np.empty((k_count, 3, f_count))
+    offs_t = rest.offsets[:, :3, :3].transpose(0, 2, 1)
+    for k in order:
+        if parent_k[k] < 0:
+            pre[k] = (_gram_schmidt_frame(top.m[..., 0]) @ a)[:, None]
+        else:
+            np.matmul(offs_t[line.bones[k]], post[parent_k[k]], out=pre[k])
+        post[k] = pre[k]
+        if twist is not None:
+            np.einsum("abf,bf->af", twist[k], pre[k, ::2], out=post[k, ::2])
+    return pre, post
+
+
+@dataclass(frozen=True, eq=False)
+class _Directions:
+    """Step 3's result per bone and frame: the target Y direction ``d̂`` and X direction
+    (K, 3, F) in armature space, ``sin`` of the angle to the view, and the masks of
+    bones parallel to the view, degenerate (parallel or on a collapsed segment), and
+    matched (not degenerate and with a defined turn), each (K, F)."""
+
+    d_hat: FloatArray
+    x_hat: FloatArray
+    sin_view: FloatArray
+    parallel: BoolArray
+    degenerate: BoolArray
+    ok: BoolArray
+
+
+def _ortho_directions(
+    pre: FloatArray,
+    post: FloatArray,
+    goal_turn: FloatArray,
+    a: FloatArray,
+    lengths: FloatArray,
+    tiny: BoolArray,
+    tol: float,
+) -> _Directions:
+    """Step 3 for an orthographic view, for all bones at once.
+
+    The component along ``v`` is kept (``c = v · y``), the part perpendicular to it
+    is turned onto the goal: ``d̂ = c v + sqrt(1 - c²) ĝ``. The bone's whole frame
+    ``W`` follows from ``W e_y = d̂`` and ``W (Wᵀ v) = v``; its X axis is
+    ``(aₓ/p)(s v - c ĝ) - (a_z/p)(v × ĝ)`` with ``(aₓ, c, a_z) = Wᵀ v`` and ``p`` the
+    length of ``(aₓ, a_z)``.
+    """
+    c1 = pre[:, 1]
+    sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
+    parallel = (sin_view < tol) | (lengths <= 1e-12)[:, None]
+    bad = parallel | tiny
+    goal, turn = goal_turn[:, 0], goal_turn[:, 1]
+    d_hat = c1[:, None] * a[None, :, None] + sin_view[:, None] * goal
+    ax, az = post[:, 0], post[:, 2]
+    p = np.sqrt(ax * ax + az * az)
+    ok = ~bad & (p > 0) & (sin_view > 0)
+    inv_p = 1.0 / np.where(p > 0, p, 1.0)
+    cx, cz = ax * inv_p, az * inv_p
+    x_hat = (cx * sin_view)[:, None] * a[None, :, None]
+    x_hat -= (cx * c1)[:, None] * goal
+    x_hat -= cz[:, None] * turn
+    return _Directions(d_hat, x_hat, sin_view, parallel, bad, ok)
+
+
+def _ortho_stretch(
+    dirs: _Directions,
+    seg_len: FloatArray,
+    lengths: FloatArray,
+    proj: _Projector,
+    opts: MatchOptions,
+) -> FloatArray:
+    """Step 5 for all bones at once: ``k = |z_{k+1} - z_k| / a_i(0)``, ``a_i(0)`` the
+    projected length of the bone once rotated onto the line, clamped; parallel bones 1."""
+    if not opts.stretch:
+        return np.ones(seg_len.shape)
+    if abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
+        a_now = lengths[:, None] * dirs.sin_view
+    else:  # oblique: the projection along v onto the plane is linear
+        tail = lengths[:, None, None] * dirs.d_hat
+        diff = (
+            tail
+            - proj.dir[None, :, None]
+            * (np.einsum("i,kif->kf", proj.normal, tail) / proj._dir_n)[:, None, :]
+        )
+        a_now = np.sqrt(np.einsum("kif,kif->kf", diff, diff))
+    k_fac = seg_len / np.where(a_now > 0, a_now, 1.0)
+    k_fac = np.clip(k_fac, opts.min_stretch, opts.max_stretch)
+    k_fac[dirs.parallel] = 1.0
+    return np.asarray(k_fac, dtype=np.float64)
+
+
+# -- step 6: local rotations and scales along the chain ----------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Chain:
+    """The posed line, bone-major: inherited rotscale ``m``, local rotation ``rot`` and
+    pose ``pose`` (column-major, (K, 3, 3, F)), ``head`` (K, 3, F), pose ``scale`` (K, 3, F)."""
+
+    m: FloatArray
+    rot: FloatArray
+    pose: FloatArray
+    head: FloatArray
+    scale: FloatArray
+
+
+def _cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> FloatArray:
+    """``a × b`` for vectors stored in rows (x, y, z, x, y), shape (5, ...)."""
+    np.multiply(a5[1:4], b5[2:5], out=out)
+    out -= a5[2:5] * b5[1:4]
+    return out
+
+
+def _local_frame(m: FloatArray, goal: FloatArray, rot: FloatArray) -> None:
+    """Local rotation ``R = (x, u, z)`` with ``M u ∥ d̂`` and ``M x`` as close to the X goal
+    as ``x ⊥ u`` allows, for inherited ``M`` (3, 3, F) and goals ``(d̂, x̂)`` (2, 3, F);
+    writes ``rot``.
+
+    ``M⁻¹ = cof(M)ᵀ / det M``, the cofactor rows being cross products of M's columns;
+    with ``M`` a scaled rotation this is ``Mᵀ`` (today's θ rotation exactly), with a
+    sheared ``M`` (a stretched parent) the posed Y axis stays exactly on ``d̂``.
+    """
+    f_count = m.shape[2]
+    m55 = np.empty((5, 5, f_count))  # columns (c0, c1, c2, c0, c1), rows (x, y, z, x, y)
+    m55[:3, :3] = m
+    m55[:3, 3:] = m[:, :2]
+    m55[3:] = m55[:2]
+    c_next, c_after = m55[1:4], m55[2:5]
+    cof = c_next[:, 1:4] * c_after[:, 2:5]  # row r of det(M) M⁻¹: c_{r+1} × c_{r+2}
+    cof -= c_next[:, 2:5] * c_after[:, 1:4]
+    det = np.einsum("if,if->f", m[0], cof[0])
+    uv = np.einsum("rif,vif->vrf", cof, goal)
+    uv /= det
+    u_raw = uv[0]
+    u_norm = np.sqrt(np.einsum("if,if->f", u_raw, u_raw))
+    u5 = np.empty((5, f_count))
+    np.divide(u_raw, u_norm, out=u5[:3])
+    u5[3:] = u5[:2]
+    x5 = np.empty((5, f_count))
+    x = np.subtract(uv[1], u5[:3] * np.einsum("if,if->f", u5[:3], uv[1]), out=x5[:3])
+    x /= np.sqrt(np.einsum("if,if->f", x, x))
+    x5[3:] = x5[:2]
+    rot[0] = x
+    rot[1] = u5[:3]
+    _cross5(x5, u5, rot[2])
+
+
+def _kept_goals(m: FloatArray, twist: FloatArray | None, bad: BoolArray, goal: FloatArray) -> None:
+    """Degenerate frames keep the rest rotation relative to the parent (θ = 0, then the
+    twist): the goals become ``M e_y`` and ``M Ry(Δγ) e_x``."""
+    my = m[1][:, bad]
+    goal[0][:, bad] = my / np.sqrt(np.einsum("if,if->f", my, my))
+    if twist is None:
+        goal[1][:, bad] = m[0][:, bad]
+    else:
+        goal[1][:, bad] = m[0][:, bad] * twist[0, 0, bad] - m[2][:, bad] * twist[1, 0, bad]
+
+
+def _pose_chain(
+    rest: RestPose,
+    line: BodyLine,
+    top: _Top,
+    dirs: _Directions,
+    twist: FloatArray | None,
+    target_len: FloatArray,
+) -> _Chain:
+    """Step 6 along the chain: inherited ``M = P_parent O_i`` (one product), the local
+    rotation (:func:`_local_frame`) and the pose scale that makes the posed axes
+    ``target_len`` (K, 3, F) long.
+
+    This is the one pass that must follow the chain: a stretched parent shears what
+    its child inherits. It costs about thirty numpy calls a bone; every direction was
+    found beforehand (:func:`_ortho_directions`).
+    """
+    order, parent_k = _chain_order(line)
+    k_count, f_count = line.n_bones, top.head.shape[1]
+    m_k = np.empty((k_count, 3, 3, f_count))
+    rot_k = np.empty_like(m_k)
+    pose_k = np.empty_like(m_k)
+    head_k = np.empty((k_count, 3, f_count))
+    scale_k = np.empty((k_count, 3, f_count))
+    offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
+    offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
+    goal = np.empty((2, 3, f_count))
+    for k in order:
+        b, pk = line.bones[k], parent_k[k]
+        post = None
+        if pk < 0:
+            m_k[k], head_k[k], post = top.m, top.head, top.post
+        else:  # column j of P O is sum_i P[:, i] O[i, j]
+            flat = pose_k[pk].reshape(3, 3 * f_count)
+            np.matmul(offs_rot_t[b], flat, out=m_k[k].reshape(3, 3 * f_count))
+            np.matmul(offs_loc[b], flat, out=head_k[k].reshape(3 * f_count))
+            head_k[k] += head_k[pk]
+        m = m_k[k]
+        goal[0], goal[1] = dirs.d_hat[k], dirs.x_hat[k]
+        bad = ~dirs.ok[k]
+        if np.count_nonzero(bad):
+            _kept_goals(m, None if twist is None else twist[k], bad, goal)
+        _local_frame(m, goal, rot_k[k])
+        mr = np.einsum("jif,cjf->cif", m, rot_k[k])
+        scl = np.divide(target_len[k], np.sqrt(np.einsum("cif,cif->cf", mr, mr)), out=scale_k[k])
+        np.multiply(mr, scl[:, None], out=pose_k[k])
+        if post is not None:
+            scl /= post
+    return _Chain(m_k, rot_k, pose_k, head_k, scale_k)
+
+
+def _ortho_theta(chain: _Chain, goal_turn: FloatArray, ok: BoolArray) -> FloatArray:
+    """(cos θ, sin θ) per bone, (K, 2, F): the turn about ``v`` from the inherited Y axis
+    ``M e_y`` to the goal (identity where the bone kept its rest rotation)."""
+    my = chain.m[:, 1]
+    ny = my / np.sqrt(np.einsum("kif,kif->kf", my, my))[:, None]
+    cs = np.stack(
+        [
+            np.einsum("kif,kif->kf", ny, goal_turn[:, 0]),
+            -np.einsum("kif,kif->kf", ny, goal_turn[:, 1]),
+        ],
+        axis=1,
+    )
+    r = np.sqrt(np.einsum("kcf,kcf->kf", cs, cs))
+    good = ok & (r > 0)
+    cs /= np.where(good, r, 1.0)[:, None]
+    cs[:, 0][~good] = 1.0
+    cs[:, 1][~good] = 0.0
+    return cs
+
+
+# -- the general pass: perspective views and partial inheritance ------------------------
+
+
+@dataclass(eq=False)
+class _Bone:
+    """One bone of the general pass: inherited ``m`` (3, 3, F) and ``head`` (3, F), its
+    Gram-Schmidt frame ``frame`` (rows x, y, z of M's columns, Y first), the rotation
+    axis ``axis`` and ``a_loc`` (the axis in the frame), the goal and turn ``gt``
+    (2, 3, F), and for perspective the ray ``rel`` and projected head ``off_head``."""
+
+    m: FloatArray
+    head: FloatArray
+    post: FloatArray | None
+    frame: FloatArray
+    axis: FloatArray
+    a_loc: FloatArray
+    gt: FloatArray
+    rel: FloatArray | None = None
+    off_head: FloatArray | None = None
+
+
+def _bone_frame(m: FloatArray) -> FloatArray:
+    """Gram-Schmidt frame of M (rows nx, ny, nz), so that ``M = Nᵀ U``, U triangular."""
+    len_y = np.sqrt(_dot_t(m[1], m[1]))
+    ny = m[1] / len_y
+    xp = m[0] - _dot_t(m[0], ny) * ny
+    nx = xp / np.sqrt(_dot_t(xp, xp))
+    return np.stack([nx, ny, np.cross(nx, ny, axis=0)])
+
+
+def _bone_view(
+    m: FloatArray,
+    head: FloatArray,
+    post: FloatArray | None,
+    proj: _Projector,
+    goal_turn: FloatArray | None,
+    signed_seg: FloatArray,
+) -> _Bone:
+    """Step 3's axis and goal for one bone: orthographic, the constant view direction and
+    the precomputed goal; perspective, the ray from the eye through the head and the
+    DLOA segment seen from the head's projection, made perpendicular to the ray."""
+    frame = _bone_frame(m)
+    if goal_turn is not None:
+        axis = np.broadcast_to(proj.dir[:, None], head.shape)
+        return _Bone(m, head, post, frame, axis, np.matmul(proj.dir, frame), goal_turn)
+    assert proj.eye is not None
+    rel = head - proj.eye[:, None]
+    axis = _unit_t(rel)
+    off_head = proj.offset_t(rel)  # projected head - eye
+    g = off_head - rel
+    g += signed_seg
+    g -= axis * _dot_t(axis, g)
+    goal = _unit_t(g)
+    gt = np.stack([goal, np.cross(axis, goal, axis=0)])
+    a_loc = np.einsum("rif,if->rf", frame, axis)
+    return _Bone(m, head, post, frame, axis, a_loc, gt, rel, off_head)
+
+
+def _bone_turn(
+    bone: _Bone, tol: float, length0: float, tiny: BoolArray
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
+    """Step 3's θ for one bone: (cos θ, sin θ) (2, F), the rotated direction ``d̂``,
+    ``sin`` of the angle to the axis, and the parallel and degenerate masks."""
+    ny = bone.frame[1]
+    c1 = bone.a_loc[1]
+    sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
+    parallel = sin_view < tol if length0 > 1e-12 else np.ones(c1.shape, dtype=bool)
+    bad = parallel | tiny
+    cusu = np.einsum("if,cif->cf", ny, bone.gt)
+    np.negative(cusu[1], out=cusu[1])
+    r = np.sqrt(np.einsum("cf,cf->f", cusu, cusu)) if tol > 1e-150 else np.hypot(*cusu)
+    ok = ~bad & (r > 0)
+    cs = cusu / np.where(ok, r, 1.0)
+    cs[0][~ok] = 1.0
+    cs[1][~ok] = 0.0
+    d_hat = np.where(ok, c1 * bone.axis + sin_view * bone.gt[0], ny)
+    return cs, d_hat, sin_view, parallel, bad
+
+
+def _bone_rotation(
+    bone: _Bone, cs: FloatArray, d_hat: FloatArray, twist: FloatArray | None
+) -> tuple[FloatArray, FloatArray]:
+    """Local rotation R = (x, u, z) and ``|M⁻¹ d̂|``: ``u ∝ M⁻¹ d̂`` by back substitution
+    in ``M = Nᵀ U``; X is the paper's ``q = Q_{i-1}⁻¹ Q(θ, v) Q_i`` applied to e_x (a
+    rotation by θ about the axis seen in N), made orthogonal to u; then the twist."""
+    m, frame = bone.m, bone.frame
+    len_y = np.sqrt(_dot_t(m[1], m[1]))
+    xy = _dot_t(m[0], frame[1])
+    len_x = _dot_t(m[0], frame[0])
+    have = np.einsum("rif,if->rf", frame, d_hat)
+    zc = np.einsum("rif,if->rf", frame, m[2])
+    uz = have[2] / zc[2]
+    ux = (have[0] - zc[0] * uz) / len_x
+    u_raw = np.stack([ux, (have[1] - xy * ux - zc[1] * uz) / len_y, uz])
+    u_norm = np.sqrt(_dot_t(u_raw, u_raw))
+    u = u_raw / u_norm
+    ax_l, c1, az_l = bone.a_loc
+    cos_t, sin_t = cs
+    one_c = 1.0 - cos_t
+    rx = np.stack(
+        [
+            cos_t + ax_l * ax_l * one_c,
+            az_l * sin_t + ax_l * c1 * one_c,
+            ax_l * az_l * one_c - c1 * sin_t,
+        ]
+    )
+    x_b = rx - u * _dot_t(u, rx)
+    x_b /= np.sqrt(_dot_t(x_b, x_b))
+    xz = np.stack([x_b, np.cross(x_b, u, axis=0)])
+    if twist is not None:
+        xz = np.einsum("abf,bif->aif", twist, xz)
+    return np.stack([xz[0], u, xz[1]]), u_norm
+
+
+def _bone_stretch(
+    bone: _Bone,
+    proj: _Projector,
+    d_hat: FloatArray,
+    sin_view: FloatArray,
+    parallel: BoolArray,
+    seg_len: FloatArray,
+    length0: float,
+    opts: MatchOptions,
+) -> FloatArray:
+    """Step 5 for one bone: ``k = a_i(t) / a_i(0)`` with ``a_i(0)`` the projected length of
+    the bone rotated onto the line, clamped to the limits; parallel bones keep 1."""
+    if not opts.stretch:
+        return np.ones(seg_len.shape)
+    if bone.rel is None and abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
+        a_now = length0 * sin_view
+    elif bone.rel is None:
+        diff = proj.project_t(bone.head + length0 * d_hat) - proj.project_t(bone.head)
+        a_now = np.sqrt(_dot_t(diff, diff))
+    else:
+        assert bone.off_head is not None
+        diff = proj.offset_t(length0 * d_hat + bone.rel) - bone.off_head
+        a_now = np.sqrt(_dot_t(diff, diff))
+    k_fac = seg_len / np.where(a_now > 0, a_now, 1.0)
+    k_fac = np.minimum(np.maximum(k_fac, opts.min_stretch), opts.max_stretch)
+    k_fac[parallel] = 1.0
+    return np.asarray(k_fac, dtype=np.float64)
+
+
+def _bone_pose(
+    bone: _Bone,
+    rot: FloatArray,
+    u_norm: FloatArray,
+    d_hat: FloatArray,
+    k_fac: FloatArray,
+    volume: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """Step 6 for one bone: pose columns ``(M R e_j) scale_j post_j`` of lengths
+    ``(1/sqrt k, k, 1/sqrt k)`` (or ``(1, k, 1)``), and the pose scale giving them."""
+    cross = 1.0 / np.sqrt(k_fac) if volume else np.ones(k_fac.shape)
+    pxz = np.einsum("jif,bjf->bif", bone.m, rot[::2])
+    fxz = cross / np.sqrt(np.einsum("bif,bif->bf", pxz, pxz))
+    pose = np.stack([pxz[0] * fxz[0], d_hat * k_fac, pxz[1] * fxz[1]])
+    scl = np.stack([fxz[0], k_fac * u_norm, fxz[1]])
+    if bone.post is not None:
+        scl /= bone.post
+    return pose, scl
+
+
+def _general_chain(
+    rest: RestPose,
+    line: BodyLine,
+    proj: _Projector,
+    targets: _Targets,
+    top: _Top,
+    opts: MatchOptions,
+) -> tuple[_Chain, FloatArray, FloatArray, BoolArray]:
+    """Steps 3-6 bone by bone from the top outward, for views and rigs the batched
+    solve does not cover (perspective: each bone turns about the ray through its own
+    head; partial inheritance: what a bone inherits goes through
+    :func:`.fk.parent_transform`). Returns the chain, (cos θ, sin θ) (K, 2, F),
+    stretch (K, F) and the degenerate flags (K, F)."""
+    order, parent_k = _chain_order(line)
+    k_count, f_count = line.n_bones, top.head.shape[1]
+    shape = (k_count, 3, 3, f_count)
+    m_k, rot_k, pose_k = np.empty(shape), np.empty(shape), np.empty(shape)
+    head_k, scale_k = np.empty((k_count, 3, f_count)), np.empty((k_count, 3, f_count))
+    cs_k, stretch_k = np.empty((k_count, 2, f_count)), np.empty((k_count, f_count))
+    bad_k = np.empty((k_count, f_count), dtype=bool)
+    goal_turn = _ortho_goals(targets, line, proj.dir) if proj.eye is None else None
+    signed_seg = targets.seg * line.directions.astype(np.float64)[:, None, None]
+    posed: dict[int, tuple[FloatArray, FloatArray]] = {}
+    for k in order:
+        b = line.bones[k]
+        if parent_k[k] < 0:
+            m, head, post = top.m, top.head, top.post
+        else:
+            full = rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b])
+            m, head, _, post = _inherited(rest, b, posed, f_count, full)
+        bone = _bone_view(
+            m, head, post, proj, None if goal_turn is None else goal_turn[k], signed_seg[k]
+        )
+        length0 = float(rest.lengths[b])
+        cs, d_hat, sin_view, parallel, bad = _bone_turn(
+            bone, opts.parallel_tolerance, length0, targets.tiny[k]
+        )
+        twist = None if targets.twist is None else targets.twist[k]
+        rot, u_norm = _bone_rotation(bone, cs, d_hat, twist)
+        k_fac = _bone_stretch(
+            bone, proj, d_hat, sin_view, parallel, targets.seg_len[k], length0, opts
+        )
+        pose, scl = _bone_pose(bone, rot, u_norm, d_hat, k_fac, opts.volume)
+        m_k[k], rot_k[k], pose_k[k], head_k[k], scale_k[k] = m, rot, pose, head, scl
+        cs_k[k], stretch_k[k], bad_k[k] = cs, k_fac, bad
+        posed[b] = (pose_k[k], head_k[k])
+    return _Chain(m_k, rot_k, pose_k, head_k, scale_k), cs_k, stretch_k, bad_k
+
+
+# -- bones off the line, and the result --------------------------------------------------
+
+
+def _compensate_off_line(rest: RestPose, line: BodyLine, chain: _Chain, scales: FloatArray) -> None:
+    """Bones hanging off the line follow through the hierarchy; their pose scale
+    divides out what they inherit, so each keeps its rest length (a parent's stretch
+    is not carried to its children, paper §6). Writes ``scales`` (F, B, 3)."""
+    f_count = scales.shape[0]
+    posed = {b: (chain.pose[k], chain.head[k]) for k, b in enumerate(line.bones)}
+    on_line = set(line.bones)
+    for c in range(rest.n_bones):  # parents come first in rig order
+        if c in on_line or int(rest.parents[c]) not in posed:
+            continue
+        full = rest.inherit_scale[c] == "FULL" and bool(rest.inherit_rotation[c])
+        mc, head_c, _, post_c = _inherited(rest, c, posed, f_count, full)
+        n = np.sqrt(np.einsum("jif,jif->jf", mc, mc))
+        if post_c is not None:
+            n = n * post_c
+        big = n > 1e-12
+        scl_c = np.where(big, 1.0 / np.where(big, n, 1.0), 1.0)
+        scales[:, c] = scl_c.T
+        pose_c = mc * scl_c[:, None, :]
+        if post_c is not None:
+            pose_c = pose_c * post_c[:, None, :]
+        posed[c] = (pose_c, head_c)
+
+
+def _line_quaternions(rot_k: FloatArray) -> FloatArray:
+    """Local rotations (K, 3, 3, F), column-major, as quaternions (4, K, F), sign-continuous
+    over frames (element (i, j) of each rotation is ``rot_k[:, j, i]``)."""
+    q = _quat_from_elements([rot_k[:, j, i] for i in range(3) for j in range(3)])
+    if q.shape[2] > 1:
+        dots = np.einsum("ckf,ckf->kf", q[:, :, 1:], q[:, :, :-1])
+        if np.count_nonzero(dots < 0):
+            q[:, :, 1:] *= np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=1)
+    return q
+
+
+def _result(
+    rest: RestPose,
+    line: BodyLine,
+    opts: MatchOptions,
+    targets: _Targets,
+    top: _Top,
+    chain: _Chain,
+    solved: tuple[FloatArray, FloatArray, BoolArray],
+) -> MatchResult:
+    """Lay the per-bone solve out as (F, B, ...) pose channels; ``solved`` is
+    ((cos θ, sin θ) (K, 2, F), stretch (K, F), degenerate (K, F))."""
+    cs_k, stretch_k, bad_k = solved
+    f_count, b_count = chain.head.shape[2], rest.n_bones
+    line_idx = np.asarray(line.bones)
+    off_line = np.setdiff1d(np.arange(b_count), line_idx)
+    scales = np.empty((f_count, b_count, 3))
+    scales[:, line_idx] = chain.scale.transpose(2, 0, 1)
+    scales[:, off_line] = 1.0
+    if opts.stretch:
+        _compensate_off_line(rest, line, chain, scales)
+    locations = np.zeros((f_count, b_count, 3))
+    if top.location is not None:
+        locations[:, line.top_bone] = top.location
+    rotations = np.empty((f_count, b_count, 4))
+    rotations[:, line_idx] = _line_quaternions(chain.rot).transpose(2, 1, 0)
+    rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
+    stretch = np.ascontiguousarray(stretch_k.T)
+    target = stretch * rest.lengths[line_idx]
+    all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
+    all_lengths[:, line_idx] = target
+    theta = np.ascontiguousarray(np.arctan2(cs_k[:, 1], cs_k[:, 0]).T)
+    degenerate = np.ascontiguousarray(bad_k.T)
+    s = targets.s
+    for arr in (rotations, scales, locations, target, all_lengths, stretch, theta, degenerate, s):
+        arr.setflags(write=False)
+    return MatchResult(
+        bone_names=rest.names,
+        rotations=rotations,
+        scales=scales,
+        locations=locations,
+        line_bones=line.bones,
+        target_lengths=target,
+        lengths=all_lengths,
+        stretch=stretch,
+        theta=theta,
+        degenerate=degenerate,
+        s_values=s,
+        root_placed=top.location is not None,
+        _line_pose3=(chain.pose,),
+        _line_heads=(chain.head,),
+    )
+
+
 # -- the solve -----------------------------------------------------------------------
+
+
+def _batched_solve(
+    rest: RestPose,
+    line: BodyLine,
+    proj: _Projector,
+    targets: _Targets,
+    top: _Top,
+    opts: MatchOptions,
+) -> tuple[_Chain, tuple[FloatArray, FloatArray, BoolArray]]:
+    """Steps 3-6 for an orthographic view and fully inheriting line bones: every
+    direction, stretch and twist for all bones at once, then :func:`_pose_chain`."""
+    a = proj.dir
+    goal_turn = _ortho_goals(targets, line, a)
+    pre, post = _view_in_bones(rest, line, top, a, targets.twist)
+    lengths = rest.lengths[np.asarray(line.bones)]
+    dirs = _ortho_directions(
+        pre, post, goal_turn, a, lengths, targets.tiny, opts.parallel_tolerance
+    )
+    k_fac = _ortho_stretch(dirs, targets.seg_len, lengths, proj, opts)
+    target_len = np.empty((line.n_bones, 3, k_fac.shape[1]))
+    target_len[:, 1] = k_fac
+    target_len[:, 0] = 1.0 / np.sqrt(k_fac) if opts.volume else 1.0
+    target_len[:, 2] = target_len[:, 0]
+    chain = _pose_chain(rest, line, top, dirs, targets.twist, target_len)
+    return chain, (_ortho_theta(chain, goal_turn, dirs.ok), k_fac, dirs.degenerate)
+
+
+def _fully_inheriting(rest: RestPose, line: BodyLine) -> bool:
+    """Whether every line bone below the top inherits rotation and scale in full."""
+    return all(
+        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b])
+        for k, b in enumerate(line.bones)
+        if k != line.top
+    )
 
 
 def match_body_line(
@@ -471,320 +1197,19 @@ def match_body_line(
         rest.names[b] for b in line.bones
     ) != tuple(line.names):
         raise MatchError(f"match: body line {line.names} does not belong to this rig")
-    f_count = pts.shape[0]
-    k_count = line.n_bones
-    top = line.top
-    bones = line.bones
-    line_idx = np.asarray(bones)
-
-    s = line.s_values(rest, view)
-    x2d = _sample(pts, sg, s)
-    gamma = None if tw is None else _sample(tw[:, :, None], sg, s)[:, :, 0]
-    plane_world = line.plane_point(rest)
-    z_world = view.unproject_to_plane(x2d, plane_world)
-    winv = np.linalg.inv(rest.world)
-    if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
-        z = z_world + winv[:3, 3]
-    else:
-        z = z_world @ winv[:3, :3].T + winv[:3, 3]
+    targets = _line_targets(rest, line, view, pts, sg, tw)
     proj = _Projector(rest, view, rest.heads[line.top_bone])
-
-    # Per-bone quantities bone-major and component-major, (K, 3, F): the loop reads
-    # one bone at a time, each component a contiguous row.
-    z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
-    seg_k = z_k[1:] - z_k[:-1]
-    seg_len_k = np.sqrt(np.einsum("kif,kif->kf", seg_k, seg_k))
-    line_scale = float(seg_len_k.sum(axis=0).max())
-    seg_tiny_k = seg_len_k <= 1e-9 * max(line_scale, 1e-12)
-    signs = line.directions.astype(np.float64)
-    # Orthographic: the rotation axis is constant, so each bone's target direction
-    # (perpendicular to the axis) and its 90° turn are computed for all bones at once,
-    # stored together so one product gives both components.
-    ortho = proj.eye is None
-    a_const = proj.dir
-    a_col = a_const[:, None]
-    goal_turn: FloatArray | None = None
-    simple_ortho = False
-    if ortho:
-        goal_turn = np.empty((k_count, 2, 3, f_count))
-        goal_all = np.multiply(seg_k, signs[:, None, None], out=goal_turn[:, 0])
-        goal_all -= np.matmul(a_const, goal_all)[:, None, :] * a_col
-        goal_all /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal_all, goal_all)), 1e-300)[
-            :, None, :
-        ]
-        ax, ay, az = a_const
-        # a × g as one product with a constant matrix.
-        a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
-        np.matmul(a_cross, goal_all, out=goal_turn[:, 1])
-        simple_ortho = abs(float(a_const @ proj.normal)) > 1.0 - 1e-12
-
-    # Twist per bone: Δγ = γ(s of its tail) - γ(s of its parent's tail) (top: γ(s of its tail)),
-    # as the (K, 2, 2, F) rotations of (x, z) about the bone's own Y.
-    twist_rot: FloatArray | None = None
-    if gamma is not None:
-        tails_s = np.array([line.tail_s_index(k) for k in range(k_count)])
-        parent_k = np.array([k - 1 if k > top else k + 1 for k in range(k_count)])
-        parent_k[top] = top
-        # About the stroke's direction: bones the path runs tail -> head turn the
-        # other way about their own +Y.
-        d_gamma = signs * (
-            gamma[:, tails_s]
-            - np.where(np.arange(k_count) == top, 0.0, gamma[:, tails_s[parent_k]])
-        )
-        twist_rot = np.empty((k_count, 2, 2, f_count))
-        np.cos(d_gamma.T, out=twist_rot[:, 0, 0])
-        np.sin(d_gamma.T, out=twist_rot[:, 1, 0])
-        np.negative(twist_rot[:, 1, 0], out=twist_rot[:, 0, 1])
-        twist_rot[:, 1, 1] = twist_rot[:, 0, 0]
-
-    # Outputs of the loop, filled in place: local rotation and pose columns
-    # (column-major), heads, cos/sin θ, stretch, pose scale, degenerate flags.
-    rot_k = np.empty((k_count, 3, 3, f_count))
-    pose_k = np.empty((k_count, 3, 3, f_count))
-    head_k = np.empty((k_count, 3, f_count))
-    cs_k = np.empty((k_count, 2, f_count))
-    stretch_k = np.empty((k_count, f_count))
-    scale_k = np.empty((k_count, 3, f_count))
-    bad_k = np.empty((k_count, f_count), dtype=bool)
-    locations = np.zeros((f_count, b_count, 3))
-    posed: dict[int, tuple[FloatArray, FloatArray]] = {}  # bone -> (pose cols, head)
-    root_placed = False
-    tol = opts.parallel_tolerance
-    lo, hi = opts.min_stretch, opts.max_stretch
-    full = [
-        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]) for b in range(b_count)
-    ]
-    # Work buffers reused by every bone. Vectors that enter a cross product are kept
-    # in (5, F) rows (x, y, z, x, y) so a × b is two products of row slices.
-    frame5 = np.empty((3, 5, f_count))  # rows nx, ny, nz of the Gram-Schmidt frame N
-    frame = frame5[:, :3]
-    u5 = np.empty((5, f_count))
-    x5 = np.empty((5, f_count))
-    tmp = np.empty((2, 3, f_count))
-    u_raw = np.empty((3, f_count))
-    rx = np.empty((3, f_count))
-    xz = np.empty((2, 3, f_count))
-    pxz = np.empty((2, 3, f_count))
-    use_hypot = tol <= 1e-150  # otherwise |perp(y)| >= ~tol, far from underflow
-    axis5 = np.empty((5, f_count))  # perspective: per-bone axis and (goal, turn)
-    gt5 = np.empty((2, 5, f_count))
-    signed_seg = seg_k * signs[:, None, None] if not ortho else seg_k
-    parents = rest.parents.tolist()
-    offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
-    offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
-    lengths0 = rest.lengths.tolist()
-
-    def cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> None:
-        np.multiply(a5[1:4], b5[2:5], out=tmp[0])
-        np.multiply(a5[2:5], b5[1:4], out=tmp[1])
-        np.subtract(tmp[0], tmp[1], out=out)
-
-    order = [top, *range(top + 1, k_count), *range(top - 1, -1, -1)]
-    for k in order:
-        b = bones[k]
-        p = parents[b]
-        if full[b] and p in posed:
-            # Inline of _inherited's usual case: column k of P @ O is sum_j P[:, j] O[j, k].
-            flat = posed[p][0].reshape(3, 3 * f_count)
-            m = np.matmul(offs_rot_t[b], flat).reshape(3, 3, f_count)
-            head = np.matmul(offs_loc[b], flat).reshape(3, f_count)
-            head += posed[p][1]
-            loc_m3, post = m, None
-        else:
-            m, head, loc_m3, post = _inherited(rest, b, posed, f_count, full[b])
-        if k == top and opts.place_root and not rest.connected[b]:
-            loc_f = _frames_major(loc_m3)
-            loc = _solve3(loc_f, (z_k[line.head_s_index(k)] - head).T)
-            head = head + np.einsum("fij,fj->if", loc_f, loc)
-            locations[:, b] = loc
-            root_placed = True
-
-        # The bone's current frame N (rows nx, ny, nz): Gram-Schmidt of the inherited
-        # matrix M with Y first, so that M = N^T U with U triangular (order y, x, z).
-        mx, my, mz = m[0], m[1], m[2]
-        len_y = np.sqrt(_dot_t(my, my))
-        ny = np.divide(my, len_y, out=frame5[1, :3])
-        frame5[1, 3:] = frame5[1, :2]
-        xy = _dot_t(mx, ny)
-        xp = mx - xy * ny
-        len_x = np.sqrt(_dot_t(xp, xp))
-        np.divide(xp, len_x, out=frame5[0, :3])  # nx
-        frame5[0, 3:] = frame5[0, :2]
-        cross5(frame5[0], frame5[1], frame5[2, :3])
-
-        if ortho:
-            axis = a_col
-            a_loc = np.matmul(a_const, frame)
-            assert goal_turn is not None
-            gt = goal_turn[k]
-            goal = gt[0]
-        else:
-            # The ray from the eye through the head: its direction is the axis; the
-            # goal is the DLOA segment seen from the head's projection, made
-            # perpendicular to the ray.
-            assert proj.eye is not None
-            rel = head - proj.eye[:, None]
-            axis = _unit_t(rel, out=axis5[:3])
-            axis5[3:] = axis5[:2]
-            a_loc = np.einsum("rif,if->rf", frame, axis)
-            off_head = proj.offset_t(rel)  # projected head - eye
-            g = off_head - rel
-            g += signed_seg[k]
-            g -= axis * _dot_t(axis, g)
-            goal = _unit_t(g, out=gt5[0, :3])
-            gt5[0, 3:] = gt5[0, :2]
-            cross5(axis5, gt5[0], gt5[1, :3])
-            gt = gt5[:, :3]
-        c1 = a_loc[1]  # axis · y
-        sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
-        length0 = lengths0[b]
-        parallel = sin_view < tol if length0 > 1e-12 else np.ones(f_count, dtype=bool)
-        bad_dir = np.logical_or(parallel, seg_tiny_k[k], out=bad_k[k])
-        # cos θ, sin θ (times |perp(y)|): the current direction in the plane
-        # perpendicular to the axis, in the (goal, axis × goal) frame.
-        cusu = np.einsum("if,cif->cf", ny, gt)
-        np.negative(cusu[1], out=cusu[1])  # su = -(y · turn), signed zero included
-        r = np.hypot(*cusu) if use_hypot else np.sqrt(np.einsum("cf,cf->f", cusu, cusu))
-        cs = cs_k[k]
-        # Rotated direction: same component along the axis, perpendicular part on goal.
-        if not np.count_nonzero(bad_dir) and np.count_nonzero(r) == f_count:
-            np.divide(cusu, r, out=cs)
-            d_hat = c1 * axis
-            d_hat += sin_view * goal
-        else:
-            ok = ~bad_dir & (r > 0)
-            np.divide(cusu, np.where(ok, r, 1.0), out=cs)
-            cs[0][~ok] = 1.0
-            cs[1][~ok] = 0.0
-            d_hat = np.where(ok, c1 * axis + sin_view * goal, ny)
-        cos_t, sin_t = cs[0], cs[1]
-
-        # Local rotation R = (x_b, u, z_b). u ∝ M^-1 d_hat puts the posed Y axis exactly
-        # along d_hat even when M is sheared or non-uniformly scaled (inherited
-        # stretch); M^-1 = U^-1 N, solved by back substitution.
-        have = np.einsum("rif,if->rf", frame, d_hat)
-        zc = np.einsum("rif,if->rf", frame, mz)
-        uz = np.divide(have[2], zc[2], out=u_raw[2])
-        ux = np.divide(have[0] - zc[0] * uz, len_x, out=u_raw[0])
-        np.divide(have[1] - xy * ux - zc[1] * uz, len_y, out=u_raw[1])
-        u_norm = np.sqrt(_dot_t(u_raw, u_raw))
-        rot = rot_k[k]
-        u = np.divide(u_raw, u_norm, out=u5[:3])
-        u5[3:] = u5[:2]
-        rot[1] = u
-        # X axis: the paper's q = Q_{i-1}^-1 Q(θ, v) Q_i, a rotation by θ about the
-        # axis seen in N, applied to e_x (Rodrigues), then made orthogonal to u.
-        ax_l, az_l = a_loc[0], a_loc[2]
-        one_c = 1.0 - cos_t
-        np.add(cos_t, ax_l * ax_l * one_c, out=rx[0])
-        np.add(az_l * sin_t, ax_l * c1 * one_c, out=rx[1])
-        np.subtract(ax_l * az_l * one_c, c1 * sin_t, out=rx[2])
-        x_b = np.subtract(rx, u * _dot_t(u, rx), out=x5[:3])
-        x_b /= np.sqrt(_dot_t(x_b, x_b))
-        x5[3:] = x5[:2]
-        xz[0] = x_b
-        cross5(x5, u5, xz[1])
-        if twist_rot is not None:
-            np.einsum("abf,bif->aif", twist_rot[k], xz, out=rot[::2])
-        else:
-            rot[::2] = xz
-
-        if opts.stretch:
-            if ortho and simple_ortho:
-                a_now = length0 * sin_view
-            elif ortho:
-                diff = proj.project_t(head + length0 * d_hat) - proj.project_t(head)
-                a_now = np.sqrt(_dot_t(diff, diff))
-            else:
-                rel_tail = length0 * d_hat
-                rel_tail += rel
-                diff = proj.offset_t(rel_tail) - off_head
-                a_now = np.sqrt(_dot_t(diff, diff))
-            if np.count_nonzero(a_now) == f_count:  # a_now >= 0
-                k_fac = seg_len_k[k] / a_now
-            else:
-                k_fac = seg_len_k[k] / np.where(a_now > 0, a_now, 1.0)
-            k_fac = np.minimum(np.maximum(k_fac, lo, out=k_fac), hi, out=k_fac)
-            if np.count_nonzero(parallel):
-                k_fac[parallel] = 1.0
-        else:
-            k_fac = np.ones(f_count)
-        stretch_k[k] = k_fac
-        cross = 1.0 / np.sqrt(k_fac) if opts.volume else np.ones(f_count)
-
-        # Pose column j = (M R e_j) * scale_j * post_j must have length (cross, k, cross);
-        # M u = d_hat / |u_raw| by construction.
-        pose = pose_k[k]
-        np.einsum("jif,jf->if", m, rot[0], out=pxz[0])
-        np.einsum("jif,jf->if", m, rot[2], out=pxz[1])
-        fxz = cross / np.sqrt(np.einsum("bif,bif->bf", pxz, pxz))
-        np.multiply(pxz, fxz[:, None], out=pose[::2])
-        np.multiply(d_hat, k_fac, out=pose[1])
-        scl = scale_k[k]
-        scl[::2] = fxz
-        np.multiply(k_fac, u_norm, out=scl[1])
-        if post is not None:
-            scl /= post
-        head_k[k] = head
-        posed[b] = (pose, head_k[k])
-
-    off_line = np.setdiff1d(np.arange(b_count), line_idx)
-    scales = np.empty((f_count, b_count, 3))
-    scales[:, line_idx] = scale_k.transpose(2, 0, 1)
-    scales[:, off_line] = 1.0
-    # Bones hanging off the line follow through the hierarchy; their pose scale
-    # divides out what they inherit so every one keeps its rest length (a parent's
-    # stretch is not carried to its children). Parents come first in rig order.
-    if opts.stretch:
-        on_line = set(bones)
-        for c in range(b_count):
-            if c in on_line or int(rest.parents[c]) not in posed:
-                continue
-            mc, head_c, _, post_c = _inherited(rest, c, posed, f_count, full[c])
-            n = np.sqrt(np.einsum("jif,jif->jf", mc, mc))
-            if post_c is not None:
-                n = n * post_c
-            big = n > 1e-12
-            scl_c = np.where(big, 1.0 / np.where(big, n, 1.0), 1.0)
-            scales[:, c] = scl_c.T
-            pose_c = mc * scl_c[:, None, :]
-            if post_c is not None:
-                pose_c = pose_c * post_c[:, None, :]
-            posed[c] = (pose_c, head_c)
-
-    stretch = np.ascontiguousarray(stretch_k.T)
-    target = stretch * rest.lengths[line_idx]
-    all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
-    all_lengths[:, line_idx] = target
-    theta_out = np.ascontiguousarray(np.arctan2(cs_k[:, 1], cs_k[:, 0]).T)
-    degenerate = np.ascontiguousarray(bad_k.T)
-    # Element (i, j) of each local rotation is rot_k[:, j, i]: quaternions (4, K, F),
-    # sign-continuous over frames.
-    line_q = _quat_from_elements([rot_k[:, j, i] for i in range(3) for j in range(3)])
-    if f_count > 1:
-        dots = np.einsum("ckf,ckf->kf", line_q[:, :, 1:], line_q[:, :, :-1])
-        if np.count_nonzero(dots < 0):
-            line_q[:, :, 1:] *= np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=1)
-    rotations = np.empty((f_count, b_count, 4))
-    rotations[:, line_idx] = line_q.transpose(2, 1, 0)
-    rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
-    frozen = (rotations, scales, locations, target, all_lengths, stretch, theta_out, degenerate)
-    for arr in frozen:
-        arr.setflags(write=False)
-    s.setflags(write=False)
-    return MatchResult(
-        bone_names=rest.names,
-        rotations=rotations,
-        scales=scales,
-        locations=locations,
-        line_bones=line.bones,
-        target_lengths=target,
-        lengths=all_lengths,
-        stretch=stretch,
-        theta=theta_out,
-        degenerate=degenerate,
-        s_values=s,
-        root_placed=root_placed,
-        _line_pose3=(pose_k,),
-        _line_heads=(head_k,),
+    b = line.top_bone
+    top = _top_bone(
+        rest,
+        line,
+        targets,
+        opts,
+        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]),
     )
+    if proj.eye is None and _fully_inheriting(rest, line):
+        chain, solved = _batched_solve(rest, line, proj, targets, top, opts)
+    else:
+        chain, *rest_out = _general_chain(rest, line, proj, targets, top, opts)
+        solved = (rest_out[0], rest_out[1], rest_out[2])
+    return _result(rest, line, opts, targets, top, chain, solved)
