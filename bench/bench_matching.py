@@ -1,19 +1,18 @@
-"""Time the DLOA matching solve (paper §6) on long chains.
+"""Time the DLOA matching solve (paper §6) on long chains, against the old matcher.
 
 Prints, for 1000 frames × 128 bones (goal ≤ 40 ms) and 250 frames × 32 bones
 (goal ≤ 5 ms), orthographic front view and a perspective camera, with squash &
 stretch and twist on:
 
-* wall time of ``match_body_line`` (best and median of the repeats) and its ratio
-  to the goal;
-* CPU time of the calling thread (best), which leaves out time the process spent
-  waiting for a core on a shared machine;
-* the cost per bone, and the same figures for ``fk.pose_matrices`` evaluating
-  the result.
+* median wall time of ``match_body_line`` and of the matcher before the batched
+  rewrite (``tests/core/reference_matcher.py``), timed interleaved in the same
+  run, their ratio, and the goal;
+* CPU time of the calling thread (median), which leaves out time the process
+  spent waiting for a core on a shared machine;
+* the same figures for ``fk.pose_matrices`` evaluating the result.
 
 The first lines are a same-run baseline: the machine's load average and the cost
-of one small numpy call (the solve is a chain loop of numpy calls, so figures
-scale with it across machines).
+of one small numpy call.
 
     python bench/bench_matching.py [--repeats N]
 """
@@ -22,8 +21,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from space_time_sketch.stc_core.matching.body_line import body_line_path
@@ -31,6 +32,9 @@ from space_time_sketch.stc_core.matching.fk import pose_matrices
 from space_time_sketch.stc_core.matching.matcher import match_body_line
 from space_time_sketch.stc_core.matching.rig import make_chain_rest_pose
 from space_time_sketch.stc_core.matching.view import CameraView, PlaneView
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "core"))
+from reference_matcher import _reference_match
 
 SAMPLES = 128
 CASES = ((1000, 128, 40.0), (250, 32, 5.0))  # frames, bones, goal (ms)
@@ -67,26 +71,35 @@ def camera() -> CameraView:
     return CameraView(proj @ np.linalg.inv(cam), cam, perspective=True)
 
 
-def timed(fn: Callable[[], object], repeats: int) -> tuple[float, float, float]:
-    """(best wall, median wall, best thread CPU) in ms, after one warm-up call."""
-    fn()
-    wall, cpu = [], []
-    for _ in range(repeats):
-        c0, t0 = time.thread_time(), time.perf_counter()
+def timed(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, tuple[float, float]]:
+    """(median wall, median thread CPU) in ms of each function, after one warm-up call
+    each; the functions take turns so that load on a shared machine hits them alike."""
+    for fn in fns.values():
         fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.thread_time() - c0)
-    return min(wall) * 1e3, float(np.median(wall)) * 1e3, min(cpu) * 1e3
+    wall: dict[str, list[float]] = {k: [] for k in fns}
+    cpu: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            c0, t0 = time.thread_time(), time.perf_counter()
+            fn()
+            wall[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.thread_time() - c0)
+    return {k: (float(np.median(wall[k])) * 1e3, float(np.median(cpu[k])) * 1e3) for k in fns}
 
 
-def bench(frames: int, bones: int, view, repeats: int):
+def bench(frames: int, bones: int, view, repeats: int) -> dict[str, tuple[float, float]]:
     rest, line, dloa, s, twist = problem(frames, bones)
     if isinstance(view, CameraView):
         dloa = view.project(np.stack([dloa[..., 0], np.zeros(dloa.shape[:2]), dloa[..., 1]], -1))
-    solve = timed(lambda: match_body_line(rest, line, view, dloa, s, twist=twist), repeats)
     res = match_body_line(rest, line, view, dloa, s, twist=twist)
-    fk = timed(lambda: pose_matrices(rest, res.rotations, res.scales, res.locations), repeats)
-    return solve, fk
+    return timed(
+        {
+            "new": lambda: match_body_line(rest, line, view, dloa, s, twist=twist),
+            "old": lambda: _reference_match(rest, line, view, dloa, s, twist=twist),
+            "fk": lambda: pose_matrices(rest, res.rotations, res.scales, res.locations),
+        },
+        repeats,
+    )
 
 
 def numpy_call_cost() -> float:
@@ -111,13 +124,14 @@ def main() -> None:
     front = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])
     for frames, bones, goal in CASES:
         for label, view in (("plane view", front), ("perspective camera", camera())):
-            (best, median, cpu), (fk_best, _, fk_cpu) = bench(frames, bones, view, args.repeats)
-            size = f"{frames:5d} frames × {bones:3d} bones"
+            t = bench(frames, bones, view, args.repeats)
+            (new, new_cpu), (old, old_cpu), (fk, _) = t["new"], t["old"], t["fk"]
+            met = "met" if new <= goal else "missed"
             print(
-                f"{size}, {label:18s}: match best {best:7.1f} ms, median {median:7.1f} ms,"
-                f" cpu {cpu:7.1f} ms = {best / goal:4.1f}× the goal ≤ {goal} ms"
-                f" ({1e3 * cpu / bones:5.0f} µs cpu per bone);"
-                f" pose_matrices best {fk_best:6.1f} ms, cpu {fk_cpu:6.1f} ms"
+                f"{frames:5d} frames × {bones:3d} bones, {label:18s}: match median"
+                f" {new:6.1f} ms (cpu {new_cpu:6.1f}), old {old:6.1f} ms (cpu {old_cpu:6.1f}),"
+                f" {old / new:4.1f}× faster; goal ≤ {goal:4.1f} ms: {met};"
+                f" pose_matrices {fk:5.1f} ms"
             )
 
 

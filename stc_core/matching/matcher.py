@@ -77,8 +77,9 @@ calls a bone. The general pass is about a hundred a bone. See
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -669,13 +670,31 @@ def _ortho_stretch(
 @dataclass(frozen=True, eq=False)
 class _Chain:
     """The posed line, bone-major: inherited rotscale ``m``, local rotation ``rot`` and
-    pose ``pose`` (column-major, (K, 3, 3, F)), ``head`` (K, 3, F), pose ``scale`` (K, 3, F)."""
+    pose ``pose`` (column-major, (K, 3, 3, F)), ``head`` (K, 3, F), pose ``scale``
+    (K, 3, F), and per bone and frame θ, the stretch ``k`` and the degenerate flags."""
 
     m: FloatArray
     rot: FloatArray
     pose: FloatArray
     head: FloatArray
     scale: FloatArray
+    theta: FloatArray
+    stretch: FloatArray
+    degenerate: BoolArray
+
+
+@dataclass(frozen=True, eq=False)
+class _Goal:
+    """One bone's step 3 and 5 in one frame set: target Y direction ``d_hat`` and X
+    direction ``x_hat`` (3, F), the frames where the turn is defined (``ok``), the
+    degenerate flags, the stretch ``k`` and θ (or None: found from M afterwards)."""
+
+    d_hat: FloatArray
+    x_hat: FloatArray
+    ok: BoolArray
+    degenerate: BoolArray
+    k: FloatArray
+    theta: FloatArray | None
 
 
 def _cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> FloatArray:
@@ -685,15 +704,25 @@ def _cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> FloatArray:
     return out
 
 
-def _local_frame(m: FloatArray, goal: FloatArray, rot: FloatArray) -> None:
-    """Local rotation ``R = (x, u, z)`` with ``M u ∥ d̂`` and ``M x`` as close to the X goal
-    as ``x ⊥ u`` allows, for inherited ``M`` (3, 3, F) and goals ``(d̂, x̂)`` (2, 3, F);
-    writes ``rot``.
+def _bone_pose(
+    m: FloatArray,
+    goal: FloatArray,
+    k_fac: FloatArray,
+    volume: bool,
+    out: tuple[FloatArray, FloatArray, FloatArray],
+) -> None:
+    """Local rotation ``R = (x, u, z)``, pose and pose scale of one bone (step 6).
 
-    ``M⁻¹ = cof(M)ᵀ / det M``, the cofactor rows being cross products of M's columns;
-    with ``M`` a scaled rotation this is ``Mᵀ`` (today's θ rotation exactly), with a
-    sheared ``M`` (a stretched parent) the posed Y axis stays exactly on ``d̂``.
+    ``u ∝ M⁻¹ d̂`` puts the posed Y axis exactly on ``d̂`` even when the inherited
+    ``M`` (3, 3, F) is sheared or non-uniformly scaled (a stretched parent); ``x`` is
+    ``M⁻¹ x̂`` made orthogonal to ``u``, so the posed X axis is ``x̂`` sheared towards
+    ``d̂`` only. With ``M`` a scaled rotation this is the paper's
+    ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``. ``M⁻¹ = cof(M) / det M``, the cofactor rows being
+    cross products of M's columns. The posed axes get lengths
+    ``(1/sqrt k, k, 1/sqrt k)`` (volume) or ``(1, k, 1)``. ``goal`` is (d̂, x̂)
+    (2, 3, F); ``out`` is (rot, pose, scale) without the post scale.
     """
+    rot, pose, scale = out
     f_count = m.shape[2]
     m55 = np.empty((5, 5, f_count))  # columns (c0, c1, c2, c0, c1), rows (x, y, z, x, y)
     m55[:3, :3] = m
@@ -702,314 +731,191 @@ def _local_frame(m: FloatArray, goal: FloatArray, rot: FloatArray) -> None:
     c_next, c_after = m55[1:4], m55[2:5]
     cof = c_next[:, 1:4] * c_after[:, 2:5]  # row r of det(M) M⁻¹: c_{r+1} × c_{r+2}
     cof -= c_next[:, 2:5] * c_after[:, 1:4]
-    det = np.einsum("if,if->f", m[0], cof[0])
     uv = np.einsum("rif,vif->vrf", cof, goal)
-    uv /= det
-    u_raw = uv[0]
-    u_norm = np.sqrt(np.einsum("if,if->f", u_raw, u_raw))
-    u5 = np.empty((5, f_count))
-    np.divide(u_raw, u_norm, out=u5[:3])
-    u5[3:] = u5[:2]
-    x5 = np.empty((5, f_count))
-    x = np.subtract(uv[1], u5[:3] * np.einsum("if,if->f", u5[:3], uv[1]), out=x5[:3])
-    x /= np.sqrt(np.einsum("if,if->f", x, x))
-    x5[3:] = x5[:2]
-    rot[0] = x
-    rot[1] = u5[:3]
-    _cross5(x5, u5, rot[2])
+    uv /= np.einsum("if,if->f", m[0], cof[0])  # det M
+    n_u = np.sqrt(np.einsum("if,if->f", uv[0], uv[0]))
+    u5, x5 = np.empty((5, f_count)), np.empty((5, f_count))
+    u = np.divide(uv[0], n_u, out=u5[:3])
+    alpha = np.einsum("if,if->f", u, uv[1])
+    x = np.subtract(uv[1], alpha * u, out=x5[:3])
+    n_x = np.sqrt(np.einsum("if,if->f", x, x))
+    x /= n_x
+    u5[3:], x5[3:] = u5[:2], x5[:2]
+    rot[0], rot[1] = x, u
+    z = _cross5(x5, u5, rot[2])
+    # Posed axes: M u = d̂ / |M⁻¹ d̂|, M x ∝ x̂ - (α / |M⁻¹ d̂|) d̂, M z directly.
+    mx = goal[1] - (alpha / n_u) * goal[0]
+    mz = np.einsum("jif,jf->if", m, z)
+    len_x = np.sqrt(np.einsum("if,if->f", mx, mx))
+    len_z = np.sqrt(np.einsum("if,if->f", mz, mz))
+    cross = 1.0 / np.sqrt(k_fac) if volume else np.ones(f_count)
+    np.multiply(mx, cross / len_x, out=pose[0])
+    np.multiply(goal[0], k_fac, out=pose[1])
+    np.multiply(mz, cross / len_z, out=pose[2])
+    np.multiply(cross / len_x, n_x, out=scale[0])
+    np.multiply(k_fac, n_u, out=scale[1])
+    np.divide(cross, len_z, out=scale[2])
 
 
-def _kept_goals(m: FloatArray, twist: FloatArray | None, bad: BoolArray, goal: FloatArray) -> None:
-    """Degenerate frames keep the rest rotation relative to the parent (θ = 0, then the
+def _kept_goals(m: FloatArray, twist: FloatArray | None, keep: BoolArray, goal: FloatArray) -> None:
+    """Frames ``keep`` keep the rest rotation relative to the parent (θ = 0, then the
     twist): the goals become ``M e_y`` and ``M Ry(Δγ) e_x``."""
-    my = m[1][:, bad]
-    goal[0][:, bad] = my / np.sqrt(np.einsum("if,if->f", my, my))
+    my = m[1][:, keep]
+    goal[0][:, keep] = my / np.sqrt(np.einsum("if,if->f", my, my))
     if twist is None:
-        goal[1][:, bad] = m[0][:, bad]
+        goal[1][:, keep] = m[0][:, keep]
     else:
-        goal[1][:, bad] = m[0][:, bad] * twist[0, 0, bad] - m[2][:, bad] * twist[1, 0, bad]
+        goal[1][:, keep] = m[0][:, keep] * twist[0, 0, keep] - m[2][:, keep] * twist[1, 0, keep]
 
 
 def _pose_chain(
     rest: RestPose,
     line: BodyLine,
     top: _Top,
-    dirs: _Directions,
+    opts: MatchOptions,
+    bone_goal: Callable[[int, FloatArray, FloatArray], _Goal],
     twist: FloatArray | None,
-    target_len: FloatArray,
 ) -> _Chain:
-    """Step 6 along the chain: inherited ``M = P_parent O_i`` (one product), the local
-    rotation (:func:`_local_frame`) and the pose scale that makes the posed axes
-    ``target_len`` (K, 3, F) long.
+    """Step 6 from the top bone outward: what each bone inherits (``M = P_parent O_i``, one
+    product, or :func:`.fk.parent_transform` for partial inheritance), its goal from
+    ``bone_goal(k, M, head)``, then :func:`_bone_pose`.
 
     This is the one pass that must follow the chain: a stretched parent shears what
-    its child inherits. It costs about thirty numpy calls a bone; every direction was
-    found beforehand (:func:`_ortho_directions`).
+    its child inherits, and in a perspective view the ray each bone turns about goes
+    through its own head.
     """
     order, parent_k = _chain_order(line)
     k_count, f_count = line.n_bones, top.head.shape[1]
-    m_k = np.empty((k_count, 3, 3, f_count))
-    rot_k = np.empty_like(m_k)
-    pose_k = np.empty_like(m_k)
-    head_k = np.empty((k_count, 3, f_count))
-    scale_k = np.empty((k_count, 3, f_count))
+    m_k, rot_k, pose_k = (np.empty((k_count, 3, 3, f_count)) for _ in range(3))
+    head_k, scale_k = np.empty((k_count, 3, f_count)), np.empty((k_count, 3, f_count))
+    theta_k, stretch_k = np.empty((k_count, f_count)), np.empty((k_count, f_count))
+    bad_k = np.empty((k_count, f_count), dtype=bool)
     offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
     offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
+    posed: dict[int, tuple[FloatArray, FloatArray]] = {}
     goal = np.empty((2, 3, f_count))
     for k in order:
         b, pk = line.bones[k], parent_k[k]
         post = None
         if pk < 0:
             m_k[k], head_k[k], post = top.m, top.head, top.post
-        else:  # column j of P O is sum_i P[:, i] O[i, j]
-            flat = pose_k[pk].reshape(3, 3 * f_count)
+        elif rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]):
+            flat = pose_k[pk].reshape(3, 3 * f_count)  # column j of P O: sum_i P[:, i] O[i, j]
             np.matmul(offs_rot_t[b], flat, out=m_k[k].reshape(3, 3 * f_count))
             np.matmul(offs_loc[b], flat, out=head_k[k].reshape(3 * f_count))
             head_k[k] += head_k[pk]
-        m = m_k[k]
-        goal[0], goal[1] = dirs.d_hat[k], dirs.x_hat[k]
-        bad = ~dirs.ok[k]
-        if np.count_nonzero(bad):
-            _kept_goals(m, None if twist is None else twist[k], bad, goal)
-        _local_frame(m, goal, rot_k[k])
-        mr = np.einsum("jif,cjf->cif", m, rot_k[k])
-        scl = np.divide(target_len[k], np.sqrt(np.einsum("cif,cif->cf", mr, mr)), out=scale_k[k])
-        np.multiply(mr, scl[:, None], out=pose_k[k])
+        else:
+            m_k[k], head_k[k], _, post = _inherited(rest, b, posed, f_count, False)
+        g = bone_goal(k, m_k[k], head_k[k])
+        goal[0], goal[1] = g.d_hat, g.x_hat
+        if np.count_nonzero(g.ok) != f_count:
+            _kept_goals(m_k[k], None if twist is None else twist[k], ~g.ok, goal)
+        _bone_pose(m_k[k], goal, g.k, opts.volume, (rot_k[k], pose_k[k], scale_k[k]))
         if post is not None:
-            scl /= post
-    return _Chain(m_k, rot_k, pose_k, head_k, scale_k)
+            scale_k[k] /= post
+        if g.theta is not None:
+            theta_k[k] = g.theta
+        stretch_k[k], bad_k[k] = g.k, g.degenerate
+        posed[b] = (pose_k[k], head_k[k])
+    return _Chain(m_k, rot_k, pose_k, head_k, scale_k, theta_k, stretch_k, bad_k)
 
 
-def _ortho_theta(chain: _Chain, goal_turn: FloatArray, ok: BoolArray) -> FloatArray:
-    """(cos θ, sin θ) per bone, (K, 2, F): the turn about ``v`` from the inherited Y axis
-    ``M e_y`` to the goal (identity where the bone kept its rest rotation)."""
-    my = chain.m[:, 1]
-    ny = my / np.sqrt(np.einsum("kif,kif->kf", my, my))[:, None]
-    cs = np.stack(
-        [
-            np.einsum("kif,kif->kf", ny, goal_turn[:, 0]),
-            -np.einsum("kif,kif->kf", ny, goal_turn[:, 1]),
-        ],
-        axis=1,
-    )
-    r = np.sqrt(np.einsum("kcf,kcf->kf", cs, cs))
-    good = ok & (r > 0)
-    cs /= np.where(good, r, 1.0)[:, None]
-    cs[:, 0][~good] = 1.0
-    cs[:, 1][~good] = 0.0
-    return cs
+# -- steps 3 and 5 bone by bone: perspective views and partial inheritance ----------------
 
 
-# -- the general pass: perspective views and partial inheritance ------------------------
+@dataclass(frozen=True, eq=False)
+class _PerBone:
+    """What :func:`_turn_one_bone` needs besides the bone's ``M`` and head."""
+
+    rest: RestPose
+    line: BodyLine
+    proj: _Projector
+    targets: _Targets
+    opts: MatchOptions
+    goal_turn: FloatArray | None  # orthographic: (K, 2, 3, F) from _ortho_goals
+    signed_seg: FloatArray  # (K, 3, F)
 
 
-@dataclass(eq=False)
-class _Bone:
-    """One bone of the general pass: inherited ``m`` (3, 3, F) and ``head`` (3, F), its
-    Gram-Schmidt frame ``frame`` (rows x, y, z of M's columns, Y first), the rotation
-    axis ``axis`` and ``a_loc`` (the axis in the frame), the goal and turn ``gt``
-    (2, 3, F), and for perspective the ray ``rel`` and projected head ``off_head``."""
+def _axis_and_goal(
+    ctx: _PerBone, k: int, head: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+    """The rotation axis and the goal and turn directions (3, F) of bone k; for a
+    perspective view also the ray ``head - eye`` and the projected head minus the eye.
 
-    m: FloatArray
-    head: FloatArray
-    post: FloatArray | None
-    frame: FloatArray
-    axis: FloatArray
-    a_loc: FloatArray
-    gt: FloatArray
-    rel: FloatArray | None = None
-    off_head: FloatArray | None = None
-
-
-def _bone_frame(m: FloatArray) -> FloatArray:
-    """Gram-Schmidt frame of M (rows nx, ny, nz), so that ``M = Nᵀ U``, U triangular."""
-    len_y = np.sqrt(_dot_t(m[1], m[1]))
-    ny = m[1] / len_y
-    xp = m[0] - _dot_t(m[0], ny) * ny
-    nx = xp / np.sqrt(_dot_t(xp, xp))
-    return np.stack([nx, ny, np.cross(nx, ny, axis=0)])
-
-
-def _bone_view(
-    m: FloatArray,
-    head: FloatArray,
-    post: FloatArray | None,
-    proj: _Projector,
-    goal_turn: FloatArray | None,
-    signed_seg: FloatArray,
-) -> _Bone:
-    """Step 3's axis and goal for one bone: orthographic, the constant view direction and
-    the precomputed goal; perspective, the ray from the eye through the head and the
-    DLOA segment seen from the head's projection, made perpendicular to the ray."""
-    frame = _bone_frame(m)
-    if goal_turn is not None:
+    Orthographic: the view direction and the precomputed goal. Perspective: the ray
+    from the eye through the head, and the DLOA segment seen from the head's
+    projection, made perpendicular to the ray."""
+    proj = ctx.proj
+    if ctx.goal_turn is not None:
         axis = np.broadcast_to(proj.dir[:, None], head.shape)
-        return _Bone(m, head, post, frame, axis, np.matmul(proj.dir, frame), goal_turn)
+        return axis, ctx.goal_turn[k, 0], ctx.goal_turn[k, 1], None, None
     assert proj.eye is not None
     rel = head - proj.eye[:, None]
     axis = _unit_t(rel)
     off_head = proj.offset_t(rel)  # projected head - eye
     g = off_head - rel
-    g += signed_seg
+    g += ctx.signed_seg[k]
     g -= axis * _dot_t(axis, g)
     goal = _unit_t(g)
-    gt = np.stack([goal, np.cross(axis, goal, axis=0)])
-    a_loc = np.einsum("rif,if->rf", frame, axis)
-    return _Bone(m, head, post, frame, axis, a_loc, gt, rel, off_head)
+    return axis, goal, np.cross(axis, goal, axis=0), rel, off_head
 
 
-def _bone_turn(
-    bone: _Bone, tol: float, length0: float, tiny: BoolArray
-) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray]:
-    """Step 3's θ for one bone: (cos θ, sin θ) (2, F), the rotated direction ``d̂``,
-    ``sin`` of the angle to the axis, and the parallel and degenerate masks."""
-    ny = bone.frame[1]
-    c1 = bone.a_loc[1]
+def _turn_one_bone(ctx: _PerBone, k: int, m: FloatArray, head: FloatArray) -> _Goal:
+    """Steps 3 and 5 for one bone from what it inherits: θ about the axis from its
+    current Y axis ``M e_y`` to the goal, ``d̂`` keeping the component along the axis,
+    the X goal ``Q(θ, v) M Ry(Δγ) e_x``, and the stretch."""
+    length0 = float(ctx.rest.lengths[ctx.line.bones[k]])
+    axis, goal, turn, rel, off_head = _axis_and_goal(ctx, k, head)
+    ny = m[1] / np.sqrt(_dot_t(m[1], m[1]))
+    c1 = _dot_t(axis, ny)
     sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
+    tol = ctx.opts.parallel_tolerance
     parallel = sin_view < tol if length0 > 1e-12 else np.ones(c1.shape, dtype=bool)
-    bad = parallel | tiny
-    cusu = np.einsum("if,cif->cf", ny, bone.gt)
-    np.negative(cusu[1], out=cusu[1])
-    r = np.sqrt(np.einsum("cf,cf->f", cusu, cusu)) if tol > 1e-150 else np.hypot(*cusu)
+    bad = parallel | ctx.targets.tiny[k]
+    cos_t, sin_t = _dot_t(ny, goal), -_dot_t(ny, turn)
+    r = np.hypot(cos_t, sin_t)
     ok = ~bad & (r > 0)
-    cs = cusu / np.where(ok, r, 1.0)
-    cs[0][~ok] = 1.0
-    cs[1][~ok] = 0.0
-    d_hat = np.where(ok, c1 * bone.axis + sin_view * bone.gt[0], ny)
-    return cs, d_hat, sin_view, parallel, bad
+    cos_t = np.where(ok, cos_t / np.where(ok, r, 1.0), 1.0)
+    sin_t = np.where(ok, sin_t / np.where(ok, r, 1.0), 0.0)
+    d_hat = c1 * axis + sin_view * goal
+    twist = ctx.targets.twist
+    v = m[0] if twist is None else m[0] * twist[k, 0, 0] - m[2] * twist[k, 1, 0]
+    # Rodrigues: Q(θ, a) v = cos v + sin (a × v) + (1 - cos)(a · v) a.
+    x_hat = cos_t * v + sin_t * np.cross(axis, v, axis=0) + ((1.0 - cos_t) * _dot_t(axis, v)) * axis
+    k_fac = _one_bone_stretch(ctx, k, head, d_hat, sin_view, parallel, (rel, off_head))
+    return _Goal(d_hat, x_hat, ok, bad, k_fac, np.arctan2(sin_t, cos_t))
 
 
-def _bone_rotation(
-    bone: _Bone, cs: FloatArray, d_hat: FloatArray, twist: FloatArray | None
-) -> tuple[FloatArray, FloatArray]:
-    """Local rotation R = (x, u, z) and ``|M⁻¹ d̂|``: ``u ∝ M⁻¹ d̂`` by back substitution
-    in ``M = Nᵀ U``; X is the paper's ``q = Q_{i-1}⁻¹ Q(θ, v) Q_i`` applied to e_x (a
-    rotation by θ about the axis seen in N), made orthogonal to u; then the twist."""
-    m, frame = bone.m, bone.frame
-    len_y = np.sqrt(_dot_t(m[1], m[1]))
-    xy = _dot_t(m[0], frame[1])
-    len_x = _dot_t(m[0], frame[0])
-    have = np.einsum("rif,if->rf", frame, d_hat)
-    zc = np.einsum("rif,if->rf", frame, m[2])
-    uz = have[2] / zc[2]
-    ux = (have[0] - zc[0] * uz) / len_x
-    u_raw = np.stack([ux, (have[1] - xy * ux - zc[1] * uz) / len_y, uz])
-    u_norm = np.sqrt(_dot_t(u_raw, u_raw))
-    u = u_raw / u_norm
-    ax_l, c1, az_l = bone.a_loc
-    cos_t, sin_t = cs
-    one_c = 1.0 - cos_t
-    rx = np.stack(
-        [
-            cos_t + ax_l * ax_l * one_c,
-            az_l * sin_t + ax_l * c1 * one_c,
-            ax_l * az_l * one_c - c1 * sin_t,
-        ]
-    )
-    x_b = rx - u * _dot_t(u, rx)
-    x_b /= np.sqrt(_dot_t(x_b, x_b))
-    xz = np.stack([x_b, np.cross(x_b, u, axis=0)])
-    if twist is not None:
-        xz = np.einsum("abf,bif->aif", twist, xz)
-    return np.stack([xz[0], u, xz[1]]), u_norm
-
-
-def _bone_stretch(
-    bone: _Bone,
-    proj: _Projector,
+def _one_bone_stretch(
+    ctx: _PerBone,
+    k: int,
+    head: FloatArray,
     d_hat: FloatArray,
     sin_view: FloatArray,
     parallel: BoolArray,
-    seg_len: FloatArray,
-    length0: float,
-    opts: MatchOptions,
+    ray: tuple[FloatArray | None, FloatArray | None],
 ) -> FloatArray:
-    """Step 5 for one bone: ``k = a_i(t) / a_i(0)`` with ``a_i(0)`` the projected length of
+    """Step 5 for one bone: ``k = a_i(t) / a_i(0)``, ``a_i(0)`` the projected length of
     the bone rotated onto the line, clamped to the limits; parallel bones keep 1."""
+    opts, proj = ctx.opts, ctx.proj
+    seg_len = ctx.targets.seg_len[k]
     if not opts.stretch:
         return np.ones(seg_len.shape)
-    if bone.rel is None and abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
+    length0 = float(ctx.rest.lengths[ctx.line.bones[k]])
+    rel, off_head = ray
+    if rel is None and abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
         a_now = length0 * sin_view
-    elif bone.rel is None:
-        diff = proj.project_t(bone.head + length0 * d_hat) - proj.project_t(bone.head)
+    elif rel is None:
+        diff = proj.project_t(head + length0 * d_hat) - proj.project_t(head)
         a_now = np.sqrt(_dot_t(diff, diff))
     else:
-        assert bone.off_head is not None
-        diff = proj.offset_t(length0 * d_hat + bone.rel) - bone.off_head
+        assert off_head is not None
+        diff = proj.offset_t(length0 * d_hat + rel) - off_head
         a_now = np.sqrt(_dot_t(diff, diff))
     k_fac = seg_len / np.where(a_now > 0, a_now, 1.0)
     k_fac = np.minimum(np.maximum(k_fac, opts.min_stretch), opts.max_stretch)
     k_fac[parallel] = 1.0
     return np.asarray(k_fac, dtype=np.float64)
-
-
-def _bone_pose(
-    bone: _Bone,
-    rot: FloatArray,
-    u_norm: FloatArray,
-    d_hat: FloatArray,
-    k_fac: FloatArray,
-    volume: bool,
-) -> tuple[FloatArray, FloatArray]:
-    """Step 6 for one bone: pose columns ``(M R e_j) scale_j post_j`` of lengths
-    ``(1/sqrt k, k, 1/sqrt k)`` (or ``(1, k, 1)``), and the pose scale giving them."""
-    cross = 1.0 / np.sqrt(k_fac) if volume else np.ones(k_fac.shape)
-    pxz = np.einsum("jif,bjf->bif", bone.m, rot[::2])
-    fxz = cross / np.sqrt(np.einsum("bif,bif->bf", pxz, pxz))
-    pose = np.stack([pxz[0] * fxz[0], d_hat * k_fac, pxz[1] * fxz[1]])
-    scl = np.stack([fxz[0], k_fac * u_norm, fxz[1]])
-    if bone.post is not None:
-        scl /= bone.post
-    return pose, scl
-
-
-def _general_chain(
-    rest: RestPose,
-    line: BodyLine,
-    proj: _Projector,
-    targets: _Targets,
-    top: _Top,
-    opts: MatchOptions,
-) -> tuple[_Chain, FloatArray, FloatArray, BoolArray]:
-    """Steps 3-6 bone by bone from the top outward, for views and rigs the batched
-    solve does not cover (perspective: each bone turns about the ray through its own
-    head; partial inheritance: what a bone inherits goes through
-    :func:`.fk.parent_transform`). Returns the chain, (cos θ, sin θ) (K, 2, F),
-    stretch (K, F) and the degenerate flags (K, F)."""
-    order, parent_k = _chain_order(line)
-    k_count, f_count = line.n_bones, top.head.shape[1]
-    shape = (k_count, 3, 3, f_count)
-    m_k, rot_k, pose_k = np.empty(shape), np.empty(shape), np.empty(shape)
-    head_k, scale_k = np.empty((k_count, 3, f_count)), np.empty((k_count, 3, f_count))
-    cs_k, stretch_k = np.empty((k_count, 2, f_count)), np.empty((k_count, f_count))
-    bad_k = np.empty((k_count, f_count), dtype=bool)
-    goal_turn = _ortho_goals(targets, line, proj.dir) if proj.eye is None else None
-    signed_seg = targets.seg * line.directions.astype(np.float64)[:, None, None]
-    posed: dict[int, tuple[FloatArray, FloatArray]] = {}
-    for k in order:
-        b = line.bones[k]
-        if parent_k[k] < 0:
-            m, head, post = top.m, top.head, top.post
-        else:
-            full = rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b])
-            m, head, _, post = _inherited(rest, b, posed, f_count, full)
-        bone = _bone_view(
-            m, head, post, proj, None if goal_turn is None else goal_turn[k], signed_seg[k]
-        )
-        length0 = float(rest.lengths[b])
-        cs, d_hat, sin_view, parallel, bad = _bone_turn(
-            bone, opts.parallel_tolerance, length0, targets.tiny[k]
-        )
-        twist = None if targets.twist is None else targets.twist[k]
-        rot, u_norm = _bone_rotation(bone, cs, d_hat, twist)
-        k_fac = _bone_stretch(
-            bone, proj, d_hat, sin_view, parallel, targets.seg_len[k], length0, opts
-        )
-        pose, scl = _bone_pose(bone, rot, u_norm, d_hat, k_fac, opts.volume)
-        m_k[k], rot_k[k], pose_k[k], head_k[k], scale_k[k] = m, rot, pose, head, scl
-        cs_k[k], stretch_k[k], bad_k[k] = cs, k_fac, bad
-        posed[b] = (pose_k[k], head_k[k])
-    return _Chain(m_k, rot_k, pose_k, head_k, scale_k), cs_k, stretch_k, bad_k
 
 
 # -- bones off the line, and the result --------------------------------------------------
@@ -1057,11 +963,8 @@ def _result(
     targets: _Targets,
     top: _Top,
     chain: _Chain,
-    solved: tuple[FloatArray, FloatArray, BoolArray],
 ) -> MatchResult:
-    """Lay the per-bone solve out as (F, B, ...) pose channels; ``solved`` is
-    ((cos θ, sin θ) (K, 2, F), stretch (K, F), degenerate (K, F))."""
-    cs_k, stretch_k, bad_k = solved
+    """Lay the per-bone solve out as (F, B, ...) pose channels."""
     f_count, b_count = chain.head.shape[2], rest.n_bones
     line_idx = np.asarray(line.bones)
     off_line = np.setdiff1d(np.arange(b_count), line_idx)
@@ -1076,12 +979,12 @@ def _result(
     rotations = np.empty((f_count, b_count, 4))
     rotations[:, line_idx] = _line_quaternions(chain.rot).transpose(2, 1, 0)
     rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
-    stretch = np.ascontiguousarray(stretch_k.T)
+    stretch = np.ascontiguousarray(chain.stretch.T)
     target = stretch * rest.lengths[line_idx]
     all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
     all_lengths[:, line_idx] = target
-    theta = np.ascontiguousarray(np.arctan2(cs_k[:, 1], cs_k[:, 0]).T)
-    degenerate = np.ascontiguousarray(bad_k.T)
+    theta = np.ascontiguousarray(chain.theta.T)
+    degenerate = np.ascontiguousarray(chain.degenerate.T)
     s = targets.s
     for arr in (rotations, scales, locations, target, all_lengths, stretch, theta, degenerate, s):
         arr.setflags(write=False)
@@ -1113,9 +1016,10 @@ def _batched_solve(
     targets: _Targets,
     top: _Top,
     opts: MatchOptions,
-) -> tuple[_Chain, tuple[FloatArray, FloatArray, BoolArray]]:
+) -> _Chain:
     """Steps 3-6 for an orthographic view and fully inheriting line bones: every
-    direction, stretch and twist for all bones at once, then :func:`_pose_chain`."""
+    direction, stretch and twist for all bones at once (:func:`_ortho_directions`),
+    then the pass along the chain (:func:`_pose_chain`) and θ for all bones."""
     a = proj.dir
     goal_turn = _ortho_goals(targets, line, a)
     pre, post = _view_in_bones(rest, line, top, a, targets.twist)
@@ -1124,12 +1028,18 @@ def _batched_solve(
         pre, post, goal_turn, a, lengths, targets.tiny, opts.parallel_tolerance
     )
     k_fac = _ortho_stretch(dirs, targets.seg_len, lengths, proj, opts)
-    target_len = np.empty((line.n_bones, 3, k_fac.shape[1]))
-    target_len[:, 1] = k_fac
-    target_len[:, 0] = 1.0 / np.sqrt(k_fac) if opts.volume else 1.0
-    target_len[:, 2] = target_len[:, 0]
-    chain = _pose_chain(rest, line, top, dirs, targets.twist, target_len)
-    return chain, (_ortho_theta(chain, goal_turn, dirs.ok), k_fac, dirs.degenerate)
+
+    def bone_goal(k: int, m: FloatArray, head: FloatArray) -> _Goal:
+        return _Goal(dirs.d_hat[k], dirs.x_hat[k], dirs.ok[k], dirs.degenerate[k], k_fac[k], None)
+
+    chain = _pose_chain(rest, line, top, opts, bone_goal, targets.twist)
+    # θ: the turn about v from the inherited Y axis M e_y to the goal.
+    my = chain.m[:, 1]
+    cos_t = np.einsum("kif,kif->kf", my, goal_turn[:, 0])
+    sin_t = -np.einsum("kif,kif->kf", my, goal_turn[:, 1])
+    good = dirs.ok & ((cos_t != 0) | (sin_t != 0))
+    np.copyto(chain.theta, np.where(good, np.arctan2(sin_t, cos_t), 0.0))
+    return chain
 
 
 def _fully_inheriting(rest: RestPose, line: BodyLine) -> bool:
@@ -1208,8 +1118,10 @@ def match_body_line(
         rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]),
     )
     if proj.eye is None and _fully_inheriting(rest, line):
-        chain, solved = _batched_solve(rest, line, proj, targets, top, opts)
+        chain = _batched_solve(rest, line, proj, targets, top, opts)
     else:
-        chain, *rest_out = _general_chain(rest, line, proj, targets, top, opts)
-        solved = (rest_out[0], rest_out[1], rest_out[2])
-    return _result(rest, line, opts, targets, top, chain, solved)
+        goal_turn = _ortho_goals(targets, line, proj.dir) if proj.eye is None else None
+        signed = targets.seg * line.directions.astype(np.float64)[:, None, None]
+        ctx = _PerBone(rest, line, proj, targets, opts, goal_turn, signed)
+        chain = _pose_chain(rest, line, top, opts, partial(_turn_one_bone, ctx), targets.twist)
+    return _result(rest, line, opts, targets, top, chain)
