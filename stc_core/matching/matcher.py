@@ -237,7 +237,8 @@ def _sample(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray
     idx = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, s_grid.shape[0] - 2)
     w = (s - s_grid[idx]) / (s_grid[idx + 1] - s_grid[idx])
     w = w[None, :, None]
-    return np.asarray(values[:, idx] * (1.0 - w) + values[:, idx + 1] * w, dtype=np.float64)
+    lo = np.take(values, idx, axis=1)
+    return np.asarray(lo + (np.take(values, idx + 1, axis=1) - lo) * w, dtype=np.float64)
 
 
 # -- small vectorised linear algebra -------------------------------------------------
@@ -590,24 +591,35 @@ def _view_in_bones(
 
 @dataclass(frozen=True, eq=False)
 class _Directions:
-    """Step 3's result per bone and frame: the target Y direction ``d̂`` and X direction
-    (K, 3, F) in armature space, ``sin`` of the angle to the view, and the masks of
-    bones parallel to the view, degenerate (parallel or on a collapsed segment), and
-    matched (not degenerate and with a defined turn), each (K, F)."""
+    """Step 3's result per bone and frame, (K, F) each: the coefficients ``coef``
+    (K, 5, F) of the target Y and X directions in the view direction ``v``, goal ``ĝ``
+    and turn ``v × ĝ`` (see :func:`_ortho_directions`), ``sin`` of the angle to the
+    view, and the masks of bones parallel to the view, degenerate (parallel or on a
+    collapsed segment), and matched (not degenerate and with a defined turn)."""
 
-    d_hat: FloatArray
-    x_hat: FloatArray
+    coef: FloatArray
     sin_view: FloatArray
     parallel: BoolArray
     degenerate: BoolArray
     ok: BoolArray
 
+    def goals(self, k: int, a: FloatArray, goal_turn: FloatArray, out: FloatArray) -> None:
+        """Write bone k's target frame, rows ``(d̂, x̂, ẑ)`` (3, 3, F), into ``out``."""
+        c = self.coef[k]
+        goal, turn = goal_turn[k]
+        np.multiply(a[:, None], c[0], out=out[0])
+        out[0] += goal * c[1]
+        np.multiply(a[:, None], c[2], out=out[1])
+        out[1] += goal * c[3]
+        out[1] += turn * c[4]
+        np.multiply(a[:, None], c[5], out=out[2])
+        out[2] += goal * c[6]
+        out[2] += turn * c[7]
+
 
 def _ortho_directions(
     pre: FloatArray,
     post: FloatArray,
-    goal_turn: FloatArray,
-    a: FloatArray,
     lengths: FloatArray,
     tiny: BoolArray,
     tol: float,
@@ -615,30 +627,31 @@ def _ortho_directions(
     """Step 3 for an orthographic view, for all bones at once.
 
     The component along ``v`` is kept (``c = v · y``), the part perpendicular to it
-    is turned onto the goal: ``d̂ = c v + sqrt(1 - c²) ĝ``. The bone's whole frame
-    ``W`` follows from ``W e_y = d̂`` and ``W (Wᵀ v) = v``; its X axis is
-    ``(aₓ/p)(s v - c ĝ) - (a_z/p)(v × ĝ)`` with ``(aₓ, c, a_z) = Wᵀ v`` and ``p`` the
-    length of ``(aₓ, a_z)``.
+    is turned onto the goal: ``d̂ = c v + s ĝ``, ``s = sqrt(1 - c²)``. The bone's whole
+    frame ``W`` follows from ``W e_y = d̂`` and ``W (Wᵀ v) = v``: its X and Z axes are
+    ``x̂ = (aₓ/p)(s v - c ĝ) - (a_z/p)(v × ĝ)`` and ``ẑ = (a_z/p)(s v - c ĝ) + (aₓ/p)(v × ĝ)``
+    with ``(aₓ, c, a_z) = Wᵀ v`` (after the twist) and ``p`` the length of ``(aₓ, a_z)``.
+    Only these (K, F) coefficients are stored; the (3, F) vectors are formed bone by
+    bone (:meth:`_Directions.goals`).
     """
     c1 = pre[:, 1]
     sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
     parallel = (sin_view < tol) | (lengths <= 1e-12)[:, None]
     bad = parallel | tiny
-    goal, turn = goal_turn[:, 0], goal_turn[:, 1]
-    d_hat = c1[:, None] * a[None, :, None] + sin_view[:, None] * goal
     ax, az = post[:, 0], post[:, 2]
     p = np.sqrt(ax * ax + az * az)
     ok = ~bad & (p > 0) & (sin_view > 0)
     inv_p = 1.0 / np.where(p > 0, p, 1.0)
     cx, cz = ax * inv_p, az * inv_p
-    x_hat = (cx * sin_view)[:, None] * a[None, :, None]
-    x_hat -= (cx * c1)[:, None] * goal
-    x_hat -= cz[:, None] * turn
-    return _Directions(d_hat, x_hat, sin_view, parallel, bad, ok)
+    coef = np.stack(
+        [c1, sin_view, cx * sin_view, -cx * c1, -cz, cz * sin_view, -cz * c1, cx], axis=1
+    )
+    return _Directions(coef, sin_view, parallel, bad, ok)
 
 
 def _ortho_stretch(
     dirs: _Directions,
+    goal_turn: FloatArray,
     seg_len: FloatArray,
     lengths: FloatArray,
     proj: _Projector,
@@ -651,7 +664,9 @@ def _ortho_stretch(
     if abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
         a_now = lengths[:, None] * dirs.sin_view
     else:  # oblique: the projection along v onto the plane is linear
-        tail = lengths[:, None, None] * dirs.d_hat
+        c1, sin_view = dirs.coef[:, 0], dirs.coef[:, 1]
+        d_hat = c1[:, None] * proj.dir[None, :, None] + sin_view[:, None] * goal_turn[:, 0]
+        tail = lengths[:, None, None] * d_hat
         diff = (
             tail
             - proj.dir[None, :, None]
@@ -685,12 +700,10 @@ class _Chain:
 
 @dataclass(frozen=True, eq=False)
 class _Goal:
-    """One bone's step 3 and 5 in one frame set: target Y direction ``d_hat`` and X
-    direction ``x_hat`` (3, F), the frames where the turn is defined (``ok``), the
-    degenerate flags, the stretch ``k`` and θ (or None: found from M afterwards)."""
+    """One bone's step 3 and 5 besides its target directions: the frames where the
+    turn is defined (``ok``), the degenerate flags, the stretch ``k`` and θ (or None:
+    found from M afterwards)."""
 
-    d_hat: FloatArray
-    x_hat: FloatArray
     ok: BoolArray
     degenerate: BoolArray
     k: FloatArray
@@ -704,68 +717,78 @@ def _cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> FloatArray:
     return out
 
 
-def _bone_pose(
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a × b`` along the first axis of (3, ...) arrays."""
+    a5 = np.concatenate([a, a[:2]])
+    b5 = np.concatenate([b, b[:2]])
+    return _cross5(a5, b5, np.empty(a.shape))
+
+
+def _pose_step(
     m: FloatArray,
     goal: FloatArray,
-    k_fac: FloatArray,
-    volume: bool,
+    lengths: tuple[FloatArray, FloatArray],
     out: tuple[FloatArray, FloatArray, FloatArray],
 ) -> None:
-    """Local rotation ``R = (x, u, z)``, pose and pose scale of one bone (step 6).
+    """One bone's pose, local rotation and pose scale (step 6): Y axis ``k d̂``, X and Z
+    axes of length ``c``, as close to the target frame ``(x̂, d̂, ẑ)`` (``goal``, rows
+    d̂, x̂, ẑ) as what the bone inherits allows.
 
-    ``u ∝ M⁻¹ d̂`` puts the posed Y axis exactly on ``d̂`` even when the inherited
-    ``M`` (3, 3, F) is sheared or non-uniformly scaled (a stretched parent); ``x`` is
-    ``M⁻¹ x̂`` made orthogonal to ``u``, so the posed X axis is ``x̂`` sheared towards
-    ``d̂`` only. With ``M`` a scaled rotation this is the paper's
-    ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``. ``M⁻¹ = cof(M) / det M``, the cofactor rows being
-    cross products of M's columns. The posed axes get lengths
-    ``(1/sqrt k, k, 1/sqrt k)`` (volume) or ``(1, k, 1)``. ``goal`` is (d̂, x̂)
-    (2, 3, F); ``out`` is (rot, pose, scale) without the post scale.
+    A pose ``P = M R S`` (R a rotation, S diagonal) is reachable exactly when
+    ``M⁻¹ P`` has orthogonal columns, i.e. the posed axes are orthogonal in the metric
+    ``(M Mᵀ)⁻¹``. With ``A = M Mᵀ`` (the parent's ``P Pᵀ`` for full inheritance):
+    Z is ``A ẑ``, and X is ``x̂ - β d̂`` with ``β`` making it orthogonal to ``d̂`` in that
+    metric (``w = A ẑ × A x̂ ∝ A⁻¹ d̂``). Without shear (A a multiple of the identity)
+    this is ``(x̂, d̂, ẑ)`` itself: the paper's ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``. The local
+    axes are ``u ∝ Mᵀ w ∝ M⁻¹ d̂``, ``z ∝ Mᵀ ẑ`` and ``x = u × z``. ``lengths`` is
+    (k, c) (F,) each; ``out`` is (pose, rot, scale), the scale without post scale.
     """
-    rot, pose, scale = out
+    k_fac, cross = lengths
+    pose, rot, scale = out
     f_count = m.shape[2]
-    m55 = np.empty((5, 5, f_count))  # columns (c0, c1, c2, c0, c1), rows (x, y, z, x, y)
-    m55[:3, :3] = m
-    m55[:3, 3:] = m[:, :2]
-    m55[3:] = m55[:2]
-    c_next, c_after = m55[1:4], m55[2:5]
-    cof = c_next[:, 1:4] * c_after[:, 2:5]  # row r of det(M) M⁻¹: c_{r+1} × c_{r+2}
-    cof -= c_next[:, 2:5] * c_after[:, 1:4]
-    uv = np.einsum("rif,vif->vrf", cof, goal)
-    uv /= np.einsum("if,if->f", m[0], cof[0])  # det M
-    n_u = np.sqrt(np.einsum("if,if->f", uv[0], uv[0]))
-    u5, x5 = np.empty((5, f_count)), np.empty((5, f_count))
-    u = np.divide(uv[0], n_u, out=u5[:3])
-    alpha = np.einsum("if,if->f", u, uv[1])
-    x = np.subtract(uv[1], alpha * u, out=x5[:3])
-    n_x = np.sqrt(np.einsum("if,if->f", x, x))
-    x /= n_x
-    u5[3:], x5[3:] = u5[:2], x5[:2]
-    rot[0], rot[1] = x, u
-    z = _cross5(x5, u5, rot[2])
-    # Posed axes: M u = d̂ / |M⁻¹ d̂|, M x ∝ x̂ - (α / |M⁻¹ d̂|) d̂, M z directly.
-    mx = goal[1] - (alpha / n_u) * goal[0]
-    mz = np.einsum("jif,jf->if", m, z)
-    len_x = np.sqrt(np.einsum("if,if->f", mx, mx))
-    len_z = np.sqrt(np.einsum("if,if->f", mz, mz))
-    cross = 1.0 / np.sqrt(k_fac) if volume else np.ones(f_count)
-    np.multiply(mx, cross / len_x, out=pose[0])
-    np.multiply(goal[0], k_fac, out=pose[1])
-    np.multiply(mz, cross / len_z, out=pose[2])
-    np.multiply(cross / len_x, n_x, out=scale[0])
-    np.multiply(k_fac, n_u, out=scale[1])
-    np.divide(cross, len_z, out=scale[2])
+    d_hat, x_hat = goal[0], goal[1]
+    mt = np.einsum("jif,vif->vjf", m, goal[1:])  # Mᵀ x̂, Mᵀ ẑ
+    a5 = np.empty((2, 5, f_count))
+    np.einsum("jif,vjf->vif", m, mt, out=a5[:, :3])  # A x̂, A ẑ
+    a5[:, 3:] = a5[:, :2]
+    w = _cross5(a5[1], a5[0], np.empty((3, f_count)))
+    dw = np.einsum("if,if->f", d_hat, w)
+    beta = np.einsum("if,if->f", x_hat, w) / dw
+    px = np.subtract(x_hat, beta * d_hat, out=pose[0])
+    px *= cross / np.sqrt(np.einsum("if,if->f", px, px))
+    np.multiply(d_hat, k_fac, out=pose[1])
+    len_az = np.sqrt(np.einsum("if,if->f", a5[1, :3], a5[1, :3]))
+    np.multiply(a5[1, :3], cross / len_az, out=pose[2])
+    # Local axes and scales (|M u| = |Mᵀ w| / (d̂ · w), |M z| = |A ẑ| / |Mᵀ ẑ|).
+    u5, z5 = np.empty((5, f_count)), np.empty((5, f_count))
+    u = np.einsum("jif,if->jf", m, w, out=u5[:3])
+    len_u = np.sqrt(np.einsum("if,if->f", u, u))
+    u /= len_u
+    len_z = np.sqrt(np.einsum("if,if->f", mt[1], mt[1]))
+    np.divide(mt[1], len_z, out=z5[:3])
+    u5[3:], z5[3:] = u5[:2], z5[:2]
+    rot[1], rot[2] = u, z5[:3]
+    x = _cross5(u5, z5, rot[0])
+    mx = np.einsum("jif,jf->if", m, x)
+    np.divide(cross, np.sqrt(np.einsum("if,if->f", mx, mx)), out=scale[0])
+    np.multiply(k_fac, dw / len_u, out=scale[1])
+    np.multiply(cross, len_z / len_az, out=scale[2])
 
 
 def _kept_goals(m: FloatArray, twist: FloatArray | None, keep: BoolArray, goal: FloatArray) -> None:
     """Frames ``keep`` keep the rest rotation relative to the parent (θ = 0, then the
-    twist): the goals become ``M e_y`` and ``M Ry(Δγ) e_x``."""
-    my = m[1][:, keep]
-    goal[0][:, keep] = my / np.sqrt(np.einsum("if,if->f", my, my))
-    if twist is None:
-        goal[1][:, keep] = m[0][:, keep]
-    else:
-        goal[1][:, keep] = m[0][:, keep] * twist[0, 0, keep] - m[2][:, keep] * twist[1, 0, keep]
+    twist): the target frame becomes ``M e_y`` and ``M Ry(Δγ) e_x`` (orthonormalised)."""
+    mk = m[:, :, keep]
+    d = mk[1] / np.sqrt(np.einsum("if,if->f", mk[1], mk[1]))
+    x = mk[0] if twist is None else mk[0] * twist[0, 0, keep] - mk[2] * twist[1, 0, keep]
+    goal[0][:, keep], goal[1][:, keep], goal[2][:, keep] = _orthonormal_goal(d, x)
+
+
+def _orthonormal_goal(d: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(d, x', x' × d)`` with ``x'`` the unit part of ``x`` orthogonal to unit ``d``."""
+    x = x - d * np.einsum("if,if->f", d, x)
+    x = x / np.sqrt(np.einsum("if,if->f", x, x))
+    return d, x, _cross(x, d)
 
 
 def _pose_chain(
@@ -773,32 +796,37 @@ def _pose_chain(
     line: BodyLine,
     top: _Top,
     opts: MatchOptions,
-    bone_goal: Callable[[int, FloatArray, FloatArray], _Goal],
+    bone_goal: Callable[[int, FloatArray, FloatArray, FloatArray], _Goal],
     twist: FloatArray | None,
 ) -> _Chain:
     """Step 6 from the top bone outward: what each bone inherits (``M = P_parent O_i``, one
-    product, or :func:`.fk.parent_transform` for partial inheritance), its goal from
-    ``bone_goal(k, M, head)``, then :func:`_bone_pose`.
+    product, or :func:`.fk.parent_transform` for partial inheritance), its target frame
+    from ``bone_goal(k, M, head, out)`` (which writes rows d̂, x̂, ẑ into ``out``), then
+    its pose, local rotation and scale (:func:`_pose_step`).
 
     This is the one pass that must follow the chain: a stretched parent shears what
     its child inherits, and in a perspective view the ray each bone turns about goes
-    through its own head.
+    through its own head. About forty small numpy calls a bone, on (3, F) arrays.
     """
     order, parent_k = _chain_order(line)
     k_count, f_count = line.n_bones, top.head.shape[1]
-    m_k, rot_k, pose_k = (np.empty((k_count, 3, 3, f_count)) for _ in range(3))
+    m_k, pose_k = np.empty((k_count, 3, 3, f_count)), np.empty((k_count, 3, 3, f_count))
     head_k, scale_k = np.empty((k_count, 3, f_count)), np.empty((k_count, 3, f_count))
+    rot_k = np.empty_like(m_k)
     theta_k, stretch_k = np.empty((k_count, f_count)), np.empty((k_count, f_count))
+    cross_k = np.ones((k_count, f_count))
     bad_k = np.empty((k_count, f_count), dtype=bool)
     offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
     offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
     posed: dict[int, tuple[FloatArray, FloatArray]] = {}
-    goal = np.empty((2, 3, f_count))
+    posts: dict[int, FloatArray] = {}
+    goal = np.empty((3, 3, f_count))
     for k in order:
         b, pk = line.bones[k], parent_k[k]
-        post = None
         if pk < 0:
-            m_k[k], head_k[k], post = top.m, top.head, top.post
+            m_k[k], head_k[k] = top.m, top.head
+            if top.post is not None:
+                posts[k] = top.post
         elif rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]):
             flat = pose_k[pk].reshape(3, 3 * f_count)  # column j of P O: sum_i P[:, i] O[i, j]
             np.matmul(offs_rot_t[b], flat, out=m_k[k].reshape(3, 3 * f_count))
@@ -806,17 +834,20 @@ def _pose_chain(
             head_k[k] += head_k[pk]
         else:
             m_k[k], head_k[k], _, post = _inherited(rest, b, posed, f_count, False)
-        g = bone_goal(k, m_k[k], head_k[k])
-        goal[0], goal[1] = g.d_hat, g.x_hat
+            if post is not None:
+                posts[k] = post
+        g = bone_goal(k, m_k[k], head_k[k], goal)
         if np.count_nonzero(g.ok) != f_count:
             _kept_goals(m_k[k], None if twist is None else twist[k], ~g.ok, goal)
-        _bone_pose(m_k[k], goal, g.k, opts.volume, (rot_k[k], pose_k[k], scale_k[k]))
-        if post is not None:
-            scale_k[k] /= post
+        if opts.volume:
+            np.divide(1.0, np.sqrt(g.k), out=cross_k[k])
+        _pose_step(m_k[k], goal, (g.k, cross_k[k]), (pose_k[k], rot_k[k], scale_k[k]))
         if g.theta is not None:
             theta_k[k] = g.theta
         stretch_k[k], bad_k[k] = g.k, g.degenerate
         posed[b] = (pose_k[k], head_k[k])
+    for k, post in posts.items():
+        scale_k[k] /= post
     return _Chain(m_k, rot_k, pose_k, head_k, scale_k, theta_k, stretch_k, bad_k)
 
 
@@ -860,7 +891,9 @@ def _axis_and_goal(
     return axis, goal, np.cross(axis, goal, axis=0), rel, off_head
 
 
-def _turn_one_bone(ctx: _PerBone, k: int, m: FloatArray, head: FloatArray) -> _Goal:
+def _turn_one_bone(
+    ctx: _PerBone, k: int, m: FloatArray, head: FloatArray, out: FloatArray
+) -> _Goal:
     """Steps 3 and 5 for one bone from what it inherits: θ about the axis from its
     current Y axis ``M e_y`` to the goal, ``d̂`` keeping the component along the axis,
     the X goal ``Q(θ, v) M Ry(Δγ) e_x``, and the stretch."""
@@ -881,9 +914,10 @@ def _turn_one_bone(ctx: _PerBone, k: int, m: FloatArray, head: FloatArray) -> _G
     twist = ctx.targets.twist
     v = m[0] if twist is None else m[0] * twist[k, 0, 0] - m[2] * twist[k, 1, 0]
     # Rodrigues: Q(θ, a) v = cos v + sin (a × v) + (1 - cos)(a · v) a.
-    x_hat = cos_t * v + sin_t * np.cross(axis, v, axis=0) + ((1.0 - cos_t) * _dot_t(axis, v)) * axis
+    x_hat = cos_t * v + sin_t * _cross(axis, v) + ((1.0 - cos_t) * _dot_t(axis, v)) * axis
+    out[0], out[1], out[2] = _orthonormal_goal(d_hat, x_hat)
     k_fac = _one_bone_stretch(ctx, k, head, d_hat, sin_view, parallel, (rel, off_head))
-    return _Goal(d_hat, x_hat, ok, bad, k_fac, np.arctan2(sin_t, cos_t))
+    return _Goal(ok, bad, k_fac, np.arctan2(sin_t, cos_t))
 
 
 def _one_bone_stretch(
@@ -1024,13 +1058,12 @@ def _batched_solve(
     goal_turn = _ortho_goals(targets, line, a)
     pre, post = _view_in_bones(rest, line, top, a, targets.twist)
     lengths = rest.lengths[np.asarray(line.bones)]
-    dirs = _ortho_directions(
-        pre, post, goal_turn, a, lengths, targets.tiny, opts.parallel_tolerance
-    )
-    k_fac = _ortho_stretch(dirs, targets.seg_len, lengths, proj, opts)
+    dirs = _ortho_directions(pre, post, lengths, targets.tiny, opts.parallel_tolerance)
+    k_fac = _ortho_stretch(dirs, goal_turn, targets.seg_len, lengths, proj, opts)
 
-    def bone_goal(k: int, m: FloatArray, head: FloatArray) -> _Goal:
-        return _Goal(dirs.d_hat[k], dirs.x_hat[k], dirs.ok[k], dirs.degenerate[k], k_fac[k], None)
+    def bone_goal(k: int, m: FloatArray, head: FloatArray, out: FloatArray) -> _Goal:
+        dirs.goals(k, a, goal_turn, out)
+        return _Goal(dirs.ok[k], dirs.degenerate[k], k_fac[k], None)
 
     chain = _pose_chain(rest, line, top, opts, bone_goal, targets.twist)
     # θ: the turn about v from the inherited Y axis M e_y to the goal.
