@@ -597,7 +597,7 @@ class _Directions:
     view, and the masks of bones parallel to the view, degenerate (parallel or on a
     collapsed segment), and matched (not degenerate and with a defined turn)."""
 
-    coef: FloatArray
+    coef: tuple[FloatArray, ...]
     sin_view: FloatArray
     parallel: BoolArray
     degenerate: BoolArray
@@ -605,7 +605,7 @@ class _Directions:
 
     def goals(self, k: int, a: FloatArray, goal_turn: FloatArray, out: FloatArray) -> None:
         """Write bone k's target frame, rows ``(d̂, x̂, ẑ)`` (3, 3, F), into ``out``."""
-        c = self.coef[k]
+        c = [x[k] for x in self.coef]
         goal, turn = goal_turn[k]
         np.multiply(a[:, None], c[0], out=out[0])
         out[0] += goal * c[1]
@@ -643,9 +643,7 @@ def _ortho_directions(
     ok = ~bad & (p > 0) & (sin_view > 0)
     inv_p = 1.0 / np.where(p > 0, p, 1.0)
     cx, cz = ax * inv_p, az * inv_p
-    coef = np.stack(
-        [c1, sin_view, cx * sin_view, -cx * c1, -cz, cz * sin_view, -cz * c1, cx], axis=1
-    )
+    coef = (c1, sin_view, cx * sin_view, -cx * c1, -cz, cz * sin_view, -cz * c1, cx)
     return _Directions(coef, sin_view, parallel, bad, ok)
 
 
@@ -664,7 +662,7 @@ def _ortho_stretch(
     if abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
         a_now = lengths[:, None] * dirs.sin_view
     else:  # oblique: the projection along v onto the plane is linear
-        c1, sin_view = dirs.coef[:, 0], dirs.coef[:, 1]
+        c1, sin_view = dirs.coef[0], dirs.coef[1]
         d_hat = c1[:, None] * proj.dir[None, :, None] + sin_view[:, None] * goal_turn[:, 0]
         tail = lengths[:, None, None] * d_hat
         diff = (
@@ -752,23 +750,23 @@ def _pose_step(
     np.einsum("jif,vjf->vif", m, mt, out=a5[:, :3])  # A x̂, A ẑ
     a5[:, 3:] = a5[:, :2]
     w = _cross5(a5[1], a5[0], np.empty((3, f_count)))
-    dw = np.einsum("if,if->f", d_hat, w)
-    beta = np.einsum("if,if->f", x_hat, w) / dw
-    px = np.subtract(x_hat, beta * d_hat, out=pose[0])
+    dw, xw = np.einsum("vif,if->vf", goal[:2], w)
+    px = np.subtract(x_hat, (xw / dw) * d_hat, out=pose[0])
+    # Local axes (u ∝ Mᵀ w, z ∝ Mᵀ ẑ, x = u × z) and the lengths the scales need:
+    # |M u| = |Mᵀ w| / (d̂ · w), |M z| = |A ẑ| / |Mᵀ ẑ|.
+    uz5 = np.empty((2, 5, f_count))
+    np.einsum("jif,if->jf", m, w, out=uz5[0, :3])
+    uz5[1, :3] = mt[1]
+    len_u, len_z = np.sqrt(np.einsum("vif,vif->vf", uz5[:, :3], uz5[:, :3]))
+    len_az = np.sqrt(np.einsum("if,if->f", a5[1, :3], a5[1, :3]))
     px *= cross / np.sqrt(np.einsum("if,if->f", px, px))
     np.multiply(d_hat, k_fac, out=pose[1])
-    len_az = np.sqrt(np.einsum("if,if->f", a5[1, :3], a5[1, :3]))
     np.multiply(a5[1, :3], cross / len_az, out=pose[2])
-    # Local axes and scales (|M u| = |Mᵀ w| / (d̂ · w), |M z| = |A ẑ| / |Mᵀ ẑ|).
-    u5, z5 = np.empty((5, f_count)), np.empty((5, f_count))
-    u = np.einsum("jif,if->jf", m, w, out=u5[:3])
-    len_u = np.sqrt(np.einsum("if,if->f", u, u))
-    u /= len_u
-    len_z = np.sqrt(np.einsum("if,if->f", mt[1], mt[1]))
-    np.divide(mt[1], len_z, out=z5[:3])
-    u5[3:], z5[3:] = u5[:2], z5[:2]
-    rot[1], rot[2] = u, z5[:3]
-    x = _cross5(u5, z5, rot[0])
+    uz5[0, :3] /= len_u
+    uz5[1, :3] /= len_z
+    uz5[:, 3:] = uz5[:, :2]
+    rot[1], rot[2] = uz5[0, :3], uz5[1, :3]
+    x = _cross5(uz5[0], uz5[1], rot[0])
     mx = np.einsum("jif,jf->if", m, x)
     np.divide(cross, np.sqrt(np.einsum("if,if->f", mx, mx)), out=scale[0])
     np.multiply(k_fac, dw / len_u, out=scale[1])
