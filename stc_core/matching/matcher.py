@@ -603,18 +603,18 @@ class _Directions:
     degenerate: BoolArray
     ok: BoolArray
 
-    def goals(self, k: int, a: FloatArray, goal_turn: FloatArray, out: FloatArray) -> None:
-        """Write bone k's target frame, rows ``(d̂, x̂, ẑ)`` (3, 3, F), into ``out``."""
-        c = [x[k] for x in self.coef]
-        goal, turn = goal_turn[k]
-        np.multiply(a[:, None], c[0], out=out[0])
-        out[0] += goal * c[1]
-        np.multiply(a[:, None], c[2], out=out[1])
-        out[1] += goal * c[3]
-        out[1] += turn * c[4]
-        np.multiply(a[:, None], c[5], out=out[2])
-        out[2] += goal * c[6]
-        out[2] += turn * c[7]
+    def frames(self, a: FloatArray, goal_turn: FloatArray) -> FloatArray:
+        """Every bone's target frame, rows ``(d̂, x̂, ẑ)``, shape (K, 3, 3, F)."""
+        goal, turn = goal_turn[:, 0], goal_turn[:, 1]
+        c = [x[:, None] for x in self.coef]
+        out = np.empty((goal.shape[0], 3, *goal.shape[1:]))
+        v = a[None, :, None]
+        for row, (cv, cg, ct) in enumerate(((0, 1, None), (2, 3, 4), (5, 6, 7))):
+            np.multiply(v, c[cv], out=out[:, row])
+            out[:, row] += goal * c[cg]
+            if ct is not None:
+                out[:, row] += turn * c[ct]
+        return out
 
 
 def _ortho_directions(
@@ -631,8 +631,7 @@ def _ortho_directions(
     frame ``W`` follows from ``W e_y = d̂`` and ``W (Wᵀ v) = v``: its X and Z axes are
     ``x̂ = (aₓ/p)(s v - c ĝ) - (a_z/p)(v × ĝ)`` and ``ẑ = (a_z/p)(s v - c ĝ) + (aₓ/p)(v × ĝ)``
     with ``(aₓ, c, a_z) = Wᵀ v`` (after the twist) and ``p`` the length of ``(aₓ, a_z)``.
-    Only these (K, F) coefficients are stored; the (3, F) vectors are formed bone by
-    bone (:meth:`_Directions.goals`).
+    The (K, F) coefficients are stored; :meth:`_Directions.frames` forms the vectors.
     """
     c1 = pre[:, 1]
     sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
@@ -697,15 +696,28 @@ class _Chain:
 
 
 @dataclass(frozen=True, eq=False)
-class _Goal:
-    """One bone's step 3 and 5 besides its target directions: the frames where the
-    turn is defined (``ok``), the degenerate flags, the stretch ``k`` and θ (or None:
-    found from M afterwards)."""
+class _Goals:
+    """Steps 3 and 5 for every line bone: the target frame ``frame`` (K, 3, 3, F), rows
+    ``(d̂, x̂, ẑ)``; per bone and frame whether the turn is defined (``ok``), the
+    degenerate flags, the stretch ``k`` and θ."""
 
+    frame: FloatArray
     ok: BoolArray
     degenerate: BoolArray
     k: FloatArray
-    theta: FloatArray | None
+    theta: FloatArray
+
+    @classmethod
+    def empty(cls, k_count: int, f_count: int) -> _Goals:
+        """Room for goals found bone by bone."""
+        shape = (k_count, f_count)
+        return cls(
+            np.empty((k_count, 3, 3, f_count)),
+            np.empty(shape, dtype=bool),
+            np.empty(shape, dtype=bool),
+            np.empty(shape),
+            np.empty(shape),
+        )
 
 
 def _cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> FloatArray:
@@ -724,62 +736,79 @@ def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
 
 def _pose_step(
     m: FloatArray,
-    goal: FloatArray,
+    frame: FloatArray,
     lengths: tuple[FloatArray, FloatArray],
-    out: tuple[FloatArray, FloatArray, FloatArray],
+    pose: FloatArray,
+    keep: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
 ) -> None:
-    """One bone's pose, local rotation and pose scale (step 6): Y axis ``k d̂``, X and Z
-    axes of length ``c``, as close to the target frame ``(x̂, d̂, ẑ)`` (``goal``, rows
-    d̂, x̂, ẑ) as what the bone inherits allows.
+    """One bone's pose (step 6): Y axis ``k d̂``, X and Z axes of length ``c``, as close to
+    the target frame (rows ``d̂, x̂, ẑ``) as what the bone inherits (``M``) allows.
 
     A pose ``P = M R S`` (R a rotation, S diagonal) is reachable exactly when
     ``M⁻¹ P`` has orthogonal columns, i.e. the posed axes are orthogonal in the metric
-    ``(M Mᵀ)⁻¹``. With ``A = M Mᵀ`` (the parent's ``P Pᵀ`` for full inheritance):
-    Z is ``A ẑ``, and X is ``x̂ - β d̂`` with ``β`` making it orthogonal to ``d̂`` in that
+    ``(M Mᵀ)⁻¹``. With ``A = M Mᵀ`` (the parent's ``P Pᵀ`` for full inheritance): Z is
+    ``A ẑ``, and X is ``x̂ - β d̂`` with ``β`` making it orthogonal to ``d̂`` in that
     metric (``w = A ẑ × A x̂ ∝ A⁻¹ d̂``). Without shear (A a multiple of the identity)
-    this is ``(x̂, d̂, ẑ)`` itself: the paper's ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``. The local
-    axes are ``u ∝ Mᵀ w ∝ M⁻¹ d̂``, ``z ∝ Mᵀ ẑ`` and ``x = u × z``. ``lengths`` is
-    (k, c) (F,) each; ``out`` is (pose, rot, scale), the scale without post scale.
+    this is the target frame itself: the paper's ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``.
+    ``lengths`` is (k, c); ``keep`` receives, for :func:`_local_channels`, ``w``,
+    ``(Mᵀ x̂, Mᵀ ẑ)``, ``(d̂ · w, x̂ · w)`` and the lengths of ``(x̂ - β d̂, A ẑ)``.
     """
     k_fac, cross = lengths
-    pose, rot, scale = out
-    f_count = m.shape[2]
-    d_hat, x_hat = goal[0], goal[1]
-    mt = np.einsum("jif,vif->vjf", m, goal[1:])  # Mᵀ x̂, Mᵀ ẑ
-    a5 = np.empty((2, 5, f_count))
+    w, mt, dx, n = keep
+    a5 = np.empty((2, 5, m.shape[2]))
+    np.einsum("jif,vif->vjf", m, frame[1:], out=mt)
     np.einsum("jif,vjf->vif", m, mt, out=a5[:, :3])  # A x̂, A ẑ
     a5[:, 3:] = a5[:, :2]
-    w = _cross5(a5[1], a5[0], np.empty((3, f_count)))
-    dw, xw = np.einsum("vif,if->vf", goal[:2], w)
-    px = np.subtract(x_hat, (xw / dw) * d_hat, out=pose[0])
-    # Local axes (u ∝ Mᵀ w, z ∝ Mᵀ ẑ, x = u × z) and the lengths the scales need:
-    # |M u| = |Mᵀ w| / (d̂ · w), |M z| = |A ẑ| / |Mᵀ ẑ|.
-    uz5 = np.empty((2, 5, f_count))
-    np.einsum("jif,if->jf", m, w, out=uz5[0, :3])
-    uz5[1, :3] = mt[1]
-    len_u, len_z = np.sqrt(np.einsum("vif,vif->vf", uz5[:, :3], uz5[:, :3]))
-    len_az = np.sqrt(np.einsum("if,if->f", a5[1, :3], a5[1, :3]))
-    px *= cross / np.sqrt(np.einsum("if,if->f", px, px))
-    np.multiply(d_hat, k_fac, out=pose[1])
-    np.multiply(a5[1, :3], cross / len_az, out=pose[2])
-    uz5[0, :3] /= len_u
-    uz5[1, :3] /= len_z
-    uz5[:, 3:] = uz5[:, :2]
-    rot[1], rot[2] = uz5[0, :3], uz5[1, :3]
-    x = _cross5(uz5[0], uz5[1], rot[0])
-    mx = np.einsum("jif,jf->if", m, x)
-    np.divide(cross, np.sqrt(np.einsum("if,if->f", mx, mx)), out=scale[0])
-    np.multiply(k_fac, dw / len_u, out=scale[1])
-    np.multiply(cross, len_z / len_az, out=scale[2])
+    _cross5(a5[1], a5[0], w)
+    np.einsum("vif,if->vf", frame[:2], w, out=dx)
+    px = np.subtract(frame[1], (dx[1] / dx[0]) * frame[0], out=a5[0, :3])
+    np.sqrt(np.einsum("vif,vif->vf", a5[:, :3], a5[:, :3]), out=n)
+    fac = cross / n
+    np.multiply(px, fac[0], out=pose[0])
+    np.multiply(frame[0], k_fac, out=pose[1])
+    np.multiply(a5[1, :3], fac[1], out=pose[2])
 
 
-def _kept_goals(m: FloatArray, twist: FloatArray | None, keep: BoolArray, goal: FloatArray) -> None:
+def _local_channels(
+    m_k: FloatArray,
+    kept: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    lengths: tuple[FloatArray, FloatArray],
+) -> tuple[FloatArray, FloatArray]:
+    """Local rotations and pose scales of all line bones at once from what they inherit
+    (``M``, (K, 3, 3, F)) and :func:`_pose_step`'s leftovers: ``u ∝ Mᵀ w ∝ M⁻¹ d̂``,
+    ``z ∝ Mᵀ ẑ``, ``x = u × z``; scales ``(c / |M x|, k (d̂ · w) / |Mᵀ w|, c |Mᵀ ẑ| / |A ẑ|)``
+    (``|M u| = |Mᵀ w| / (d̂ · w)``, ``|M z| = |A ẑ| / |Mᵀ ẑ|``). Returns the rotations
+    (K, 3, 3, F), column-major, and the scales (K, 3, F) before any post scale."""
+    w, mt, dx, n = kept
+    k_fac, cross = lengths
+    rot = np.empty(m_k.shape)
+    u, z = rot[:, 1], rot[:, 2]
+    np.einsum("kjif,kif->kjf", m_k, w, out=u)
+    z[:] = mt[:, 1]
+    len_u = np.sqrt(np.einsum("kif,kif->kf", u, u))
+    len_z = np.sqrt(np.einsum("kif,kif->kf", z, z))
+    u /= len_u[:, None]
+    z /= len_z[:, None]
+    for i in range(3):
+        j, h = (i + 1) % 3, (i + 2) % 3
+        np.subtract(u[:, j] * z[:, h], u[:, h] * z[:, j], out=rot[:, 0, i])
+    mx = np.einsum("kjif,kjf->kif", m_k, rot[:, 0])
+    scale = np.empty(w.shape)
+    np.divide(cross, np.sqrt(np.einsum("kif,kif->kf", mx, mx)), out=scale[:, 0])
+    np.multiply(k_fac, dx[:, 0] / len_u, out=scale[:, 1])
+    np.multiply(cross, len_z / n[:, 1], out=scale[:, 2])
+    return rot, scale
+
+
+def _kept_goals(
+    m: FloatArray, twist: FloatArray | None, keep: BoolArray, frame: FloatArray
+) -> None:
     """Frames ``keep`` keep the rest rotation relative to the parent (θ = 0, then the
     twist): the target frame becomes ``M e_y`` and ``M Ry(Δγ) e_x`` (orthonormalised)."""
     mk = m[:, :, keep]
     d = mk[1] / np.sqrt(np.einsum("if,if->f", mk[1], mk[1]))
     x = mk[0] if twist is None else mk[0] * twist[0, 0, keep] - mk[2] * twist[1, 0, keep]
-    goal[0][:, keep], goal[1][:, keep], goal[2][:, keep] = _orthonormal_goal(d, x)
+    frame[0][:, keep], frame[1][:, keep], frame[2][:, keep] = _orthonormal_goal(d, x)
 
 
 def _orthonormal_goal(d: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -794,37 +823,41 @@ def _pose_chain(
     line: BodyLine,
     top: _Top,
     opts: MatchOptions,
-    bone_goal: Callable[[int, FloatArray, FloatArray, FloatArray], _Goal],
+    goals: _Goals,
+    fill: Callable[[int, FloatArray, FloatArray], None] | None,
     twist: FloatArray | None,
 ) -> _Chain:
     """Step 6 from the top bone outward: what each bone inherits (``M = P_parent O_i``, one
-    product, or :func:`.fk.parent_transform` for partial inheritance), its target frame
-    from ``bone_goal(k, M, head, out)`` (which writes rows d̂, x̂, ẑ into ``out``), then
-    its pose, local rotation and scale (:func:`_pose_step`).
+    product, or :func:`.fk.parent_transform` for partial inheritance) and its pose
+    (:func:`_pose_step`); then every local rotation and scale at once
+    (:func:`_local_channels`). ``fill(k, M, head)``, if given, writes bone k's goals
+    into ``goals`` first (perspective views, partial inheritance).
 
     This is the one pass that must follow the chain: a stretched parent shears what
-    its child inherits, and in a perspective view the ray each bone turns about goes
-    through its own head. About forty small numpy calls a bone, on (3, F) arrays.
+    its child inherits (and in a perspective view the ray each bone turns about goes
+    through its own head). About twenty small numpy calls a bone.
     """
     order, parent_k = _chain_order(line)
     k_count, f_count = line.n_bones, top.head.shape[1]
     m_k, pose_k = np.empty((k_count, 3, 3, f_count)), np.empty((k_count, 3, 3, f_count))
-    head_k, scale_k = np.empty((k_count, 3, f_count)), np.empty((k_count, 3, f_count))
-    rot_k = np.empty_like(m_k)
-    theta_k, stretch_k = np.empty((k_count, f_count)), np.empty((k_count, f_count))
-    cross_k = np.ones((k_count, f_count))
-    bad_k = np.empty((k_count, f_count), dtype=bool)
+    head_k = np.empty((k_count, 3, f_count))
+    kept = (
+        np.empty_like(head_k),
+        np.empty((k_count, 2, 3, f_count)),
+        np.empty((k_count, 2, f_count)),
+        np.empty((k_count, 2, f_count)),
+    )
+    cross = np.ones((k_count, f_count))
+    if fill is None and opts.volume:
+        np.divide(1.0, np.sqrt(goals.k), out=cross)
     offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
     offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
     posed: dict[int, tuple[FloatArray, FloatArray]] = {}
-    posts: dict[int, FloatArray] = {}
-    goal = np.empty((3, 3, f_count))
+    posts: dict[int, FloatArray] = {} if top.post is None else {line.top: top.post}
     for k in order:
         b, pk = line.bones[k], parent_k[k]
         if pk < 0:
             m_k[k], head_k[k] = top.m, top.head
-            if top.post is not None:
-                posts[k] = top.post
         elif rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]):
             flat = pose_k[pk].reshape(3, 3 * f_count)  # column j of P O: sum_i P[:, i] O[i, j]
             np.matmul(offs_rot_t[b], flat, out=m_k[k].reshape(3, 3 * f_count))
@@ -834,19 +867,19 @@ def _pose_chain(
             m_k[k], head_k[k], _, post = _inherited(rest, b, posed, f_count, False)
             if post is not None:
                 posts[k] = post
-        g = bone_goal(k, m_k[k], head_k[k], goal)
-        if np.count_nonzero(g.ok) != f_count:
-            _kept_goals(m_k[k], None if twist is None else twist[k], ~g.ok, goal)
-        if opts.volume:
-            np.divide(1.0, np.sqrt(g.k), out=cross_k[k])
-        _pose_step(m_k[k], goal, (g.k, cross_k[k]), (pose_k[k], rot_k[k], scale_k[k]))
-        if g.theta is not None:
-            theta_k[k] = g.theta
-        stretch_k[k], bad_k[k] = g.k, g.degenerate
+        if fill is not None:
+            fill(k, m_k[k], head_k[k])
+            if opts.volume:
+                np.divide(1.0, np.sqrt(goals.k[k]), out=cross[k])
+        if np.count_nonzero(goals.ok[k]) != f_count:
+            _kept_goals(m_k[k], None if twist is None else twist[k], ~goals.ok[k], goals.frame[k])
+        keep = (kept[0][k], kept[1][k], kept[2][k], kept[3][k])
+        _pose_step(m_k[k], goals.frame[k], (goals.k[k], cross[k]), pose_k[k], keep)
         posed[b] = (pose_k[k], head_k[k])
+    rot_k, scale_k = _local_channels(m_k, kept, (goals.k, cross))
     for k, post in posts.items():
         scale_k[k] /= post
-    return _Chain(m_k, rot_k, pose_k, head_k, scale_k, theta_k, stretch_k, bad_k)
+    return _Chain(m_k, rot_k, pose_k, head_k, scale_k, goals.theta, goals.k, goals.degenerate)
 
 
 # -- steps 3 and 5 bone by bone: perspective views and partial inheritance ----------------
@@ -889,12 +922,10 @@ def _axis_and_goal(
     return axis, goal, np.cross(axis, goal, axis=0), rel, off_head
 
 
-def _turn_one_bone(
-    ctx: _PerBone, k: int, m: FloatArray, head: FloatArray, out: FloatArray
-) -> _Goal:
-    """Steps 3 and 5 for one bone from what it inherits: θ about the axis from its
-    current Y axis ``M e_y`` to the goal, ``d̂`` keeping the component along the axis,
-    the X goal ``Q(θ, v) M Ry(Δγ) e_x``, and the stretch."""
+def _turn_one_bone(ctx: _PerBone, goals: _Goals, k: int, m: FloatArray, head: FloatArray) -> None:
+    """Steps 3 and 5 for one bone from what it inherits, written into ``goals``: θ about
+    the axis from its current Y axis ``M e_y`` to the goal, ``d̂`` keeping the component
+    along the axis, the X goal ``Q(θ, v) M Ry(Δγ) e_x``, and the stretch."""
     length0 = float(ctx.rest.lengths[ctx.line.bones[k]])
     axis, goal, turn, rel, off_head = _axis_and_goal(ctx, k, head)
     ny = m[1] / np.sqrt(_dot_t(m[1], m[1]))
@@ -913,9 +944,11 @@ def _turn_one_bone(
     v = m[0] if twist is None else m[0] * twist[k, 0, 0] - m[2] * twist[k, 1, 0]
     # Rodrigues: Q(θ, a) v = cos v + sin (a × v) + (1 - cos)(a · v) a.
     x_hat = cos_t * v + sin_t * _cross(axis, v) + ((1.0 - cos_t) * _dot_t(axis, v)) * axis
-    out[0], out[1], out[2] = _orthonormal_goal(d_hat, x_hat)
-    k_fac = _one_bone_stretch(ctx, k, head, d_hat, sin_view, parallel, (rel, off_head))
-    return _Goal(ok, bad, k_fac, np.arctan2(sin_t, cos_t))
+    frame = goals.frame[k]
+    frame[0], frame[1], frame[2] = _orthonormal_goal(d_hat, x_hat)
+    goals.k[k] = _one_bone_stretch(ctx, k, head, d_hat, sin_view, parallel, (rel, off_head))
+    goals.ok[k], goals.degenerate[k] = ok, bad
+    np.arctan2(sin_t, cos_t, out=goals.theta[k])
 
 
 def _one_bone_stretch(
@@ -1059,17 +1092,15 @@ def _batched_solve(
     dirs = _ortho_directions(pre, post, lengths, targets.tiny, opts.parallel_tolerance)
     k_fac = _ortho_stretch(dirs, goal_turn, targets.seg_len, lengths, proj, opts)
 
-    def bone_goal(k: int, m: FloatArray, head: FloatArray, out: FloatArray) -> _Goal:
-        dirs.goals(k, a, goal_turn, out)
-        return _Goal(dirs.ok[k], dirs.degenerate[k], k_fac[k], None)
-
-    chain = _pose_chain(rest, line, top, opts, bone_goal, targets.twist)
+    theta = np.empty(k_fac.shape)
+    goals = _Goals(dirs.frames(a, goal_turn), dirs.ok, dirs.degenerate, k_fac, theta)
+    chain = _pose_chain(rest, line, top, opts, goals, None, targets.twist)
     # θ: the turn about v from the inherited Y axis M e_y to the goal.
     my = chain.m[:, 1]
     cos_t = np.einsum("kif,kif->kf", my, goal_turn[:, 0])
     sin_t = -np.einsum("kif,kif->kf", my, goal_turn[:, 1])
     good = dirs.ok & ((cos_t != 0) | (sin_t != 0))
-    np.copyto(chain.theta, np.where(good, np.arctan2(sin_t, cos_t), 0.0))
+    np.copyto(theta, np.where(good, np.arctan2(sin_t, cos_t), 0.0))
     return chain
 
 
@@ -1154,5 +1185,7 @@ def match_body_line(
         goal_turn = _ortho_goals(targets, line, proj.dir) if proj.eye is None else None
         signed = targets.seg * line.directions.astype(np.float64)[:, None, None]
         ctx = _PerBone(rest, line, proj, targets, opts, goal_turn, signed)
-        chain = _pose_chain(rest, line, top, opts, partial(_turn_one_bone, ctx), targets.twist)
+        goals = _Goals.empty(line.n_bones, pts.shape[0])
+        fill = partial(_turn_one_bone, ctx, goals)
+        chain = _pose_chain(rest, line, top, opts, goals, fill, targets.twist)
     return _result(rest, line, opts, targets, top, chain)
