@@ -32,24 +32,30 @@ frame starts from the rest pose (no drift). For the body line (see
    and ``a_i(0)`` the projected length of the bone after it has been rotated
    onto the line. The stretch ``k = l_i(t)/l_i(0)`` is clamped to
    ``[min_stretch, max_stretch]``.
-6. Rotation and scale (:func:`_pose_chain`): with ``M`` what the bone inherits
-   (``P_parent O_i``), the local Y axis is ``u ∝ M⁻¹ d̂`` so the posed direction
-   is exact even when ``M`` is sheared or non-uniformly scaled (a stretched
-   parent), and the local X axis is ``M⁻¹`` of the target X axis made orthogonal
-   to ``u``. Pose-bone scale makes each line bone's Y axis exactly ``k`` long
-   (tail at ``k l_i(0)``), X and Z ``1/sqrt(k)`` with volume preservation
-   (Blender's Stretch To convention) or 1 without. This is the one pass along
-   the chain: a parent's stretch shears what its child inherits. Bones hanging
-   off the line (and their descendants) get the inverse of the scale they
-   inherit, so a parent's length is not carried to its children (paper §6) and
-   every bone keeps the length :attr:`MatchResult.lengths` reports.
+6. Rotation and scale (:func:`_pose_chain`). The bone's target frame is
+   ``(x̂, d̂, ẑ)``; with ``M`` what it inherits (``P_parent O_i``), the pose
+   ``P = M R S`` can only have axes that are orthogonal in the metric
+   ``(M Mᵀ)⁻¹``, so the posed Y axis is exactly ``k d̂``, Z lies along
+   ``M Mᵀ ẑ`` and X is ``x̂`` sheared towards ``d̂`` just enough
+   (:func:`_pose_step`); without shear (no stretch, or a parent's scale not
+   inherited) that is the target frame itself. Pose-bone scale makes each line
+   bone's Y axis exactly ``k`` long (tail at ``k l_i(0)``), X and Z
+   ``1/sqrt(k)`` with volume preservation (Blender's Stretch To convention) or 1
+   without. Only the pose itself is carried along the chain (a parent's stretch
+   shears what its child inherits); the local rotations ``R`` and scales ``S``
+   of all bones then follow at once from ``M`` (:func:`_local_channels`).
+   Bones hanging off the line (and their descendants) get the inverse of the
+   scale they inherit, so a parent's length is not carried to its children
+   (paper §6) and every bone keeps the length :attr:`MatchResult.lengths`
+   reports (:func:`_compensate_off_line`).
 
 Perspective views (each bone turns about the ray through its own head, which
 depends on its parents' poses) and line bones that do not inherit rotation and
-scale in full go bone by bone through the same steps (:func:`_general_chain`).
-Without shear (no stretch, or a parent's scale not inherited) both give the
-same pose; with it, the orthographic solve keeps each bone's angle to the view
-from the unsheared chain and the general one from the sheared ``M``.
+scale in full find steps 3 and 5 bone by bone inside the chain pass, from the
+inherited ``M`` (:func:`_turn_one_bone`). Without shear both give the pose the
+paper's formula gives; with it, the orthographic solve takes each bone's angle
+to the view from the unsheared chain and the bone-by-bone one from the sheared
+``M``.
 
 Degenerate cases
 ----------------
@@ -69,10 +75,10 @@ Degenerate cases
 
 Cost
 ----
-Orthographic, fully inheriting lines: everything but :func:`_pose_chain` is a
-few numpy calls over all bones and frames; the chain pass is about thirty small
-calls a bone. The general pass is about a hundred a bone. See
-``bench/bench_matching.py``.
+Orthographic, fully inheriting lines: everything but the chain pass is a few
+numpy calls over all bones and frames, and the chain pass is about twenty small
+calls a bone (:func:`_pose_step`). Found bone by bone (perspective), steps 3 and
+5 add about forty. See ``bench/bench_matching.py``.
 """
 
 from __future__ import annotations
