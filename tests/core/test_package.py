@@ -110,7 +110,13 @@ def test_wheel_has_one_top_level_package(tmp_path: Path) -> None:
     # Every sub-package of the source tree is in the wheel (the list in pyproject is explicit).
     for init in ROOT.glob("*/**/__init__.py"):
         rel = init.relative_to(ROOT).as_posix()
-        if rel.split("/")[0] not in {"tests", "bench", "tools", "build", "wheels"} and not rel.startswith("."):
+        if rel.split("/")[0] not in {
+            "tests",
+            "bench",
+            "tools",
+            "build",
+            "wheels",
+        } and not rel.startswith("."):
             assert f"space_time_sketch/{rel}" in names, rel
     assert not any("/tests/" in n or n.startswith("space_time_sketch/tests") for n in names)
     assert any(n.endswith("entry_points.txt") for n in names)
