@@ -71,9 +71,12 @@ def camera() -> CameraView:
     return CameraView(proj @ np.linalg.inv(cam), cam, perspective=True)
 
 
-def timed(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, tuple[float, float]]:
-    """(median wall, median thread CPU) in ms of each function, after one warm-up call
-    each; the functions take turns so that load on a shared machine hits them alike."""
+def timed(
+    fns: dict[str, Callable[[], object]], repeats: int
+) -> dict[str, tuple[float, float, float]]:
+    """(median wall, median thread CPU, best wall) in ms of each function, after one
+    warm-up call each; the functions take turns so that load on a shared machine hits
+    them alike."""
     for fn in fns.values():
         fn()
     wall: dict[str, list[float]] = {k: [] for k in fns}
@@ -82,12 +85,15 @@ def timed(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, tuple
         for name, fn in fns.items():
             c0, t0 = time.thread_time(), time.perf_counter()
             fn()
-            wall[name].append(time.perf_counter() - t0)
-            cpu[name].append(time.thread_time() - c0)
-    return {k: (float(np.median(wall[k])) * 1e3, float(np.median(cpu[k])) * 1e3) for k in fns}
+            wall[name].append((time.perf_counter() - t0) * 1e3)
+            cpu[name].append((time.thread_time() - c0) * 1e3)
+    return {
+        k: (float(np.median(wall[k])), float(np.median(cpu[k])), float(np.min(wall[k])))
+        for k in fns
+    }
 
 
-def bench(frames: int, bones: int, view, repeats: int) -> dict[str, tuple[float, float]]:
+def bench(frames: int, bones: int, view, repeats: int) -> dict[str, tuple[float, float, float]]:
     rest, line, dloa, s, twist = problem(frames, bones)
     if isinstance(view, CameraView):
         dloa = view.project(np.stack([dloa[..., 0], np.zeros(dloa.shape[:2]), dloa[..., 1]], -1))
@@ -125,13 +131,14 @@ def main() -> None:
     for frames, bones, goal in CASES:
         for label, view in (("plane view", front), ("perspective camera", camera())):
             t = bench(frames, bones, view, args.repeats)
-            (new, new_cpu), (old, old_cpu), (fk, _) = t["new"], t["old"], t["fk"]
+            (new, new_cpu, new_best), (old, old_cpu, old_best) = t["new"], t["old"]
             met = "met" if new <= goal else "missed"
             print(
-                f"{frames:5d} frames × {bones:3d} bones, {label:18s}: match median"
-                f" {new:6.1f} ms (cpu {new_cpu:6.1f}), old {old:6.1f} ms (cpu {old_cpu:6.1f}),"
-                f" {old / new:4.1f}× faster; goal ≤ {goal:4.1f} ms: {met};"
-                f" pose_matrices {fk:5.1f} ms"
+                f"{frames:5d} × {bones:3d}, {label:18s}: median {new:6.1f} ms"
+                f" (old {old:6.1f}, {old / new:3.1f}×), cpu {new_cpu:6.1f} (old {old_cpu:6.1f},"
+                f" {old_cpu / new_cpu:3.1f}×), best {new_best:6.1f} (old {old_best:6.1f},"
+                f" {old_best / new_best:3.1f}×); goal ≤ {goal:4.1f} ms: {met};"
+                f" pose_matrices {t['fk'][0]:5.1f} ms"
             )
 
 

@@ -98,6 +98,8 @@ from .fk import parent_transform
 from .rig import RestPose
 from .view import View
 
+_BLOCK_VALUES = 8192  # bone-frames per block of batched work (see _bone_blocks)
+
 
 @dataclass(frozen=True)
 class MatchOptions:
@@ -510,6 +512,14 @@ def _chain_order(line: BodyLine) -> tuple[list[int], list[int]]:
     return order, parent
 
 
+def _bone_blocks(k_count: int, f_count: int) -> list[slice]:
+    """Runs of bones whose (·, 3, 3, F) arrays fit in a core's cache together: work
+    batched over bones goes block by block, so a long line over many frames is not
+    streamed through memory once per numpy call."""
+    step = max(1, _BLOCK_VALUES // max(f_count, 1))
+    return [slice(i, min(i + step, k_count)) for i in range(0, k_count, step)]
+
+
 # -- step 2: the top bone -------------------------------------------------------------
 
 
@@ -550,12 +560,14 @@ def _ortho_goals(targets: _Targets, line: BodyLine, a: FloatArray) -> FloatArray
     turn ``v × ĝ``; shape (K, 2, 3, F)."""
     seg = targets.seg
     out = np.empty((seg.shape[0], 2, 3, seg.shape[2]))
-    goal = np.multiply(seg, line.directions.astype(np.float64)[:, None, None], out=out[:, 0])
-    goal -= np.matmul(a, goal)[:, None, :] * a[:, None]
-    goal /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal, goal)), 1e-300)[:, None, :]
+    signs = line.directions.astype(np.float64)[:, None, None]
     ax, ay, az = a
     a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
-    np.matmul(a_cross, goal, out=out[:, 1])
+    for sl in _bone_blocks(seg.shape[0], seg.shape[2]):
+        goal = np.multiply(seg[sl], signs[sl], out=out[sl, 0])
+        goal -= np.matmul(a, goal)[:, None, :] * a[:, None]
+        goal /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal, goal)), 1e-300)[:, None, :]
+        np.matmul(a_cross, goal, out=out[sl, 1])
     return out
 
 
@@ -611,15 +623,17 @@ class _Directions:
 
     def frames(self, a: FloatArray, goal_turn: FloatArray) -> FloatArray:
         """Every bone's target frame, rows ``(d̂, x̂, ẑ)``, shape (K, 3, 3, F)."""
-        goal, turn = goal_turn[:, 0], goal_turn[:, 1]
-        c = [x[:, None] for x in self.coef]
-        out = np.empty((goal.shape[0], 3, *goal.shape[1:]))
+        k_count, f_count = goal_turn.shape[0], goal_turn.shape[3]
+        out = np.empty((k_count, 3, 3, f_count))
         v = a[None, :, None]
-        for row, (cv, cg, ct) in enumerate(((0, 1, None), (2, 3, 4), (5, 6, 7))):
-            np.multiply(v, c[cv], out=out[:, row])
-            out[:, row] += goal * c[cg]
-            if ct is not None:
-                out[:, row] += turn * c[ct]
+        for sl in _bone_blocks(k_count, f_count):
+            goal, turn = goal_turn[sl, 0], goal_turn[sl, 1]
+            c = [x[sl, None] for x in self.coef]
+            for row, (cv, cg, ct) in enumerate(((0, 1, None), (2, 3, 4), (5, 6, 7))):
+                o = np.multiply(v, c[cv], out=out[sl, row])
+                o += goal * c[cg]
+                if ct is not None:
+                    o += turn * c[ct]
         return out
 
 
@@ -788,21 +802,22 @@ def _local_channels(
     w, mt, dx, n = kept
     k_fac, cross = lengths
     rot = np.empty(m_k.shape)
-    u, z = rot[:, 1], rot[:, 2]
-    np.einsum("kjif,kif->kjf", m_k, w, out=u)
-    z[:] = mt[:, 1]
-    len_u = np.sqrt(np.einsum("kif,kif->kf", u, u))
-    len_z = np.sqrt(np.einsum("kif,kif->kf", z, z))
-    u /= len_u[:, None]
-    z /= len_z[:, None]
-    for i in range(3):
-        j, h = (i + 1) % 3, (i + 2) % 3
-        np.subtract(u[:, j] * z[:, h], u[:, h] * z[:, j], out=rot[:, 0, i])
-    mx = np.einsum("kjif,kjf->kif", m_k, rot[:, 0])
     scale = np.empty(w.shape)
-    np.divide(cross, np.sqrt(np.einsum("kif,kif->kf", mx, mx)), out=scale[:, 0])
-    np.multiply(k_fac, dx[:, 0] / len_u, out=scale[:, 1])
-    np.multiply(cross, len_z / n[:, 1], out=scale[:, 2])
+    for sl in _bone_blocks(m_k.shape[0], m_k.shape[3]):
+        m, u, z = m_k[sl], rot[sl, 1], rot[sl, 2]
+        np.einsum("kjif,kif->kjf", m, w[sl], out=u)
+        z[:] = mt[sl, 1]
+        len_u = np.sqrt(np.einsum("kif,kif->kf", u, u))
+        len_z = np.sqrt(np.einsum("kif,kif->kf", z, z))
+        u /= len_u[:, None]
+        z /= len_z[:, None]
+        for i in range(3):
+            j, h = (i + 1) % 3, (i + 2) % 3
+            np.subtract(u[:, j] * z[:, h], u[:, h] * z[:, j], out=rot[sl, 0, i])
+        mx = np.einsum("kjif,kjf->kif", m, rot[sl, 0])
+        np.divide(cross[sl], np.sqrt(np.einsum("kif,kif->kf", mx, mx)), out=scale[sl, 0])
+        np.multiply(k_fac[sl], dx[sl, 0] / len_u, out=scale[sl, 1])
+        np.multiply(cross[sl], len_z / n[sl, 1], out=scale[sl, 2])
     return rot, scale
 
 
@@ -1102,11 +1117,12 @@ def _batched_solve(
     goals = _Goals(dirs.frames(a, goal_turn), dirs.ok, dirs.degenerate, k_fac, theta)
     chain = _pose_chain(rest, line, top, opts, goals, None, targets.twist)
     # θ: the turn about v from the inherited Y axis M e_y to the goal.
-    my = chain.m[:, 1]
-    cos_t = np.einsum("kif,kif->kf", my, goal_turn[:, 0])
-    sin_t = -np.einsum("kif,kif->kf", my, goal_turn[:, 1])
-    good = dirs.ok & ((cos_t != 0) | (sin_t != 0))
-    np.copyto(theta, np.where(good, np.arctan2(sin_t, cos_t), 0.0))
+    for sl in _bone_blocks(*k_fac.shape):
+        my = chain.m[sl, 1]
+        cos_t = np.einsum("kif,kif->kf", my, goal_turn[sl, 0])
+        sin_t = -np.einsum("kif,kif->kf", my, goal_turn[sl, 1])
+        good = dirs.ok[sl] & ((cos_t != 0) | (sin_t != 0))
+        theta[sl] = np.where(good, np.arctan2(sin_t, cos_t), 0.0)
     return chain
 
 
