@@ -1034,7 +1034,9 @@ def _compensate_off_line(rest: RestPose, line: BodyLine, chain: _Chain, scales: 
 def _line_quaternions(rot_k: FloatArray) -> FloatArray:
     """Local rotations (K, 3, 3, F), column-major, as quaternions (4, K, F), sign-continuous
     over frames (element (i, j) of each rotation is ``rot_k[:, j, i]``)."""
-    q = _quat_from_elements([rot_k[:, j, i] for i in range(3) for j in range(3)])
+    q = np.empty((4, rot_k.shape[0], rot_k.shape[3]))
+    for sl in _bone_blocks(rot_k.shape[0], rot_k.shape[3]):
+        q[:, sl] = _quat_from_elements([rot_k[sl, j, i] for i in range(3) for j in range(3)])
     if q.shape[2] > 1:
         dots = np.einsum("ckf,ckf->kf", q[:, :, 1:], q[:, :, :-1])
         if np.count_nonzero(dots < 0):
