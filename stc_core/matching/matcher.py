@@ -209,6 +209,7 @@ class MatchResult:
 def _check_inputs(
     dloa_points: ArrayLike, s_grid: ArrayLike, twist: ArrayLike | None
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """The DLOA samples, grid and twist as float arrays, validated once (MatchError)."""
     try:
         pts = np.asarray(dloa_points, dtype=np.float64)
         sg = np.asarray(s_grid, dtype=np.float64)
@@ -269,11 +270,13 @@ def _dot_t(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit vectors along the last axis (zero stays zero) and the lengths."""
     n = np.sqrt(_dot(v, v))
     return v / np.where(n > 0, n, 1.0)[..., None], n
 
 
 def _unit_t(v: FloatArray, out: FloatArray | None = None) -> FloatArray:
+    """Unit vectors of component-major (3, F) ``v`` (zero stays zero)."""
     n = np.sqrt(_dot_t(v, v))
     pos = n > 0
     if np.count_nonzero(pos) != n.size:  # zero vectors stay zero
