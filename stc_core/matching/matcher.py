@@ -305,20 +305,33 @@ def _frames_major(c: FloatArray) -> FloatArray:
     return np.ascontiguousarray(c.transpose(2, 1, 0))
 
 
+def _world_inverse(rest: RestPose) -> FloatArray:
+    """``matrix_world⁻¹`` (4, 4) in closed form (cofactors): a LAPACK call here costs
+    more than the whole small solve when the BLAS threads are asleep on a busy machine."""
+    w = rest.world
+    c0, c1, c2 = w[:3, 0], w[:3, 1], w[:3, 2]
+    rows = np.array([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)])
+    out = np.eye(4)
+    out[:3, :3] = rows / float(np.sum(rows[0] * c0))
+    out[:3, 3] = -np.sum(out[:3, :3] * w[:3, 3], axis=1)
+    return out
+
+
 class _Projector:
     """Projection P onto the matching plane and viewing rays, in armature space."""
 
     def __init__(self, rest: RestPose, view: View, plane_point: FloatArray) -> None:
         w3 = rest.world[:3, :3]
-        winv = np.linalg.inv(rest.world)
+        winv = _world_inverse(rest)
         fwd = np.asarray(view.forward, dtype=np.float64)
-        self.normal = _unit(w3.T @ fwd)[0]  # plane normals transform with W^T
+        self.normal = _unit(np.sum(w3 * fwd[:, None], axis=0))[0]  # normals transform with Wᵀ
         self.p0 = plane_point
         eye = view.eye
         self.eye: FloatArray | None = None
-        self.dir: FloatArray = _unit(np.linalg.solve(w3, fwd))[0]
+        self.dir: FloatArray = _unit(np.sum(winv[:3, :3] * fwd, axis=1))[0]
         if eye is not None:
-            self.eye = winv[:3, :3] @ np.asarray(eye, dtype=np.float64) + winv[:3, 3]
+            eye_w = np.asarray(eye, dtype=np.float64)
+            self.eye = np.sum(winv[:3, :3] * eye_w, axis=1) + winv[:3, 3]
         n = self.normal
         self._dir_n = float(self.dir @ n)
         self._eye_c = 0.0 if self.eye is None else float((self.p0 - self.eye) @ n)
@@ -467,7 +480,7 @@ def _line_targets(
     view, and take ``z(s, t)`` at the path joints' ``s_k`` (and γ for step 4)."""
     s = line.s_values(rest, view)
     z_world = view.unproject_to_plane(_sample(pts, sg, s), line.plane_point(rest))
-    winv = np.linalg.inv(rest.world)
+    winv = _world_inverse(rest)
     if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
         z = z_world + winv[:3, 3]
     else:
