@@ -938,51 +938,78 @@ class _PerBone:
 def _axis_and_goal(
     ctx: _PerBone, k: int, head: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
-    """The rotation axis and the goal and turn directions (3, F) of bone k; for a
-    perspective view also the ray ``head - eye`` and the projected head minus the eye.
+    """The rotation axis (5, F), rows (x, y, z, x, y), and the goal and turn directions
+    (3, F) of bone k; for a perspective view also the ray ``head - eye`` and the
+    projected head minus the eye.
 
     Orthographic: the view direction and the precomputed goal. Perspective: the ray
     from the eye through the head, and the DLOA segment seen from the head's
     projection, made perpendicular to the ray."""
     proj = ctx.proj
+    axis5 = np.empty((5, head.shape[1]))
     if ctx.goal_turn is not None:
-        axis = np.broadcast_to(proj.dir[:, None], head.shape)
-        return axis, ctx.goal_turn[k, 0], ctx.goal_turn[k, 1], None, None
+        axis5[:] = proj.dir[[0, 1, 2, 0, 1], None]
+        return axis5, ctx.goal_turn[k, 0], ctx.goal_turn[k, 1], None, None
     assert proj.eye is not None
     rel = head - proj.eye[:, None]
-    axis = _unit_t(rel)
+    axis = _unit_t(rel, out=axis5[:3])
+    axis5[3:] = axis5[:2]
     off_head = proj.offset_t(rel)  # projected head - eye
-    g = off_head - rel
+    g5 = np.empty_like(axis5)
+    g = np.subtract(off_head, rel, out=g5[:3])
     g += ctx.signed_seg[k]
     g -= axis * _dot_t(axis, g)
-    goal = _unit_t(g)
-    return axis, goal, np.cross(axis, goal, axis=0), rel, off_head
+    _unit_t(g, out=g)
+    g5[3:] = g5[:2]
+    return axis5, g, _cross5(axis5, g5, np.empty(rel.shape)), rel, off_head
 
 
 def _turn_one_bone(ctx: _PerBone, goals: _Goals, k: int, m: FloatArray, head: FloatArray) -> None:
     """Steps 3 and 5 for one bone from what it inherits, written into ``goals``: θ about
     the axis from its current Y axis ``M e_y`` to the goal, ``d̂`` keeping the component
-    along the axis, the X goal ``Q(θ, v) M Ry(Δγ) e_x``, and the stretch."""
+    along the axis, the X goal ``Q(θ, v) M Ry(Δγ) e_x`` (made orthogonal to ``d̂``; the
+    pose step needs only the plane it spans with ``d̂``), and the stretch."""
     length0 = float(ctx.rest.lengths[ctx.line.bones[k]])
-    axis, goal, turn, rel, off_head = _axis_and_goal(ctx, k, head)
+    axis5, goal, turn, rel, off_head = _axis_and_goal(ctx, k, head)
+    axis = axis5[:3]
     ny = m[1] / np.sqrt(_dot_t(m[1], m[1]))
     c1 = _dot_t(axis, ny)
     sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
     tol = ctx.opts.parallel_tolerance
     parallel = sin_view < tol if length0 > 1e-12 else np.ones(c1.shape, dtype=bool)
     bad = parallel | ctx.targets.tiny[k]
-    cos_t, sin_t = _dot_t(ny, goal), -_dot_t(ny, turn)
-    r = np.hypot(cos_t, sin_t)
+    cs = np.einsum("if,cif->cf", ny, np.stack([goal, turn]))
+    np.negative(cs[1], out=cs[1])
+    r = np.hypot(cs[0], cs[1])
     ok = ~bad & (r > 0)
-    cos_t = np.where(ok, cos_t / np.where(ok, r, 1.0), 1.0)
-    sin_t = np.where(ok, sin_t / np.where(ok, r, 1.0), 0.0)
-    d_hat = c1 * axis + sin_view * goal
-    twist = ctx.targets.twist
-    v = m[0] if twist is None else m[0] * twist[k, 0, 0] - m[2] * twist[k, 1, 0]
-    # Rodrigues: Q(θ, a) v = cos v + sin (a × v) + (1 - cos)(a · v) a.
-    x_hat = cos_t * v + sin_t * _cross(axis, v) + ((1.0 - cos_t) * _dot_t(axis, v)) * axis
+    if np.count_nonzero(ok) == ok.size:
+        cs /= r
+    else:
+        cs /= np.where(ok, r, 1.0)
+        cs[0][~ok], cs[1][~ok] = 1.0, 0.0
+    cos_t, sin_t = cs
     frame = goals.frame[k]
-    frame[0], frame[1], frame[2] = _orthonormal_goal(d_hat, x_hat)
+    d_hat = np.multiply(c1, axis, out=frame[0])
+    d_hat += sin_view * goal
+    twist = ctx.targets.twist
+    v5 = np.empty_like(axis5)
+    if twist is None:
+        v5[:3] = m[0]
+    else:
+        np.subtract(m[0] * twist[k, 0, 0], m[2] * twist[k, 1, 0], out=v5[:3])
+    v5[3:] = v5[:2]
+    v = v5[:3]
+    # Rodrigues: Q(θ, a) v = cos v + sin (a × v) + (1 - cos)(a · v) a.
+    x5 = np.empty_like(axis5)
+    x_hat = _cross5(axis5, v5, x5[:3])
+    x_hat *= sin_t
+    x_hat += cos_t * v
+    x_hat += ((1.0 - cos_t) * _dot_t(axis, v)) * axis
+    x_hat -= d_hat * _dot_t(d_hat, x_hat)
+    frame[1] = x_hat
+    x5[3:] = x5[:2]
+    d5 = np.concatenate([d_hat, d_hat[:2]])
+    _cross5(x5, d5, frame[2])
     goals.k[k] = _one_bone_stretch(ctx, k, head, d_hat, sin_view, parallel, (rel, off_head))
     goals.ok[k], goals.degenerate[k] = ok, bad
     np.arctan2(sin_t, cos_t, out=goals.theta[k])
