@@ -1,46 +1,61 @@
 """Pose a body line so that its projection follows a DLOA every frame (paper §6).
 
-Closed form, vectorised over frames, one pass along the chain. Every frame
-starts from the rest pose (no drift). For the body line (see
+Closed form, vectorised over frames and, where the maths allows, over bones. Every
+frame starts from the rest pose (no drift). For the body line (see
 :mod:`.body_line`) and the DLOA sampled in 2D at ``s_grid``:
 
 1. The DLOA is cast onto the plane through the top bone's rest head facing the
-   view, giving ``z(s, t)``; ``z_k`` are the points at the path joints' ``s_k``.
+   view, giving ``z(s, t)``; ``z_k`` are the points at the path joints' ``s_k``
+   (:func:`_line_targets`).
 2. The top bone's head is moved onto the line (``z`` at its head's s) through
    its pose location, unless it is connected to its parent (then it stays
-   where the hierarchy puts it and only directions are matched).
-3. Bones are matched from the top bone outward in both directions. For a bone
-   with head ``h`` (after its parents are posed), ``θ`` is the signed angle,
-   about the viewing ray through ``h``, from the bone's current direction to
-   the DLOA segment ``±(z_{k+1} - z_k)`` (the sign follows the bone's
-   direction along the path). For an orthographic view this is the angle
-   between ``P x_{i+1} - P x_i`` and ``z_{i+1} - z_i`` on the plane; for a
-   perspective camera rotating about the ray through the head makes the
-   *image* direction of the bone match exactly. The bone's world orientation
-   is pre-multiplied by ``Q(θ, v)``; its local rotation is
-   ``q_i = Q_{i-1}^{-1} Q(θ, v) Q_i``. When the inherited matrix M is sheared
-   or non-uniformly scaled (a stretched parent), the local Y axis is solved as
-   ``M^-1 d`` so the posed direction stays exact, and the local X axis is that
-   rotation's X made orthogonal to it.
+   where the hierarchy puts it and only directions are matched) (:func:`_top_bone`).
+3. Directions. For a bone with inherited Y axis ``y``, ``θ`` is the signed
+   angle, about the viewing ray ``v`` through its head, from ``y`` to the DLOA
+   segment ``±(z_{k+1} - z_k)`` (the sign follows the bone's direction along
+   the path): the component of ``y`` along ``v`` is kept and the rest is turned
+   onto the segment, so the *image* direction of the bone matches exactly. The
+   bone's world orientation is pre-multiplied by ``Q(θ, v)``; its local rotation
+   is ``q_i = Q_{i-1}^{-1} Q(θ, v) Q_i``.
+   Orthographic views: turning about ``v`` leaves ``vᵀ W`` of every bone's frame
+   ``W`` unchanged, so ``v`` in each bone's frame is a product of rest offsets
+   and twists down the chain, known before any θ is solved; every bone's target
+   direction and X axis then follow for all bones and frames at once
+   (:func:`_view_in_bones`, :func:`_ortho_directions`).
 4. Twist: ``Δγ_i = γ(σ_i) - γ(σ_parent)`` is applied about the bone's own
    local Y axis, ``σ_i`` being the s of the bone's tail (the top bone gets
    ``γ(σ_top)``): every bone's accumulated twist equals γ at its tail. Twist
    turns about the stroke's direction (increasing s), so for bones the path
    runs tail -> head the local angle is ``-Δγ_i``; a constant γ turns the
-   whole line rigidly about itself.
+   whole line rigidly about itself (:func:`_twist_rotations`).
 5. Length: ``l_i(t) = a_i(t) l_i(0) / a_i(0)``, ``a_i(t) = |z_{i+1} - z_i|``
    and ``a_i(0)`` the projected length of the bone after it has been rotated
-   onto the line (for an orthographic view without twist this is its rest
-   projected length). The stretch ``k = l_i(t)/l_i(0)`` is clamped to
+   onto the line. The stretch ``k = l_i(t)/l_i(0)`` is clamped to
    ``[min_stretch, max_stretch]``.
-6. Scale: pose-bone scale is chosen so that, after Blender evaluates the pose
-   (inherited scale per ``inherit_scale``), each line bone's Y axis has length
-   exactly ``k`` (tail at ``k l_i(0)``), X and Z ``1/sqrt(k)`` with volume
-   preservation (Blender's Stretch To convention) or 1 without. Scale a bone
-   inherits from a stretched parent is divided out; bones hanging off the line
-   (and their descendants) get the inverse of what they inherit, so a parent's
-   length is not carried to its children (paper §6) and every bone keeps the
-   length :attr:`MatchResult.lengths` reports.
+6. Rotation and scale (:func:`_pose_chain`). The bone's target frame is
+   ``(x̂, d̂, ẑ)``; with ``M`` what it inherits (``P_parent O_i``), the pose
+   ``P = M R S`` can only have axes that are orthogonal in the metric
+   ``(M Mᵀ)⁻¹``, so the posed Y axis is exactly ``k d̂``, Z lies along
+   ``M Mᵀ ẑ`` and X is ``x̂`` sheared towards ``d̂`` just enough
+   (:func:`_pose_step`); without shear (no stretch, or a parent's scale not
+   inherited) that is the target frame itself. Pose-bone scale makes each line
+   bone's Y axis exactly ``k`` long (tail at ``k l_i(0)``), X and Z
+   ``1/sqrt(k)`` with volume preservation (Blender's Stretch To convention) or 1
+   without. Only the pose itself is carried along the chain (a parent's stretch
+   shears what its child inherits); the local rotations ``R`` and scales ``S``
+   of all bones then follow at once from ``M`` (:func:`_local_channels`).
+   Bones hanging off the line (and their descendants) get the inverse of the
+   scale they inherit, so a parent's length is not carried to its children
+   (paper §6) and every bone keeps the length :attr:`MatchResult.lengths`
+   reports (:func:`_compensate_off_line`).
+
+Perspective views (each bone turns about the ray through its own head, which
+depends on its parents' poses) and line bones that do not inherit rotation and
+scale in full find steps 3 and 5 bone by bone inside the chain pass, from the
+inherited ``M`` (:func:`_turn_one_bone`). Without shear both give the pose the
+paper's formula gives; with it, the orthographic solve takes each bone's angle
+to the view from the unsheared chain and the bone-by-bone one from the sheared
+``M``.
 
 Degenerate cases
 ----------------
@@ -60,16 +75,17 @@ Degenerate cases
 
 Cost
 ----
-The chain loop is sequential, so its cost is about a hundred small numpy calls
-per line bone, each over all frames; everything that does not depend on the
-previous bone (targets, twist rotations, quaternions, θ, output layout) is done
-for all bones at once outside it. See ``bench/bench_matching.py``.
+Orthographic, fully inheriting lines: everything but the chain pass is a few
+numpy calls over all bones and frames, and the chain pass is about twenty small
+calls a bone (:func:`_pose_step`). Found bone by bone (perspective), steps 3 and
+5 add about forty. See ``bench/bench_matching.py``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -81,6 +97,8 @@ from .body_line import BodyLine
 from .fk import parent_transform
 from .rig import RestPose
 from .view import View
+
+_BLOCK_VALUES = 8192  # bone-frames per block of batched work (see _bone_blocks)
 
 
 @dataclass(frozen=True)
@@ -191,6 +209,7 @@ class MatchResult:
 def _check_inputs(
     dloa_points: ArrayLike, s_grid: ArrayLike, twist: ArrayLike | None
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    """The DLOA samples, grid and twist as float arrays, validated once (MatchError)."""
     try:
         pts = np.asarray(dloa_points, dtype=np.float64)
         sg = np.asarray(s_grid, dtype=np.float64)
@@ -227,7 +246,8 @@ def _sample(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray
     idx = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, s_grid.shape[0] - 2)
     w = (s - s_grid[idx]) / (s_grid[idx + 1] - s_grid[idx])
     w = w[None, :, None]
-    return np.asarray(values[:, idx] * (1.0 - w) + values[:, idx + 1] * w, dtype=np.float64)
+    lo = np.take(values, idx, axis=1)
+    return np.asarray(lo + (np.take(values, idx + 1, axis=1) - lo) * w, dtype=np.float64)
 
 
 # -- small vectorised linear algebra -------------------------------------------------
@@ -250,11 +270,13 @@ def _dot_t(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit vectors along the last axis (zero stays zero) and the lengths."""
     n = np.sqrt(_dot(v, v))
     return v / np.where(n > 0, n, 1.0)[..., None], n
 
 
 def _unit_t(v: FloatArray, out: FloatArray | None = None) -> FloatArray:
+    """Unit vectors of component-major (3, F) ``v`` (zero stays zero)."""
     n = np.sqrt(_dot_t(v, v))
     pos = n > 0
     if np.count_nonzero(pos) != n.size:  # zero vectors stay zero
@@ -283,20 +305,33 @@ def _frames_major(c: FloatArray) -> FloatArray:
     return np.ascontiguousarray(c.transpose(2, 1, 0))
 
 
+def _world_inverse(rest: RestPose) -> FloatArray:
+    """``matrix_world⁻¹`` (4, 4) in closed form (cofactors): a LAPACK call here costs
+    more than the whole small solve when the BLAS threads are asleep on a busy machine."""
+    w = rest.world
+    c0, c1, c2 = w[:3, 0], w[:3, 1], w[:3, 2]
+    rows = np.array([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)])
+    out = np.eye(4)
+    out[:3, :3] = rows / float(np.sum(rows[0] * c0))
+    out[:3, 3] = -np.sum(out[:3, :3] * w[:3, 3], axis=1)
+    return out
+
+
 class _Projector:
     """Projection P onto the matching plane and viewing rays, in armature space."""
 
     def __init__(self, rest: RestPose, view: View, plane_point: FloatArray) -> None:
         w3 = rest.world[:3, :3]
-        winv = np.linalg.inv(rest.world)
+        winv = _world_inverse(rest)
         fwd = np.asarray(view.forward, dtype=np.float64)
-        self.normal = _unit(w3.T @ fwd)[0]  # plane normals transform with W^T
+        self.normal = _unit(np.sum(w3 * fwd[:, None], axis=0))[0]  # normals transform with Wᵀ
         self.p0 = plane_point
         eye = view.eye
         self.eye: FloatArray | None = None
-        self.dir: FloatArray = _unit(np.linalg.solve(w3, fwd))[0]
+        self.dir: FloatArray = _unit(np.sum(winv[:3, :3] * fwd, axis=1))[0]
         if eye is not None:
-            self.eye = winv[:3, :3] @ np.asarray(eye, dtype=np.float64) + winv[:3, 3]
+            eye_w = np.asarray(eye, dtype=np.float64)
+            self.eye = np.sum(winv[:3, :3] * eye_w, axis=1) + winv[:3, 3]
         n = self.normal
         self._dir_n = float(self.dir @ n)
         self._eye_c = 0.0 if self.eye is None else float((self.p0 - self.eye) @ n)
@@ -412,7 +447,737 @@ def _quat_from_elements(c: list[FloatArray]) -> FloatArray:
     return quat.from_matrix_elements(flat).T.reshape(4, *a0.shape)
 
 
+# -- step 1: the joints' targets on the plane ------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Targets:
+    """The DLOA at the path joints, bone-major and component-major.
+
+    ``s`` (K+1,) joint parameters; ``z`` (K+1, 3, F) the joints' targets ``z_k`` in
+    armature space; ``seg`` (K, 3, F) ``z_{k+1} - z_k`` and ``seg_len``/``tiny`` (K, F)
+    its length and whether it is (nearly) zero; ``twist`` (K, 2, 2, F) each bone's
+    twist as a rotation of its (x, z) axes about its own Y, or None.
+    """
+
+    s: FloatArray
+    z: FloatArray
+    seg: FloatArray
+    seg_len: FloatArray
+    tiny: BoolArray
+    twist: FloatArray | None
+
+
+def _line_targets(
+    rest: RestPose,
+    line: BodyLine,
+    view: View,
+    pts: FloatArray,
+    sg: FloatArray,
+    tw: FloatArray | None,
+) -> _Targets:
+    """Step 1: cast the DLOA onto the plane through the top bone's rest head, facing the
+    view, and take ``z(s, t)`` at the path joints' ``s_k`` (and γ for step 4)."""
+    s = line.s_values(rest, view)
+    z_world = view.unproject_to_plane(_sample(pts, sg, s), line.plane_point(rest))
+    winv = _world_inverse(rest)
+    if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
+        z = z_world + winv[:3, 3]
+    else:
+        z = z_world @ winv[:3, :3].T + winv[:3, 3]
+    z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
+    seg = z_k[1:] - z_k[:-1]
+    seg_len = np.sqrt(np.einsum("kif,kif->kf", seg, seg))
+    line_scale = float(seg_len.sum(axis=0).max())
+    tiny = seg_len <= 1e-9 * max(line_scale, 1e-12)
+    twist = None
+    if tw is not None:
+        twist = _twist_rotations(line, _sample(tw[:, :, None], sg, s)[:, :, 0])
+    return _Targets(s, z_k, seg, seg_len, tiny, twist)
+
+
+def _twist_rotations(line: BodyLine, gamma: FloatArray) -> FloatArray:
+    """Step 4: ``Δγ_i = γ(σ_i) - γ(σ_parent)`` as (K, 2, 2, F) rotations of (x, z).
+
+    ``gamma`` (F, K+1) is γ at the joints; ``σ_i`` is the s of bone i's tail (the top
+    bone gets ``γ(σ_top)``). Twist turns about the stroke's direction, so bones the path
+    runs tail -> head turn by ``-Δγ_i`` about their own +Y.
+    """
+    k_count, top = line.n_bones, line.top
+    signs = line.directions.astype(np.float64)
+    tails_s = np.array([line.tail_s_index(k) for k in range(k_count)])
+    parent_k = np.array([k - 1 if k > top else k + 1 for k in range(k_count)])
+    parent_k[top] = top
+    is_top = np.arange(k_count) == top
+    d_gamma = signs * (gamma[:, tails_s] - np.where(is_top, 0.0, gamma[:, tails_s[parent_k]]))
+    rot = np.empty((k_count, 2, 2, gamma.shape[0]))
+    np.cos(d_gamma.T, out=rot[:, 0, 0])
+    np.sin(d_gamma.T, out=rot[:, 1, 0])
+    np.negative(rot[:, 1, 0], out=rot[:, 0, 1])
+    rot[:, 1, 1] = rot[:, 0, 0]
+    return rot
+
+
+def _chain_order(line: BodyLine) -> tuple[list[int], list[int]]:
+    """Path positions from the top bone outward in both directions (parents first), and
+    each position's parent on the path (-1 for the top bone)."""
+    top, k_count = line.top, line.n_bones
+    order = [top, *range(top + 1, k_count), *range(top - 1, -1, -1)]
+    parent = [k - 1 if k > top else k + 1 for k in range(k_count)]
+    parent[top] = -1
+    return order, parent
+
+
+def _bone_blocks(k_count: int, f_count: int) -> list[slice]:
+    """Runs of bones whose (·, 3, 3, F) arrays fit in a core's cache together: work
+    batched over bones goes block by block, so a long line over many frames is not
+    streamed through memory once per numpy call."""
+    step = max(1, _BLOCK_VALUES // max(f_count, 1))
+    return [slice(i, min(i + step, k_count)) for i in range(0, k_count, step)]
+
+
+# -- step 2: the top bone -------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Top:
+    """What the top bone inherits from the rest of the rig (which stays at rest), after
+    root placement: rotscale ``m`` (3, 3, F), ``head`` (3, F), ``post`` scale or None,
+    and the pose location (F, 3) or None when the root was not placed."""
+
+    m: FloatArray
+    head: FloatArray
+    post: FloatArray | None
+    location: FloatArray | None
+
+
+def _top_bone(
+    rest: RestPose, line: BodyLine, targets: _Targets, opts: MatchOptions, full: bool
+) -> _Top:
+    """Step 2: move the top bone's head onto the line (``z`` at its head's s) through its
+    pose location, unless it is connected to its parent."""
+    f_count = targets.z.shape[2]
+    b = line.top_bone
+    m, head, loc_m3, post = _inherited(rest, b, {}, f_count, full)
+    if not opts.place_root or rest.connected[b]:
+        return _Top(m, head, post, None)
+    loc_f = _frames_major(loc_m3)
+    loc = _solve3(loc_f, (targets.z[line.head_s_index(line.top)] - head).T)
+    head = head + np.einsum("fij,fj->if", loc_f, loc)
+    return _Top(m, head, post, loc)
+
+
+# -- step 3, orthographic: every bone's direction at once ---------------------------------
+
+
+def _ortho_goals(targets: _Targets, line: BodyLine, a: FloatArray) -> FloatArray:
+    """Each bone's goal ``ĝ``: its DLOA segment ``±(z_{k+1} - z_k)`` (the sign follows
+    the bone along the path) made perpendicular to the viewing direction ``v``, and its
+    turn ``v × ĝ``; shape (K, 2, 3, F)."""
+    seg = targets.seg
+    out = np.empty((seg.shape[0], 2, 3, seg.shape[2]))
+    signs = line.directions.astype(np.float64)[:, None, None]
+    ax, ay, az = a
+    a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
+    for sl in _bone_blocks(seg.shape[0], seg.shape[2]):
+        goal = np.multiply(seg[sl], signs[sl], out=out[sl, 0])
+        goal -= np.matmul(a, goal)[:, None, :] * a[:, None]
+        goal /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal, goal)), 1e-300)[:, None, :]
+        np.matmul(a_cross, goal, out=out[sl, 1])
+    return out
+
+
+def _gram_schmidt_frame(m: FloatArray) -> FloatArray:
+    """Rows (x, y, z) of the orthonormal frame of column-major 3×3 ``m`` (``m[j]`` the
+    j-th column), Y first."""
+    ny = m[1] / np.linalg.norm(m[1])
+    xp = m[0] - (m[0] @ ny) * ny
+    nx = xp / np.linalg.norm(xp)
+    return np.stack([nx, ny, np.cross(nx, ny)])
+
+
+def _view_in_bones(
+    rest: RestPose, line: BodyLine, top: _Top, a: FloatArray, twist: FloatArray | None
+) -> tuple[FloatArray, FloatArray]:
+    """The viewing direction ``v`` in each bone's own frame, before and after its twist,
+    each (K, 3, F).
+
+    Rotating a bone about ``v`` leaves ``vᵀ W`` unchanged, so for bone i with parent p
+    ``Wᵢᵀ v = Ry(Δγᵢ)ᵀ Oᵢᵀ Wₚᵀ v``: a product of the rest offsets ``Oᵢ`` and twists
+    down the chain, known before any θ is solved. Two small products per bone.
+    """
+    order, parent_k = _chain_order(line)
+    f_count = top.m.shape[2]
+    k_count = line.n_bones
+    pre = np.empty((k_count, 3, f_count))
+    post = np.empty((k_count, 3, f_count))
+    offs_t = rest.offsets[:, :3, :3].transpose(0, 2, 1)
+    for k in order:
+        if parent_k[k] < 0:
+            pre[k] = (_gram_schmidt_frame(top.m[..., 0]) @ a)[:, None]
+        else:
+            np.matmul(offs_t[line.bones[k]], post[parent_k[k]], out=pre[k])
+        post[k] = pre[k]
+        if twist is not None:
+            np.einsum("abf,bf->af", twist[k], pre[k, ::2], out=post[k, ::2])
+    return pre, post
+
+
+@dataclass(frozen=True, eq=False)
+class _Directions:
+    """Step 3's result per bone and frame, (K, F) each: the coefficients ``coef``
+    (K, 5, F) of the target Y and X directions in the view direction ``v``, goal ``ĝ``
+    and turn ``v × ĝ`` (see :func:`_ortho_directions`), ``sin`` of the angle to the
+    view, and the masks of bones parallel to the view, degenerate (parallel or on a
+    collapsed segment), and matched (not degenerate and with a defined turn)."""
+
+    coef: tuple[FloatArray, ...]
+    sin_view: FloatArray
+    parallel: BoolArray
+    degenerate: BoolArray
+    ok: BoolArray
+
+    def frames(self, a: FloatArray, goal_turn: FloatArray) -> FloatArray:
+        """Every bone's target frame, rows ``(d̂, x̂, ẑ)``, shape (K, 3, 3, F)."""
+        k_count, f_count = goal_turn.shape[0], goal_turn.shape[3]
+        out = np.empty((k_count, 3, 3, f_count))
+        v = a[None, :, None]
+        for sl in _bone_blocks(k_count, f_count):
+            goal, turn = goal_turn[sl, 0], goal_turn[sl, 1]
+            c = [x[sl, None] for x in self.coef]
+            for row, (cv, cg, ct) in enumerate(((0, 1, None), (2, 3, 4), (5, 6, 7))):
+                o = np.multiply(v, c[cv], out=out[sl, row])
+                o += goal * c[cg]
+                if ct is not None:
+                    o += turn * c[ct]
+        return out
+
+
+def _ortho_directions(
+    pre: FloatArray,
+    post: FloatArray,
+    lengths: FloatArray,
+    tiny: BoolArray,
+    tol: float,
+) -> _Directions:
+    """Step 3 for an orthographic view, for all bones at once.
+
+    The component along ``v`` is kept (``c = v · y``), the part perpendicular to it
+    is turned onto the goal: ``d̂ = c v + s ĝ``, ``s = sqrt(1 - c²)``. The bone's whole
+    frame ``W`` follows from ``W e_y = d̂`` and ``W (Wᵀ v) = v``: its X and Z axes are
+    ``x̂ = (aₓ/p)(s v - c ĝ) - (a_z/p)(v × ĝ)`` and ``ẑ = (a_z/p)(s v - c ĝ) + (aₓ/p)(v × ĝ)``
+    with ``(aₓ, c, a_z) = Wᵀ v`` (after the twist) and ``p`` the length of ``(aₓ, a_z)``.
+    The (K, F) coefficients are stored; :meth:`_Directions.frames` forms the vectors.
+    """
+    c1 = pre[:, 1]
+    sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
+    parallel = (sin_view < tol) | (lengths <= 1e-12)[:, None]
+    bad = parallel | tiny
+    ax, az = post[:, 0], post[:, 2]
+    p = np.sqrt(ax * ax + az * az)
+    ok = ~bad & (p > 0) & (sin_view > 0)
+    inv_p = 1.0 / np.where(p > 0, p, 1.0)
+    cx, cz = ax * inv_p, az * inv_p
+    coef = (c1, sin_view, cx * sin_view, -cx * c1, -cz, cz * sin_view, -cz * c1, cx)
+    return _Directions(coef, sin_view, parallel, bad, ok)
+
+
+def _ortho_stretch(
+    dirs: _Directions,
+    goal_turn: FloatArray,
+    seg_len: FloatArray,
+    lengths: FloatArray,
+    proj: _Projector,
+    opts: MatchOptions,
+) -> FloatArray:
+    """Step 5 for all bones at once: ``k = |z_{k+1} - z_k| / a_i(0)``, ``a_i(0)`` the
+    projected length of the bone once rotated onto the line, clamped; parallel bones 1."""
+    if not opts.stretch:
+        return np.ones(seg_len.shape)
+    if abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
+        a_now = lengths[:, None] * dirs.sin_view
+    else:  # oblique: the projection along v onto the plane is linear
+        c1, sin_view = dirs.coef[0], dirs.coef[1]
+        d_hat = c1[:, None] * proj.dir[None, :, None] + sin_view[:, None] * goal_turn[:, 0]
+        tail = lengths[:, None, None] * d_hat
+        diff = (
+            tail
+            - proj.dir[None, :, None]
+            * (np.einsum("i,kif->kf", proj.normal, tail) / proj._dir_n)[:, None, :]
+        )
+        a_now = np.sqrt(np.einsum("kif,kif->kf", diff, diff))
+    k_fac = seg_len / np.where(a_now > 0, a_now, 1.0)
+    k_fac = np.clip(k_fac, opts.min_stretch, opts.max_stretch)
+    k_fac[dirs.parallel] = 1.0
+    return np.asarray(k_fac, dtype=np.float64)
+
+
+# -- step 6: local rotations and scales along the chain ----------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Chain:
+    """The posed line, bone-major: inherited rotscale ``m``, local rotation ``rot`` and
+    pose ``pose`` (column-major, (K, 3, 3, F)), ``head`` (K, 3, F), pose ``scale``
+    (K, 3, F), and per bone and frame θ, the stretch ``k`` and the degenerate flags."""
+
+    m: FloatArray
+    rot: FloatArray
+    pose: FloatArray
+    head: FloatArray
+    scale: FloatArray
+    theta: FloatArray
+    stretch: FloatArray
+    degenerate: BoolArray
+
+
+@dataclass(frozen=True, eq=False)
+class _Goals:
+    """Steps 3 and 5 for every line bone: the target frame ``frame`` (K, 3, 3, F), rows
+    ``(d̂, x̂, ẑ)``; per bone and frame whether the turn is defined (``ok``), the
+    degenerate flags, the stretch ``k`` and θ."""
+
+    frame: FloatArray
+    ok: BoolArray
+    degenerate: BoolArray
+    k: FloatArray
+    theta: FloatArray
+
+    @classmethod
+    def empty(cls, k_count: int, f_count: int) -> _Goals:
+        """Room for goals found bone by bone."""
+        shape = (k_count, f_count)
+        return cls(
+            np.empty((k_count, 3, 3, f_count)),
+            np.empty(shape, dtype=bool),
+            np.empty(shape, dtype=bool),
+            np.empty(shape),
+            np.empty(shape),
+        )
+
+
+def _cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> FloatArray:
+    """``a × b`` for vectors stored in rows (x, y, z, x, y), shape (5, ...)."""
+    np.multiply(a5[1:4], b5[2:5], out=out)
+    out -= a5[2:5] * b5[1:4]
+    return out
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a × b`` along the first axis of (3, ...) arrays."""
+    a5 = np.concatenate([a, a[:2]])
+    b5 = np.concatenate([b, b[:2]])
+    return _cross5(a5, b5, np.empty(a.shape))
+
+
+def _pose_step(
+    m: FloatArray,
+    frame: FloatArray,
+    lengths: tuple[FloatArray, FloatArray],
+    pose: FloatArray,
+    keep: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+) -> None:
+    """One bone's pose (step 6): Y axis ``k d̂``, X and Z axes of length ``c``, as close to
+    the target frame (rows ``d̂, x̂, ẑ``) as what the bone inherits (``M``) allows.
+
+    A pose ``P = M R S`` (R a rotation, S diagonal) is reachable exactly when
+    ``M⁻¹ P`` has orthogonal columns, i.e. the posed axes are orthogonal in the metric
+    ``(M Mᵀ)⁻¹``. With ``A = M Mᵀ`` (the parent's ``P Pᵀ`` for full inheritance): Z is
+    ``A ẑ``, and X is ``x̂ - β d̂`` with ``β`` making it orthogonal to ``d̂`` in that
+    metric (``w = A ẑ × A x̂ ∝ A⁻¹ d̂``). Without shear (A a multiple of the identity)
+    this is the target frame itself: the paper's ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``.
+    ``lengths`` is (k, c); ``keep`` receives, for :func:`_local_channels`, ``w``,
+    ``(Mᵀ x̂, Mᵀ ẑ)``, ``(d̂ · w, x̂ · w)`` and the lengths of ``(x̂ - β d̂, A ẑ)``.
+    """
+    k_fac, cross = lengths
+    w, mt, dx, n = keep
+    a5 = np.empty((2, 5, m.shape[2]))
+    np.einsum("jif,vif->vjf", m, frame[1:], out=mt)
+    np.einsum("jif,vjf->vif", m, mt, out=a5[:, :3])  # A x̂, A ẑ
+    a5[:, 3:] = a5[:, :2]
+    _cross5(a5[1], a5[0], w)
+    np.einsum("vif,if->vf", frame[:2], w, out=dx)
+    px = np.subtract(frame[1], (dx[1] / dx[0]) * frame[0], out=a5[0, :3])
+    np.sqrt(np.einsum("vif,vif->vf", a5[:, :3], a5[:, :3]), out=n)
+    fac = cross / n
+    np.multiply(px, fac[0], out=pose[0])
+    np.multiply(frame[0], k_fac, out=pose[1])
+    np.multiply(a5[1, :3], fac[1], out=pose[2])
+
+
+def _local_channels(
+    m_k: FloatArray,
+    kept: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    lengths: tuple[FloatArray, FloatArray],
+) -> tuple[FloatArray, FloatArray]:
+    """Local rotations and pose scales of all line bones at once from what they inherit
+    (``M``, (K, 3, 3, F)) and :func:`_pose_step`'s leftovers: ``u ∝ Mᵀ w ∝ M⁻¹ d̂``,
+    ``z ∝ Mᵀ ẑ``, ``x = u × z``; scales ``(c / |M x|, k (d̂ · w) / |Mᵀ w|, c |Mᵀ ẑ| / |A ẑ|)``
+    (``|M u| = |Mᵀ w| / (d̂ · w)``, ``|M z| = |A ẑ| / |Mᵀ ẑ|``). Returns the rotations
+    (K, 3, 3, F), column-major, and the scales (K, 3, F) before any post scale."""
+    w, mt, dx, n = kept
+    k_fac, cross = lengths
+    rot = np.empty(m_k.shape)
+    scale = np.empty(w.shape)
+    for sl in _bone_blocks(m_k.shape[0], m_k.shape[3]):
+        m, u, z = m_k[sl], rot[sl, 1], rot[sl, 2]
+        np.einsum("kjif,kif->kjf", m, w[sl], out=u)
+        z[:] = mt[sl, 1]
+        len_u = np.sqrt(np.einsum("kif,kif->kf", u, u))
+        len_z = np.sqrt(np.einsum("kif,kif->kf", z, z))
+        u /= len_u[:, None]
+        z /= len_z[:, None]
+        for i in range(3):
+            j, h = (i + 1) % 3, (i + 2) % 3
+            np.subtract(u[:, j] * z[:, h], u[:, h] * z[:, j], out=rot[sl, 0, i])
+        mx = np.einsum("kjif,kjf->kif", m, rot[sl, 0])
+        np.divide(cross[sl], np.sqrt(np.einsum("kif,kif->kf", mx, mx)), out=scale[sl, 0])
+        np.multiply(k_fac[sl], dx[sl, 0] / len_u, out=scale[sl, 1])
+        np.multiply(cross[sl], len_z / n[sl, 1], out=scale[sl, 2])
+    return rot, scale
+
+
+def _kept_goals(
+    m: FloatArray, twist: FloatArray | None, keep: BoolArray, frame: FloatArray
+) -> None:
+    """Frames ``keep`` keep the rest rotation relative to the parent (θ = 0, then the
+    twist): the target frame becomes ``M e_y`` and ``M Ry(Δγ) e_x`` (orthonormalised)."""
+    mk = m[:, :, keep]
+    d = mk[1] / np.sqrt(np.einsum("if,if->f", mk[1], mk[1]))
+    x = mk[0] if twist is None else mk[0] * twist[0, 0, keep] - mk[2] * twist[1, 0, keep]
+    frame[0][:, keep], frame[1][:, keep], frame[2][:, keep] = _orthonormal_goal(d, x)
+
+
+def _orthonormal_goal(d: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``(d, x', x' × d)`` with ``x'`` the unit part of ``x`` orthogonal to unit ``d``."""
+    x = x - d * np.einsum("if,if->f", d, x)
+    x = x / np.sqrt(np.einsum("if,if->f", x, x))
+    return d, x, _cross(x, d)
+
+
+def _pose_chain(
+    rest: RestPose,
+    line: BodyLine,
+    top: _Top,
+    opts: MatchOptions,
+    goals: _Goals,
+    fill: Callable[[int, FloatArray, FloatArray], None] | None,
+    twist: FloatArray | None,
+) -> _Chain:
+    """Step 6 from the top bone outward: what each bone inherits (``M = P_parent O_i``, one
+    product, or :func:`.fk.parent_transform` for partial inheritance) and its pose
+    (:func:`_pose_step`); then every local rotation and scale at once
+    (:func:`_local_channels`). ``fill(k, M, head)``, if given, writes bone k's goals
+    into ``goals`` first (perspective views, partial inheritance).
+
+    This is the one pass that must follow the chain: a stretched parent shears what
+    its child inherits (and in a perspective view the ray each bone turns about goes
+    through its own head). About twenty small numpy calls a bone.
+    """
+    order, parent_k = _chain_order(line)
+    k_count, f_count = line.n_bones, top.head.shape[1]
+    m_k, pose_k = np.empty((k_count, 3, 3, f_count)), np.empty((k_count, 3, 3, f_count))
+    head_k = np.empty((k_count, 3, f_count))
+    kept = (
+        np.empty_like(head_k),
+        np.empty((k_count, 2, 3, f_count)),
+        np.empty((k_count, 2, f_count)),
+        np.empty((k_count, 2, f_count)),
+    )
+    cross = np.ones((k_count, f_count))
+    if fill is None and opts.volume:
+        np.divide(1.0, np.sqrt(goals.k), out=cross)
+    offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
+    offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
+    posed: dict[int, tuple[FloatArray, FloatArray]] = {}
+    posts: dict[int, FloatArray] = {} if top.post is None else {line.top: top.post}
+    for k in order:
+        b, pk = line.bones[k], parent_k[k]
+        if pk < 0:
+            m_k[k], head_k[k] = top.m, top.head
+        elif rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]):
+            flat = pose_k[pk].reshape(3, 3 * f_count)  # column j of P O: sum_i P[:, i] O[i, j]
+            np.matmul(offs_rot_t[b], flat, out=m_k[k].reshape(3, 3 * f_count))
+            np.matmul(offs_loc[b], flat, out=head_k[k].reshape(3 * f_count))
+            head_k[k] += head_k[pk]
+        else:
+            m_k[k], head_k[k], _, post = _inherited(rest, b, posed, f_count, False)
+            if post is not None:
+                posts[k] = post
+        if fill is not None:
+            fill(k, m_k[k], head_k[k])
+            if opts.volume:
+                np.divide(1.0, np.sqrt(goals.k[k]), out=cross[k])
+        if np.count_nonzero(goals.ok[k]) != f_count:
+            _kept_goals(m_k[k], None if twist is None else twist[k], ~goals.ok[k], goals.frame[k])
+        keep = (kept[0][k], kept[1][k], kept[2][k], kept[3][k])
+        _pose_step(m_k[k], goals.frame[k], (goals.k[k], cross[k]), pose_k[k], keep)
+        posed[b] = (pose_k[k], head_k[k])
+    rot_k, scale_k = _local_channels(m_k, kept, (goals.k, cross))
+    for k, post in posts.items():
+        scale_k[k] /= post
+    return _Chain(m_k, rot_k, pose_k, head_k, scale_k, goals.theta, goals.k, goals.degenerate)
+
+
+# -- steps 3 and 5 bone by bone: perspective views and partial inheritance ----------------
+
+
+@dataclass(frozen=True, eq=False)
+class _PerBone:
+    """What :func:`_turn_one_bone` needs besides the bone's ``M`` and head."""
+
+    rest: RestPose
+    line: BodyLine
+    proj: _Projector
+    targets: _Targets
+    opts: MatchOptions
+    goal_turn: FloatArray | None  # orthographic: (K, 2, 3, F) from _ortho_goals
+    signed_seg: FloatArray  # (K, 3, F)
+
+
+def _axis_and_goal(
+    ctx: _PerBone, k: int, head: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
+    """The rotation axis (5, F), rows (x, y, z, x, y), and the goal and turn directions
+    (3, F) of bone k; for a perspective view also the ray ``head - eye`` and the
+    projected head minus the eye.
+
+    Orthographic: the view direction and the precomputed goal. Perspective: the ray
+    from the eye through the head, and the DLOA segment seen from the head's
+    projection, made perpendicular to the ray."""
+    proj = ctx.proj
+    axis5 = np.empty((5, head.shape[1]))
+    if ctx.goal_turn is not None:
+        axis5[:] = proj.dir[[0, 1, 2, 0, 1], None]
+        return axis5, ctx.goal_turn[k, 0], ctx.goal_turn[k, 1], None, None
+    assert proj.eye is not None
+    rel = head - proj.eye[:, None]
+    axis = _unit_t(rel, out=axis5[:3])
+    axis5[3:] = axis5[:2]
+    off_head = proj.offset_t(rel)  # projected head - eye
+    g5 = np.empty_like(axis5)
+    g = np.subtract(off_head, rel, out=g5[:3])
+    g += ctx.signed_seg[k]
+    g -= axis * _dot_t(axis, g)
+    _unit_t(g, out=g)
+    g5[3:] = g5[:2]
+    return axis5, g, _cross5(axis5, g5, np.empty(rel.shape)), rel, off_head
+
+
+def _turn_one_bone(ctx: _PerBone, goals: _Goals, k: int, m: FloatArray, head: FloatArray) -> None:
+    """Steps 3 and 5 for one bone from what it inherits, written into ``goals``: θ about
+    the axis from its current Y axis ``M e_y`` to the goal, ``d̂`` keeping the component
+    along the axis, the X goal ``Q(θ, v) M Ry(Δγ) e_x`` (made orthogonal to ``d̂``; the
+    pose step needs only the plane it spans with ``d̂``), and the stretch."""
+    length0 = float(ctx.rest.lengths[ctx.line.bones[k]])
+    axis5, goal, turn, rel, off_head = _axis_and_goal(ctx, k, head)
+    axis = axis5[:3]
+    ny = m[1] / np.sqrt(_dot_t(m[1], m[1]))
+    c1 = _dot_t(axis, ny)
+    sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
+    tol = ctx.opts.parallel_tolerance
+    parallel = sin_view < tol if length0 > 1e-12 else np.ones(c1.shape, dtype=bool)
+    bad = parallel | ctx.targets.tiny[k]
+    cs = np.einsum("if,cif->cf", ny, np.stack([goal, turn]))
+    np.negative(cs[1], out=cs[1])
+    r = np.hypot(cs[0], cs[1])
+    ok = ~bad & (r > 0)
+    if np.count_nonzero(ok) == ok.size:
+        cs /= r
+    else:
+        cs /= np.where(ok, r, 1.0)
+        cs[0][~ok], cs[1][~ok] = 1.0, 0.0
+    cos_t, sin_t = cs
+    frame = goals.frame[k]
+    d_hat = np.multiply(c1, axis, out=frame[0])
+    d_hat += sin_view * goal
+    twist = ctx.targets.twist
+    v5 = np.empty_like(axis5)
+    if twist is None:
+        v5[:3] = m[0]
+    else:
+        np.subtract(m[0] * twist[k, 0, 0], m[2] * twist[k, 1, 0], out=v5[:3])
+    v5[3:] = v5[:2]
+    v = v5[:3]
+    # Rodrigues: Q(θ, a) v = cos v + sin (a × v) + (1 - cos)(a · v) a.
+    x5 = np.empty_like(axis5)
+    x_hat = _cross5(axis5, v5, x5[:3])
+    x_hat *= sin_t
+    x_hat += cos_t * v
+    x_hat += ((1.0 - cos_t) * _dot_t(axis, v)) * axis
+    x_hat -= d_hat * _dot_t(d_hat, x_hat)
+    frame[1] = x_hat
+    x5[3:] = x5[:2]
+    d5 = np.concatenate([d_hat, d_hat[:2]])
+    _cross5(x5, d5, frame[2])
+    goals.k[k] = _one_bone_stretch(ctx, k, head, d_hat, sin_view, parallel, (rel, off_head))
+    goals.ok[k], goals.degenerate[k] = ok, bad
+    np.arctan2(sin_t, cos_t, out=goals.theta[k])
+
+
+def _one_bone_stretch(
+    ctx: _PerBone,
+    k: int,
+    head: FloatArray,
+    d_hat: FloatArray,
+    sin_view: FloatArray,
+    parallel: BoolArray,
+    ray: tuple[FloatArray | None, FloatArray | None],
+) -> FloatArray:
+    """Step 5 for one bone: ``k = a_i(t) / a_i(0)``, ``a_i(0)`` the projected length of
+    the bone rotated onto the line, clamped to the limits; parallel bones keep 1."""
+    opts, proj = ctx.opts, ctx.proj
+    seg_len = ctx.targets.seg_len[k]
+    if not opts.stretch:
+        return np.ones(seg_len.shape)
+    length0 = float(ctx.rest.lengths[ctx.line.bones[k]])
+    rel, off_head = ray
+    if rel is None and abs(float(proj.dir @ proj.normal)) > 1.0 - 1e-12:
+        a_now = length0 * sin_view
+    elif rel is None:
+        diff = proj.project_t(head + length0 * d_hat) - proj.project_t(head)
+        a_now = np.sqrt(_dot_t(diff, diff))
+    else:
+        assert off_head is not None
+        diff = proj.offset_t(length0 * d_hat + rel) - off_head
+        a_now = np.sqrt(_dot_t(diff, diff))
+    k_fac = seg_len / np.where(a_now > 0, a_now, 1.0)
+    k_fac = np.minimum(np.maximum(k_fac, opts.min_stretch), opts.max_stretch)
+    k_fac[parallel] = 1.0
+    return np.asarray(k_fac, dtype=np.float64)
+
+
+# -- bones off the line, and the result --------------------------------------------------
+
+
+def _compensate_off_line(rest: RestPose, line: BodyLine, chain: _Chain, scales: FloatArray) -> None:
+    """Bones hanging off the line follow through the hierarchy; their pose scale
+    divides out what they inherit, so each keeps its rest length (a parent's stretch
+    is not carried to its children, paper §6). Writes ``scales`` (F, B, 3)."""
+    f_count = scales.shape[0]
+    posed = {b: (chain.pose[k], chain.head[k]) for k, b in enumerate(line.bones)}
+    on_line = set(line.bones)
+    for c in range(rest.n_bones):  # parents come first in rig order
+        if c in on_line or int(rest.parents[c]) not in posed:
+            continue
+        full = rest.inherit_scale[c] == "FULL" and bool(rest.inherit_rotation[c])
+        mc, head_c, _, post_c = _inherited(rest, c, posed, f_count, full)
+        n = np.sqrt(np.einsum("jif,jif->jf", mc, mc))
+        if post_c is not None:
+            n = n * post_c
+        big = n > 1e-12
+        scl_c = np.where(big, 1.0 / np.where(big, n, 1.0), 1.0)
+        scales[:, c] = scl_c.T
+        pose_c = mc * scl_c[:, None, :]
+        if post_c is not None:
+            pose_c = pose_c * post_c[:, None, :]
+        posed[c] = (pose_c, head_c)
+
+
+def _line_quaternions(rot_k: FloatArray) -> FloatArray:
+    """Local rotations (K, 3, 3, F), column-major, as quaternions (4, K, F), sign-continuous
+    over frames (element (i, j) of each rotation is ``rot_k[:, j, i]``)."""
+    q = np.empty((4, rot_k.shape[0], rot_k.shape[3]))
+    for sl in _bone_blocks(rot_k.shape[0], rot_k.shape[3]):
+        q[:, sl] = _quat_from_elements([rot_k[sl, j, i] for i in range(3) for j in range(3)])
+    if q.shape[2] > 1:
+        dots = np.einsum("ckf,ckf->kf", q[:, :, 1:], q[:, :, :-1])
+        if np.count_nonzero(dots < 0):
+            q[:, :, 1:] *= np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=1)
+    return q
+
+
+def _result(
+    rest: RestPose,
+    line: BodyLine,
+    opts: MatchOptions,
+    targets: _Targets,
+    top: _Top,
+    chain: _Chain,
+) -> MatchResult:
+    """Lay the per-bone solve out as (F, B, ...) pose channels."""
+    f_count, b_count = chain.head.shape[2], rest.n_bones
+    line_idx = np.asarray(line.bones)
+    off_line = np.setdiff1d(np.arange(b_count), line_idx)
+    scales = np.empty((f_count, b_count, 3))
+    scales[:, line_idx] = chain.scale.transpose(2, 0, 1)
+    scales[:, off_line] = 1.0
+    if opts.stretch:
+        _compensate_off_line(rest, line, chain, scales)
+    locations = np.zeros((f_count, b_count, 3))
+    if top.location is not None:
+        locations[:, line.top_bone] = top.location
+    rotations = np.empty((f_count, b_count, 4))
+    rotations[:, line_idx] = _line_quaternions(chain.rot).transpose(2, 1, 0)
+    rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
+    stretch = np.ascontiguousarray(chain.stretch.T)
+    target = stretch * rest.lengths[line_idx]
+    all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
+    all_lengths[:, line_idx] = target
+    theta = np.ascontiguousarray(chain.theta.T)
+    degenerate = np.ascontiguousarray(chain.degenerate.T)
+    s = targets.s
+    for arr in (rotations, scales, locations, target, all_lengths, stretch, theta, degenerate, s):
+        arr.setflags(write=False)
+    return MatchResult(
+        bone_names=rest.names,
+        rotations=rotations,
+        scales=scales,
+        locations=locations,
+        line_bones=line.bones,
+        target_lengths=target,
+        lengths=all_lengths,
+        stretch=stretch,
+        theta=theta,
+        degenerate=degenerate,
+        s_values=s,
+        root_placed=top.location is not None,
+        _line_pose3=(chain.pose,),
+        _line_heads=(chain.head,),
+    )
+
+
 # -- the solve -----------------------------------------------------------------------
+
+
+def _batched_solve(
+    rest: RestPose,
+    line: BodyLine,
+    proj: _Projector,
+    targets: _Targets,
+    top: _Top,
+    opts: MatchOptions,
+) -> _Chain:
+    """Steps 3-6 for an orthographic view and fully inheriting line bones: every
+    direction, stretch and twist for all bones at once (:func:`_ortho_directions`),
+    then the pass along the chain (:func:`_pose_chain`) and θ for all bones."""
+    a = proj.dir
+    goal_turn = _ortho_goals(targets, line, a)
+    pre, post = _view_in_bones(rest, line, top, a, targets.twist)
+    lengths = rest.lengths[np.asarray(line.bones)]
+    dirs = _ortho_directions(pre, post, lengths, targets.tiny, opts.parallel_tolerance)
+    k_fac = _ortho_stretch(dirs, goal_turn, targets.seg_len, lengths, proj, opts)
+
+    theta = np.empty(k_fac.shape)
+    goals = _Goals(dirs.frames(a, goal_turn), dirs.ok, dirs.degenerate, k_fac, theta)
+    chain = _pose_chain(rest, line, top, opts, goals, None, targets.twist)
+    # θ: the turn about v from the inherited Y axis M e_y to the goal.
+    for sl in _bone_blocks(*k_fac.shape):
+        my = chain.m[sl, 1]
+        cos_t = np.einsum("kif,kif->kf", my, goal_turn[sl, 0])
+        sin_t = -np.einsum("kif,kif->kf", my, goal_turn[sl, 1])
+        good = dirs.ok[sl] & ((cos_t != 0) | (sin_t != 0))
+        theta[sl] = np.where(good, np.arctan2(sin_t, cos_t), 0.0)
+    return chain
+
+
+def _fully_inheriting(rest: RestPose, line: BodyLine) -> bool:
+    """Whether every line bone below the top inherits rotation and scale in full."""
+    return all(
+        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b])
+        for k, b in enumerate(line.bones)
+        if k != line.top
+    )
 
 
 def match_body_line(
@@ -471,320 +1236,23 @@ def match_body_line(
         rest.names[b] for b in line.bones
     ) != tuple(line.names):
         raise MatchError(f"match: body line {line.names} does not belong to this rig")
-    f_count = pts.shape[0]
-    k_count = line.n_bones
-    top = line.top
-    bones = line.bones
-    line_idx = np.asarray(bones)
-
-    s = line.s_values(rest, view)
-    x2d = _sample(pts, sg, s)
-    gamma = None if tw is None else _sample(tw[:, :, None], sg, s)[:, :, 0]
-    plane_world = line.plane_point(rest)
-    z_world = view.unproject_to_plane(x2d, plane_world)
-    winv = np.linalg.inv(rest.world)
-    if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
-        z = z_world + winv[:3, 3]
-    else:
-        z = z_world @ winv[:3, :3].T + winv[:3, 3]
+    targets = _line_targets(rest, line, view, pts, sg, tw)
     proj = _Projector(rest, view, rest.heads[line.top_bone])
-
-    # Per-bone quantities bone-major and component-major, (K, 3, F): the loop reads
-    # one bone at a time, each component a contiguous row.
-    z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
-    seg_k = z_k[1:] - z_k[:-1]
-    seg_len_k = np.sqrt(np.einsum("kif,kif->kf", seg_k, seg_k))
-    line_scale = float(seg_len_k.sum(axis=0).max())
-    seg_tiny_k = seg_len_k <= 1e-9 * max(line_scale, 1e-12)
-    signs = line.directions.astype(np.float64)
-    # Orthographic: the rotation axis is constant, so each bone's target direction
-    # (perpendicular to the axis) and its 90° turn are computed for all bones at once,
-    # stored together so one product gives both components.
-    ortho = proj.eye is None
-    a_const = proj.dir
-    a_col = a_const[:, None]
-    goal_turn: FloatArray | None = None
-    simple_ortho = False
-    if ortho:
-        goal_turn = np.empty((k_count, 2, 3, f_count))
-        goal_all = np.multiply(seg_k, signs[:, None, None], out=goal_turn[:, 0])
-        goal_all -= np.matmul(a_const, goal_all)[:, None, :] * a_col
-        goal_all /= np.maximum(np.sqrt(np.einsum("kif,kif->kf", goal_all, goal_all)), 1e-300)[
-            :, None, :
-        ]
-        ax, ay, az = a_const
-        # a × g as one product with a constant matrix.
-        a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
-        np.matmul(a_cross, goal_all, out=goal_turn[:, 1])
-        simple_ortho = abs(float(a_const @ proj.normal)) > 1.0 - 1e-12
-
-    # Twist per bone: Δγ = γ(s of its tail) - γ(s of its parent's tail) (top: γ(s of its tail)),
-    # as the (K, 2, 2, F) rotations of (x, z) about the bone's own Y.
-    twist_rot: FloatArray | None = None
-    if gamma is not None:
-        tails_s = np.array([line.tail_s_index(k) for k in range(k_count)])
-        parent_k = np.array([k - 1 if k > top else k + 1 for k in range(k_count)])
-        parent_k[top] = top
-        # About the stroke's direction: bones the path runs tail -> head turn the
-        # other way about their own +Y.
-        d_gamma = signs * (
-            gamma[:, tails_s]
-            - np.where(np.arange(k_count) == top, 0.0, gamma[:, tails_s[parent_k]])
-        )
-        twist_rot = np.empty((k_count, 2, 2, f_count))
-        np.cos(d_gamma.T, out=twist_rot[:, 0, 0])
-        np.sin(d_gamma.T, out=twist_rot[:, 1, 0])
-        np.negative(twist_rot[:, 1, 0], out=twist_rot[:, 0, 1])
-        twist_rot[:, 1, 1] = twist_rot[:, 0, 0]
-
-    # Outputs of the loop, filled in place: local rotation and pose columns
-    # (column-major), heads, cos/sin θ, stretch, pose scale, degenerate flags.
-    rot_k = np.empty((k_count, 3, 3, f_count))
-    pose_k = np.empty((k_count, 3, 3, f_count))
-    head_k = np.empty((k_count, 3, f_count))
-    cs_k = np.empty((k_count, 2, f_count))
-    stretch_k = np.empty((k_count, f_count))
-    scale_k = np.empty((k_count, 3, f_count))
-    bad_k = np.empty((k_count, f_count), dtype=bool)
-    locations = np.zeros((f_count, b_count, 3))
-    posed: dict[int, tuple[FloatArray, FloatArray]] = {}  # bone -> (pose cols, head)
-    root_placed = False
-    tol = opts.parallel_tolerance
-    lo, hi = opts.min_stretch, opts.max_stretch
-    full = [
-        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]) for b in range(b_count)
-    ]
-    # Work buffers reused by every bone. Vectors that enter a cross product are kept
-    # in (5, F) rows (x, y, z, x, y) so a × b is two products of row slices.
-    frame5 = np.empty((3, 5, f_count))  # rows nx, ny, nz of the Gram-Schmidt frame N
-    frame = frame5[:, :3]
-    u5 = np.empty((5, f_count))
-    x5 = np.empty((5, f_count))
-    tmp = np.empty((2, 3, f_count))
-    u_raw = np.empty((3, f_count))
-    rx = np.empty((3, f_count))
-    xz = np.empty((2, 3, f_count))
-    pxz = np.empty((2, 3, f_count))
-    use_hypot = tol <= 1e-150  # otherwise |perp(y)| >= ~tol, far from underflow
-    axis5 = np.empty((5, f_count))  # perspective: per-bone axis and (goal, turn)
-    gt5 = np.empty((2, 5, f_count))
-    signed_seg = seg_k * signs[:, None, None] if not ortho else seg_k
-    parents = rest.parents.tolist()
-    offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
-    offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
-    lengths0 = rest.lengths.tolist()
-
-    def cross5(a5: FloatArray, b5: FloatArray, out: FloatArray) -> None:
-        np.multiply(a5[1:4], b5[2:5], out=tmp[0])
-        np.multiply(a5[2:5], b5[1:4], out=tmp[1])
-        np.subtract(tmp[0], tmp[1], out=out)
-
-    order = [top, *range(top + 1, k_count), *range(top - 1, -1, -1)]
-    for k in order:
-        b = bones[k]
-        p = parents[b]
-        if full[b] and p in posed:
-            # Inline of _inherited's usual case: column k of P @ O is sum_j P[:, j] O[j, k].
-            flat = posed[p][0].reshape(3, 3 * f_count)
-            m = np.matmul(offs_rot_t[b], flat).reshape(3, 3, f_count)
-            head = np.matmul(offs_loc[b], flat).reshape(3, f_count)
-            head += posed[p][1]
-            loc_m3, post = m, None
-        else:
-            m, head, loc_m3, post = _inherited(rest, b, posed, f_count, full[b])
-        if k == top and opts.place_root and not rest.connected[b]:
-            loc_f = _frames_major(loc_m3)
-            loc = _solve3(loc_f, (z_k[line.head_s_index(k)] - head).T)
-            head = head + np.einsum("fij,fj->if", loc_f, loc)
-            locations[:, b] = loc
-            root_placed = True
-
-        # The bone's current frame N (rows nx, ny, nz): Gram-Schmidt of the inherited
-        # matrix M with Y first, so that M = N^T U with U triangular (order y, x, z).
-        mx, my, mz = m[0], m[1], m[2]
-        len_y = np.sqrt(_dot_t(my, my))
-        ny = np.divide(my, len_y, out=frame5[1, :3])
-        frame5[1, 3:] = frame5[1, :2]
-        xy = _dot_t(mx, ny)
-        xp = mx - xy * ny
-        len_x = np.sqrt(_dot_t(xp, xp))
-        np.divide(xp, len_x, out=frame5[0, :3])  # nx
-        frame5[0, 3:] = frame5[0, :2]
-        cross5(frame5[0], frame5[1], frame5[2, :3])
-
-        if ortho:
-            axis = a_col
-            a_loc = np.matmul(a_const, frame)
-            assert goal_turn is not None
-            gt = goal_turn[k]
-            goal = gt[0]
-        else:
-            # The ray from the eye through the head: its direction is the axis; the
-            # goal is the DLOA segment seen from the head's projection, made
-            # perpendicular to the ray.
-            assert proj.eye is not None
-            rel = head - proj.eye[:, None]
-            axis = _unit_t(rel, out=axis5[:3])
-            axis5[3:] = axis5[:2]
-            a_loc = np.einsum("rif,if->rf", frame, axis)
-            off_head = proj.offset_t(rel)  # projected head - eye
-            g = off_head - rel
-            g += signed_seg[k]
-            g -= axis * _dot_t(axis, g)
-            goal = _unit_t(g, out=gt5[0, :3])
-            gt5[0, 3:] = gt5[0, :2]
-            cross5(axis5, gt5[0], gt5[1, :3])
-            gt = gt5[:, :3]
-        c1 = a_loc[1]  # axis · y
-        sin_view = np.sqrt(np.maximum(1.0 - c1 * c1, 0.0))
-        length0 = lengths0[b]
-        parallel = sin_view < tol if length0 > 1e-12 else np.ones(f_count, dtype=bool)
-        bad_dir = np.logical_or(parallel, seg_tiny_k[k], out=bad_k[k])
-        # cos θ, sin θ (times |perp(y)|): the current direction in the plane
-        # perpendicular to the axis, in the (goal, axis × goal) frame.
-        cusu = np.einsum("if,cif->cf", ny, gt)
-        np.negative(cusu[1], out=cusu[1])  # su = -(y · turn), signed zero included
-        r = np.hypot(*cusu) if use_hypot else np.sqrt(np.einsum("cf,cf->f", cusu, cusu))
-        cs = cs_k[k]
-        # Rotated direction: same component along the axis, perpendicular part on goal.
-        if not np.count_nonzero(bad_dir) and np.count_nonzero(r) == f_count:
-            np.divide(cusu, r, out=cs)
-            d_hat = c1 * axis
-            d_hat += sin_view * goal
-        else:
-            ok = ~bad_dir & (r > 0)
-            np.divide(cusu, np.where(ok, r, 1.0), out=cs)
-            cs[0][~ok] = 1.0
-            cs[1][~ok] = 0.0
-            d_hat = np.where(ok, c1 * axis + sin_view * goal, ny)
-        cos_t, sin_t = cs[0], cs[1]
-
-        # Local rotation R = (x_b, u, z_b). u ∝ M^-1 d_hat puts the posed Y axis exactly
-        # along d_hat even when M is sheared or non-uniformly scaled (inherited
-        # stretch); M^-1 = U^-1 N, solved by back substitution.
-        have = np.einsum("rif,if->rf", frame, d_hat)
-        zc = np.einsum("rif,if->rf", frame, mz)
-        uz = np.divide(have[2], zc[2], out=u_raw[2])
-        ux = np.divide(have[0] - zc[0] * uz, len_x, out=u_raw[0])
-        np.divide(have[1] - xy * ux - zc[1] * uz, len_y, out=u_raw[1])
-        u_norm = np.sqrt(_dot_t(u_raw, u_raw))
-        rot = rot_k[k]
-        u = np.divide(u_raw, u_norm, out=u5[:3])
-        u5[3:] = u5[:2]
-        rot[1] = u
-        # X axis: the paper's q = Q_{i-1}^-1 Q(θ, v) Q_i, a rotation by θ about the
-        # axis seen in N, applied to e_x (Rodrigues), then made orthogonal to u.
-        ax_l, az_l = a_loc[0], a_loc[2]
-        one_c = 1.0 - cos_t
-        np.add(cos_t, ax_l * ax_l * one_c, out=rx[0])
-        np.add(az_l * sin_t, ax_l * c1 * one_c, out=rx[1])
-        np.subtract(ax_l * az_l * one_c, c1 * sin_t, out=rx[2])
-        x_b = np.subtract(rx, u * _dot_t(u, rx), out=x5[:3])
-        x_b /= np.sqrt(_dot_t(x_b, x_b))
-        x5[3:] = x5[:2]
-        xz[0] = x_b
-        cross5(x5, u5, xz[1])
-        if twist_rot is not None:
-            np.einsum("abf,bif->aif", twist_rot[k], xz, out=rot[::2])
-        else:
-            rot[::2] = xz
-
-        if opts.stretch:
-            if ortho and simple_ortho:
-                a_now = length0 * sin_view
-            elif ortho:
-                diff = proj.project_t(head + length0 * d_hat) - proj.project_t(head)
-                a_now = np.sqrt(_dot_t(diff, diff))
-            else:
-                rel_tail = length0 * d_hat
-                rel_tail += rel
-                diff = proj.offset_t(rel_tail) - off_head
-                a_now = np.sqrt(_dot_t(diff, diff))
-            if np.count_nonzero(a_now) == f_count:  # a_now >= 0
-                k_fac = seg_len_k[k] / a_now
-            else:
-                k_fac = seg_len_k[k] / np.where(a_now > 0, a_now, 1.0)
-            k_fac = np.minimum(np.maximum(k_fac, lo, out=k_fac), hi, out=k_fac)
-            if np.count_nonzero(parallel):
-                k_fac[parallel] = 1.0
-        else:
-            k_fac = np.ones(f_count)
-        stretch_k[k] = k_fac
-        cross = 1.0 / np.sqrt(k_fac) if opts.volume else np.ones(f_count)
-
-        # Pose column j = (M R e_j) * scale_j * post_j must have length (cross, k, cross);
-        # M u = d_hat / |u_raw| by construction.
-        pose = pose_k[k]
-        np.einsum("jif,jf->if", m, rot[0], out=pxz[0])
-        np.einsum("jif,jf->if", m, rot[2], out=pxz[1])
-        fxz = cross / np.sqrt(np.einsum("bif,bif->bf", pxz, pxz))
-        np.multiply(pxz, fxz[:, None], out=pose[::2])
-        np.multiply(d_hat, k_fac, out=pose[1])
-        scl = scale_k[k]
-        scl[::2] = fxz
-        np.multiply(k_fac, u_norm, out=scl[1])
-        if post is not None:
-            scl /= post
-        head_k[k] = head
-        posed[b] = (pose, head_k[k])
-
-    off_line = np.setdiff1d(np.arange(b_count), line_idx)
-    scales = np.empty((f_count, b_count, 3))
-    scales[:, line_idx] = scale_k.transpose(2, 0, 1)
-    scales[:, off_line] = 1.0
-    # Bones hanging off the line follow through the hierarchy; their pose scale
-    # divides out what they inherit so every one keeps its rest length (a parent's
-    # stretch is not carried to its children). Parents come first in rig order.
-    if opts.stretch:
-        on_line = set(bones)
-        for c in range(b_count):
-            if c in on_line or int(rest.parents[c]) not in posed:
-                continue
-            mc, head_c, _, post_c = _inherited(rest, c, posed, f_count, full[c])
-            n = np.sqrt(np.einsum("jif,jif->jf", mc, mc))
-            if post_c is not None:
-                n = n * post_c
-            big = n > 1e-12
-            scl_c = np.where(big, 1.0 / np.where(big, n, 1.0), 1.0)
-            scales[:, c] = scl_c.T
-            pose_c = mc * scl_c[:, None, :]
-            if post_c is not None:
-                pose_c = pose_c * post_c[:, None, :]
-            posed[c] = (pose_c, head_c)
-
-    stretch = np.ascontiguousarray(stretch_k.T)
-    target = stretch * rest.lengths[line_idx]
-    all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
-    all_lengths[:, line_idx] = target
-    theta_out = np.ascontiguousarray(np.arctan2(cs_k[:, 1], cs_k[:, 0]).T)
-    degenerate = np.ascontiguousarray(bad_k.T)
-    # Element (i, j) of each local rotation is rot_k[:, j, i]: quaternions (4, K, F),
-    # sign-continuous over frames.
-    line_q = _quat_from_elements([rot_k[:, j, i] for i in range(3) for j in range(3)])
-    if f_count > 1:
-        dots = np.einsum("ckf,ckf->kf", line_q[:, :, 1:], line_q[:, :, :-1])
-        if np.count_nonzero(dots < 0):
-            line_q[:, :, 1:] *= np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=1)
-    rotations = np.empty((f_count, b_count, 4))
-    rotations[:, line_idx] = line_q.transpose(2, 1, 0)
-    rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
-    frozen = (rotations, scales, locations, target, all_lengths, stretch, theta_out, degenerate)
-    for arr in frozen:
-        arr.setflags(write=False)
-    s.setflags(write=False)
-    return MatchResult(
-        bone_names=rest.names,
-        rotations=rotations,
-        scales=scales,
-        locations=locations,
-        line_bones=line.bones,
-        target_lengths=target,
-        lengths=all_lengths,
-        stretch=stretch,
-        theta=theta_out,
-        degenerate=degenerate,
-        s_values=s,
-        root_placed=root_placed,
-        _line_pose3=(pose_k,),
-        _line_heads=(head_k,),
+    b = line.top_bone
+    top = _top_bone(
+        rest,
+        line,
+        targets,
+        opts,
+        rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]),
     )
+    if proj.eye is None and _fully_inheriting(rest, line):
+        chain = _batched_solve(rest, line, proj, targets, top, opts)
+    else:
+        goal_turn = _ortho_goals(targets, line, proj.dir) if proj.eye is None else None
+        signed = targets.seg * line.directions.astype(np.float64)[:, None, None]
+        ctx = _PerBone(rest, line, proj, targets, opts, goal_turn, signed)
+        goals = _Goals.empty(line.n_bones, pts.shape[0])
+        fill = partial(_turn_one_bone, ctx, goals)
+        chain = _pose_chain(rest, line, top, opts, goals, fill, targets.twist)
+    return _result(rest, line, opts, targets, top, chain)
