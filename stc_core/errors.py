@@ -37,3 +37,7 @@ class MatchError(StcError):
 
 class ShotError(StcError):
     """A shot or one of its layers is inconsistent (bad times, unknown body line...)."""
+
+
+class KeyFitError(StcError):
+    """Pose channels cannot be turned into keys (bad shapes, frames, tolerance)."""

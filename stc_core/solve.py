@@ -138,16 +138,38 @@ def evaluate_shot(shot: Shot) -> EvaluatedShot:
     return shot.evaluate()
 
 
+#: A pose scale within this of 1 (relative) is the rest scale: no compensation key.
+COMPENSATION_TOLERANCE = 1e-9
+
+
 def keyed_bones(rest: RestPose, line: BodyLine, result: MatchResult) -> tuple[str, ...]:
-    """Body-line bones, plus any other bone the solve moved (scale compensation)."""
-    ident = np.array([1.0, 0.0, 0.0, 0.0])
-    moved = (
-        np.any(np.abs(np.abs(result.rotations) - ident) > 1e-12, axis=(0, 2))
-        | np.any(np.abs(result.scales - 1.0) > 1e-12, axis=(0, 2))
-        | np.any(result.locations != 0.0, axis=(0, 2))
-    )
-    on_line = set(line.bones)
-    return tuple(name for i, name in enumerate(rest.names) if i in on_line or bool(moved[i]))
+    """The bones that need keys: the body line's, plus the children it must compensate.
+
+    A bone off the line is keyed only when the matcher gave it a pose scale
+    other than 1 (beyond :data:`COMPENSATION_TOLERANCE`), i.e. when it would
+    otherwise carry over a stretched parent's length (§6, squash and stretch).
+    Its descendants inherit the compensated, unit-length frame and stay unkeyed.
+    Off the line the matcher leaves rotations at identity and locations at zero.
+
+    Examples
+    --------
+    >>> from .matching.rig import make_chain_rest_pose
+    >>> from .matching.body_line import body_line_path
+    >>> from .matching.view import PlaneView
+    >>> rp = make_chain_rest_pose([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]])
+    >>> line = body_line_path(rp, rp.names[0], rp.names[1])
+    >>> s = np.linspace(0.0, 1.0, 65)
+    >>> pts = np.broadcast_to(np.c_[3.0 * s, 0.0 * s], (2, 65, 2))  # twice the rest length
+    >>> view = PlaneView(origin=[0, 0, 0], u=[1, 0, 0], v=[0, 0, 1])
+    >>> res = match_body_line(rp, line, view, pts, s, np.zeros((2, 65)), MatchOptions())
+    >>> keyed_bones(rp, line, res) == (rp.names[0], rp.names[1], rp.names[2])
+    True
+    """
+    off = np.ones(rest.n_bones, dtype=bool)
+    off[list(line.bones)] = False
+    moved = np.any(np.abs(result.scales - 1.0) > COMPENSATION_TOLERANCE, axis=(0, 2))
+    keep = ~off | (off & moved)
+    return tuple(name for i, name in enumerate(rest.names) if keep[i])
 
 
 def match_line(

@@ -7,17 +7,27 @@ core; :func:`bake` also writes the keys. :mod:`.api` re-exports both, and
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
 import bpy
 
+from ...stc_core.keys.fitting import every_frame_channels, sparse_channels
 from ...stc_core.matching.view import CameraView, PlaneView
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import BakeSettings, Solution, load_shot, merge_solutions, solve_shot
 from ...stc_core.strokes.record import Plane, StrokeFile
 from ..bridge import keys, rig_io, view_io
 from ..errors import BakeError
+
+#: How the solved motion is keyed: a linear key on every frame, or fitted Bézier keys.
+KEY_MODES = ("every-frame", "sparse")
+#: Where the keys go (see :data:`..bridge.keys.OUTPUTS`).
+OUTPUTS = keys.OUTPUTS
+#: Sparse keys keep every bone's head and tail this close to the every-frame motion,
+#: as a share of the body line's length.
+SPARSE_TOLERANCE = 0.005
 
 
 class _Placed(Protocol):
@@ -94,6 +104,8 @@ def bake(
     frames: tuple[int, int] | None = None,
     scene: bpy.types.Scene | None = None,
     action_name: str | None = None,
+    key_mode: str = "every-frame",
+    output: str = "action",
     **settings: Any,
 ) -> bpy.types.Action:
     """Bake a shot or stroke file onto a live armature and return the new action.
@@ -113,6 +125,15 @@ def bake(
         camera, by name).
     frames : (int, int), optional
         First and last frame (default: the shot's range, else the scene's).
+    action_name : str, optional
+        Name of the new action (default ``"STC <shot name>"``).
+    key_mode : str
+        ``"every-frame"`` (a linear key per frame, the default) or ``"sparse"``
+        (Bézier keys within :data:`SPARSE_TOLERANCE` of the body length).
+    output : str
+        ``"action"`` (the rig's active action; the previous one is kept on a muted
+        NLA track), ``"nla-replace"`` or ``"nla-combine"`` (a strip on the NLA track
+        ``"STC: FROM:TO"`` with that blend mode; the active action is left as is).
     settings
         ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``: see
         :class:`BakeSettings`.
@@ -120,20 +141,65 @@ def bake(
     Returns
     -------
     bpy.types.Action
-        The action holding the rotation, scale (and root location) keys.
+        The action holding the rotation, scale (and root location) keys: the body
+        line's bones, and the scale of the children that compensate a stretch.
     """
     model = as_shot(shot)
     sols = solve(
         model, armature_object, body_line, camera=camera, frames=frames, scene=scene, **settings
     )
-    names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
-    return keys.write_pose_action(
+    return write_solutions(
         armature_object,
-        names,
-        frame_numbers,
-        rotations,
-        scales,
-        locations=locations,
+        sols,
+        key_mode=key_mode,
+        output=output,
         action_name=action_name or f"STC {model.name or 'shot'}",
         binding=f"{body_line[0]}:{body_line[1]}",
+    )
+
+
+def write_solutions(
+    armature_object: bpy.types.Object,
+    solutions: Sequence[Solution],
+    *,
+    key_mode: str = "every-frame",
+    output: str = "action",
+    action_name: str = "STC",
+    binding: str = "stc",
+) -> bpy.types.Action:
+    """Key the solved lines of one rig: only their bones, every frame or sparse.
+
+    Bones off every line are keyed on scale alone (the compensation §6 gives a
+    child of a stretched bone). ``key_mode="sparse"`` fits Bézier keys whose
+    posed motion stays within :data:`SPARSE_TOLERANCE` of the first line's
+    length of the every-frame motion on every frame.
+    """
+    if key_mode not in KEY_MODES:
+        raise BakeError(f"keys: unknown key mode {key_mode!r} (choose from {', '.join(KEY_MODES)})")
+    if output not in OUTPUTS:
+        raise BakeError(f"output: unknown output {output!r} (choose from {', '.join(OUTPUTS)})")
+    names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
+    on_lines = {sol.match.bone_names[i] for sol in solutions for i in sol.body_line.bones}
+    scale_only = [n for n in names if n not in on_lines]
+    if key_mode == "sparse":
+        rest = rig_io.rest_pose_from_armature(armature_object)
+        first = solutions[0]
+        length = float(rest.lengths[list(first.body_line.bones)].sum())
+        channels = sparse_channels(
+            rest,
+            names,
+            frame_numbers,
+            rotations,
+            scales,
+            locations,
+            body_length=length,
+            fraction=SPARSE_TOLERANCE,
+            scale_only=scale_only,
+        )
+    else:
+        channels = every_frame_channels(
+            names, frame_numbers, rotations, scales, locations, scale_only=scale_only
+        )
+    return keys.write_pose_keys(
+        armature_object, channels, action_name=action_name, binding=binding, output=output
     )

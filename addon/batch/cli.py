@@ -157,6 +157,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
             volume=args.volume,
             force=args.force,
             previews=(Path(args.preview),) if args.preview else (),
+            key_mode=args.keys,
+            output_as=args.output_as,
         )
         results = convert_files(
             args.inputs,
@@ -273,6 +275,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--preview",
         metavar="FILE.png|FILE.gif",
         help="also render a contact sheet (.png) or an animated GIF",
+    )
+    p.add_argument(
+        "--keys",
+        default="every-frame",
+        choices=["every-frame", "sparse"],
+        help="a key on every frame (default), or Bézier keys within 0.5%% of the body length",
+    )
+    p.add_argument(
+        "--output-as",
+        default="action",
+        choices=["action", "nla-replace", "nla-combine"],
+        help="keys in the rig's action (default), or a strip on a new NLA track (Replace/Combine)",
     )
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")

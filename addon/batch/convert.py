@@ -26,10 +26,10 @@ import numpy as np
 from ...stc_core.errors import StcError
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
-from ..bridge import compat, gpencil_io, keys
+from ..bridge import compat, gpencil_io
 from ..errors import ConvertError
 from ..preview import solution as solution_preview
-from .bake import solve, view_for
+from .bake import KEY_MODES, OUTPUTS, solve, view_for, write_solutions
 
 MODES = ("auto", "path", "bounce", "roll", "keys")
 
@@ -49,6 +49,8 @@ class ConvertOptions:
     volume: bool = True
     force: bool = False
     previews: tuple[Path, ...] = ()
+    key_mode: str = "every-frame"
+    output_as: str = "action"
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -58,6 +60,16 @@ class ConvertOptions:
             raise ConvertError(f"--frames: start must be before end, got {self.frames}")
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise ConvertError(f"--fps: must be a positive number, got {self.fps}")
+        if self.key_mode not in KEY_MODES:
+            choices = ", ".join(KEY_MODES)
+            raise ConvertError(
+                f"--keys: unknown key mode {self.key_mode!r} (choose from {choices})"
+            )
+        if self.output_as not in OUTPUTS:
+            choices = ", ".join(OUTPUTS)
+            raise ConvertError(
+                f"--output-as: unknown output {self.output_as!r} (choose from {choices})"
+            )
         for p in self.previews:
             if p.suffix.lower() not in (".png", ".gif"):
                 raise ConvertError(f"--preview: {p}: must end in .png or .gif")
@@ -182,16 +194,14 @@ def convert_file(
     settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
     sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
     sol = sols[0]
-    names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
+    names = merge_solutions(sols)[0]
 
     # Everything is validated and solved: now change the (opened, unsaved) file.
-    action = keys.write_pose_action(
+    action = write_solutions(
         arm,
-        names,
-        frame_numbers,
-        rotations,
-        scales,
-        locations=locations,
+        sols,
+        key_mode=options.key_mode,
+        output=options.output_as,
         action_name=f"STC {model.name or src.stem}",
         binding=f"{options.line[0]}:{options.line[1]}",
     )

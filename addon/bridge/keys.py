@@ -23,23 +23,27 @@ faster than ``keyframe_insert``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import bpy
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ...stc_core.keys.fitting import CHANNEL_PROPS, Channel, every_frame_channels
 from ..errors import KeyWriteError
 from . import compat
 
 __all__ = [
     "BINDING_KEY",
     "MARKER_KEY",
+    "NLA_TRACK_PREFIX",
+    "OUTPUTS",
     "PREVIOUS_TRACK_PREFIX",
     "KeyWriteError",
     "is_stc_action",
     "write_pose_action",
+    "write_pose_keys",
 ]
 
 #: Custom property marking an action written by this module.
@@ -49,7 +53,15 @@ BINDING_KEY = "stc_binding"
 #: Name prefix of the muted NLA track that keeps the rig's previous action.
 PREVIOUS_TRACK_PREFIX = "STC: previous "
 
-_LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+#: Name prefix of the NLA track an ``nla-*`` output plays its strip on (then the binding).
+NLA_TRACK_PREFIX = "STC: "
+#: Where keys go: the active action, or a strip on its own NLA track (Replace / Combine).
+OUTPUTS = ("action", "nla-replace", "nla-combine")
+_BLEND_TYPES = {"nla-replace": "REPLACE", "nla-combine": "COMBINE"}
+
+_KEY_PROPS = bpy.types.Keyframe.bl_rna.properties
+_LINEAR = _KEY_PROPS["interpolation"].enum_items["LINEAR"].value
+_ALIGNED = _KEY_PROPS["handle_left_type"].enum_items["ALIGNED"].value
 
 
 def is_stc_action(action: bpy.types.Action | None, binding: str | None = None) -> bool:
@@ -60,9 +72,20 @@ def is_stc_action(action: bpy.types.Action | None, binding: str | None = None) -
 
 
 def _check_editable(id_block: Any, what: str) -> None:
+    override = getattr(id_block, "override_library", None)
+    if id_block.library is None and not id_block.is_editable and override is not None:
+        raise KeyWriteError(
+            f"{what} {id_block.name!r} is a system library override, not editable "
+            "(make it editable: Outliner > Library Override > Make > Selected & Content)"
+        )
     if id_block.library is not None or not id_block.is_editable:
         lib = id_block.library.filepath if id_block.library is not None else "not editable"
         raise KeyWriteError(f"{what} {id_block.name!r} is linked or not editable ({lib})")
+
+
+def _from_library_override(ob: bpy.types.Object, action: bpy.types.Action) -> bool:
+    """True if *action* is the linked action a library-override *ob* plays from its library."""
+    return getattr(ob, "override_library", None) is not None and action.library is not None
 
 
 def _validate_arrays(
@@ -113,16 +136,22 @@ def _validate_arrays(
     return f, r, s, loc
 
 
-def _write_curve(cb: Any, path: str, index: int, group: str, frames: Any, values: Any) -> None:
-    fc = compat.new_fcurve(cb, path, index, group)
-    n = frames.shape[0]
-    co = np.empty((n, 2), dtype=np.float32)
-    co[:, 0] = frames
-    co[:, 1] = values
+def _write_channel(cb: Any, path: str, group: str, ch: Channel) -> None:
+    """One F-Curve in bulk: ``add(n)``, then ``foreach_set`` per key property."""
+    fc = compat.new_fcurve(cb, path, ch.index, group)
+    n = ch.n_keys
     kp = fc.keyframe_points
     kp.add(n)
-    kp.foreach_set("co", co.ravel())
-    kp.foreach_set("interpolation", np.full(n, _LINEAR, dtype=np.int32))
+    kp.foreach_set("co", ch.co.astype(np.float32).ravel())
+    if ch.handle_left is not None and ch.handle_right is not None:
+        # add() makes BEZIER keys; only the handles and their type are set.
+        kp.foreach_set("handle_left", ch.handle_left.astype(np.float32).ravel())
+        kp.foreach_set("handle_right", ch.handle_right.astype(np.float32).ravel())
+        aligned = np.full(n, _ALIGNED, dtype=np.int32)
+        kp.foreach_set("handle_left_type", aligned)
+        kp.foreach_set("handle_right_type", aligned)
+    else:
+        kp.foreach_set("interpolation", np.full(n, _LINEAR, dtype=np.int32))
     fc.update()
 
 
@@ -137,7 +166,9 @@ def _only_user(action: bpy.types.Action | None, ob: bpy.types.Object) -> bool:
 def _keep_previous(ob: bpy.types.Object, action: bpy.types.Action, slot: Any) -> None:
     """Keep *action* safe: fake user plus a muted NLA track playing it with its slot."""
     ad = ob.animation_data
-    action.use_fake_user = True
+    if action.library is None:
+        # A linked action lives in its library file and cannot be lost here.
+        action.use_fake_user = True
     track = ad.nla_tracks.new()
     track.name = f"{PREVIOUS_TRACK_PREFIX}{action.name}"
     first = float(action.frame_range[0])
@@ -148,6 +179,164 @@ def _keep_previous(ob: bpy.types.Object, action: bpy.types.Action, slot: Any) ->
     if slot is not None:
         strip.action_slot = slot
     track.mute = True
+
+
+def _check_channels(ob: bpy.types.Object, channels: Sequence[Channel]) -> None:
+    if not channels:
+        raise KeyWriteError(f"{ob.name}: no channels to key")
+    seen: set[tuple[str, str, int]] = set()
+    for ch in channels:
+        where = f"{ob.name}: bone {ch.bone!r} {ch.prop}[{ch.index}]"
+        if ob.pose.bones.get(ch.bone) is None:
+            raise KeyWriteError(f"{ob.name}: no pose bone named {ch.bone!r}")
+        if ch.prop not in CHANNEL_PROPS or not 0 <= ch.index < CHANNEL_PROPS[ch.prop]:
+            raise KeyWriteError(f"{where}: not a keyable pose channel")
+        if (ch.bone, ch.prop, ch.index) in seen:
+            raise KeyWriteError(f"{where}: keyed twice")
+        seen.add((ch.bone, ch.prop, ch.index))
+        arrays = [ch.co] + ([] if ch.handle_left is None else [ch.handle_left, ch.handle_right])
+        for arr in arrays:
+            if arr is None or arr.ndim != 2 or arr.shape != (ch.n_keys, 2) or ch.n_keys == 0:
+                raise KeyWriteError(f"{where}: keys must be a non-empty (n, 2) array")
+            if not np.all(np.isfinite(arr)):
+                raise KeyWriteError(f"{where}: non-finite key or handle")
+        if np.any(np.diff(ch.co[:, 0]) <= 0):
+            raise KeyWriteError(f"{where}: key frames must increase strictly")
+
+
+def _reusable_nla_track(ob: bpy.types.Object, binding: str) -> Any:
+    """Our NLA track for *binding* if every strip on it plays our action used by *ob* alone."""
+    track = ob.animation_data.nla_tracks.get(f"{NLA_TRACK_PREFIX}{binding}")
+    if track is None:
+        return None
+    strips = list(track.strips)
+    if all(is_stc_action(st.action, binding) and _only_user(st.action, ob) for st in strips):
+        return track
+    return None
+
+
+def _place_strip(
+    ob: bpy.types.Object, act: bpy.types.Action, slot: Any, binding: str, output: str
+) -> None:
+    """Play *act* as the only strip of our NLA track for *binding* (replacing our old strip)."""
+    ad = ob.animation_data
+    track = _reusable_nla_track(ob, binding)
+    if track is None:
+        track = ad.nla_tracks.new()
+        track.name = f"{NLA_TRACK_PREFIX}{binding}"
+    for old in list(track.strips):
+        old_action = old.action
+        track.strips.remove(old)
+        if old_action is not None and old_action.users == 0:
+            bpy.data.actions.remove(old_action)
+    first = float(act.frame_range[0])
+    strip = track.strips.new(act.name, int(np.floor(first)), act)
+    if strip.frame_start != first:
+        strip.frame_start_ui = first
+    strip.action_slot = slot
+    strip.blend_type = _BLEND_TYPES[output]
+
+
+def write_pose_keys(
+    ob: bpy.types.Object,
+    channels: Sequence[Channel],
+    *,
+    action_name: str = "STC",
+    binding: str = "stc",
+    replace: bool | None = None,
+    output: str = "action",
+) -> bpy.types.Action:
+    """Write F-Curve keys (linear every-frame or Bézier sparse) into an action for *ob*.
+
+    Parameters
+    ----------
+    ob : bpy.types.Object
+        An editable armature object (a library override made editable counts).
+    channels : sequence of Channel
+        One per F-Curve (:mod:`...stc_core.keys.fitting`); Bézier channels get
+        ``ALIGNED`` handles, the others ``LINEAR`` keys.
+    action_name, binding, replace
+        As for :func:`write_pose_action`; *replace* applies to ``output="action"``.
+    output : str
+        ``"action"``: the object's active action (see module docs). ``"nla-replace"``
+        or ``"nla-combine"``: a new action played as the one strip of the NLA track
+        ``"STC: <binding>"`` with that blend mode; the active action is left as is,
+        and our previous strip on that track is replaced.
+
+    Returns
+    -------
+    bpy.types.Action
+        The action holding the keys.
+
+    Raises
+    ------
+    KeyWriteError
+        Bad channels, non-armature or non-editable object or action, NLA tweak
+        mode, unknown *output*. Nothing is changed when it is raised.
+    """
+    if ob is None or getattr(ob, "type", None) != "ARMATURE":
+        name = getattr(ob, "name", repr(ob))
+        raise KeyWriteError(f"object {name!r} is not an armature")
+    _check_editable(ob, "object")
+    if output not in OUTPUTS:
+        raise KeyWriteError(f"{ob.name}: unknown output {output!r} (choose from {OUTPUTS})")
+    if not isinstance(binding, str) or not binding:
+        raise KeyWriteError(f"{ob.name}: binding id must be a non-empty string")
+    _check_channels(ob, channels)
+
+    ad = ob.animation_data
+    if ad is not None and ad.use_tweak_mode:
+        raise KeyWriteError(f"{ob.name}: the NLA is in tweak mode; leave it first")
+    current = ad.action if ad is not None else None
+    to_action = output == "action"
+    ours = is_stc_action(current, binding)
+    if to_action and replace is True and current is not None and not ours:
+        raise KeyWriteError(
+            f"{ob.name}: action {current.name!r} was not written by Space-Time Sketch for "
+            f"binding {binding!r}; refusing to replace it"
+        )
+    # Rewriting in place would also change every other rig that plays the action.
+    do_replace = to_action and ours and replace is not False and _only_user(current, ob)
+    if to_action and current is not None and not _from_library_override(ob, current):
+        # Kept actions get a fake user, replaced ones are rewritten: both need editing rights.
+        _check_editable(current, "action")
+
+    # --- write ---
+    if ad is None:
+        ad = ob.animation_data_create()
+    if do_replace and current is not None:
+        act = current
+        slot = ad.action_slot
+        if slot is None:
+            slot = act.slots.new(id_type="OBJECT", name=ob.name)
+        for layer in list(act.layers):
+            act.layers.remove(layer)
+    else:
+        if to_action and current is not None:
+            _keep_previous(ob, current, ad.action_slot)
+        act = bpy.data.actions.new(action_name)
+        slot = act.slots.new(id_type="OBJECT", name=ob.name)
+    if to_action:
+        ad.action = act
+        ad.action_slot = slot
+
+    cb = compat.ensure_channelbag(act, slot)
+    paths = {}
+    for ch in channels:
+        if ch.bone not in paths:
+            paths[ch.bone] = f'pose.bones["{bpy.utils.escape_identifier(ch.bone)}"]'
+        _write_channel(cb, f"{paths[ch.bone]}.{ch.prop}", ch.bone, ch)
+    act[MARKER_KEY] = 1
+    act[BINDING_KEY] = binding
+    if not to_action:
+        _place_strip(ob, act, slot, binding, output)
+
+    # Only bones with rotation keys that are not already quaternion change mode.
+    for name in dict.fromkeys(ch.bone for ch in channels if ch.prop == "rotation_quaternion"):
+        pb = ob.pose.bones[name]
+        if pb.rotation_mode != "QUATERNION":
+            pb.rotation_mode = "QUATERNION"
+    return act
 
 
 def write_pose_action(
@@ -161,8 +350,10 @@ def write_pose_action(
     action_name: str = "STC",
     binding: str = "stc",
     replace: bool | None = None,
+    scale_only: Collection[str] = (),
+    output: str = "action",
 ) -> bpy.types.Action:
-    """Write quaternion (and scale) keys for *bone_names* into an action played by *ob*.
+    """Write a linear key on every frame for *bone_names* into an action played by *ob*.
 
     Parameters
     ----------
@@ -191,11 +382,17 @@ def write_pose_action(
         ``True``: same, but it is an error if the current action exists and is
         not ours with this binding. ``False``: never replace; always keep the
         current action and write a new one.
+    scale_only : collection of str
+        Bones of *bone_names* keyed on scale alone: children that only
+        compensate a stretched parent; their rotation stays free for the animator.
+    output : str
+        One of :data:`OUTPUTS` (see :func:`write_pose_keys`).
 
     Returns
     -------
     bpy.types.Action
-        The action now assigned to ``ob.animation_data.action`` (with its slot).
+        The action now assigned to ``ob.animation_data.action`` (with its slot),
+        or played by the NLA strip for ``nla-*`` outputs.
 
     Raises
     ------
@@ -203,7 +400,6 @@ def write_pose_action(
         Bad arrays, unknown or repeated bones, non-armature or linked/non-editable
         object or action, NLA tweak mode. Nothing is changed when it is raised.
     """
-    # --- validate everything before touching any data ---
     if ob is None or getattr(ob, "type", None) != "ARMATURE":
         name = getattr(ob, "name", repr(ob))
         raise KeyWriteError(f"object {name!r} is not an armature")
@@ -217,61 +413,8 @@ def write_pose_action(
     missing = [n for n in names if ob.pose.bones.get(n) is None]
     if missing:
         raise KeyWriteError(f"{ob.name}: no pose bone named {missing[0]!r}")
-    if not isinstance(binding, str) or not binding:
-        raise KeyWriteError(f"{ob.name}: binding id must be a non-empty string")
     f, r, s, loc = _validate_arrays(ob.name, len(names), frames, rotations, scales, locations)
-
-    ad = ob.animation_data
-    if ad is not None and ad.use_tweak_mode:
-        raise KeyWriteError(f"{ob.name}: the NLA is in tweak mode; leave it first")
-    current = ad.action if ad is not None else None
-    ours = is_stc_action(current, binding)
-    if replace is True and current is not None and not ours:
-        raise KeyWriteError(
-            f"{ob.name}: action {current.name!r} was not written by Space-Time Sketch for "
-            f"binding {binding!r}; refusing to replace it"
-        )
-    # Rewriting in place would also change every other rig that plays the action.
-    do_replace = ours and replace is not False and _only_user(current, ob)
-    if current is not None:
-        # Kept actions get a fake user, replaced ones are rewritten: both need editing rights.
-        _check_editable(current, "action")
-
-    # --- write ---
-    if ad is None:
-        ad = ob.animation_data_create()
-    if do_replace and current is not None:
-        act = current
-        slot = ad.action_slot
-        if slot is None:
-            slot = act.slots.new(id_type="OBJECT", name=ob.name)
-        for layer in list(act.layers):
-            act.layers.remove(layer)
-    else:
-        if current is not None:
-            _keep_previous(ob, current, ad.action_slot)
-        act = bpy.data.actions.new(action_name)
-        slot = act.slots.new(id_type="OBJECT", name=ob.name)
-    ad.action = act
-    ad.action_slot = slot
-
-    cb = compat.ensure_channelbag(act, slot)
-    for b, name in enumerate(names):
-        pb_path = f'pose.bones["{bpy.utils.escape_identifier(name)}"]'
-        for i in range(4):
-            _write_curve(cb, f"{pb_path}.rotation_quaternion", i, name, f, r[:, b, i])
-        if s is not None:
-            for i in range(3):
-                _write_curve(cb, f"{pb_path}.scale", i, name, f, s[:, b, i])
-        if loc is not None and np.any(loc[:, b] != 0.0):
-            for i in range(3):
-                _write_curve(cb, f"{pb_path}.location", i, name, f, loc[:, b, i])
-    act[MARKER_KEY] = 1
-    act[BINDING_KEY] = binding
-
-    # Only bones that are keyed and not already quaternion change mode.
-    for name in names:
-        pb = ob.pose.bones[name]
-        if pb.rotation_mode != "QUATERNION":
-            pb.rotation_mode = "QUATERNION"
-    return act
+    channels = every_frame_channels(names, f, r, s, loc, scale_only=scale_only)
+    return write_pose_keys(
+        ob, channels, action_name=action_name, binding=binding, replace=replace, output=output
+    )
