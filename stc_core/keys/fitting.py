@@ -14,7 +14,7 @@ at the keys are the least-squares fit of every frame, and a segment where some
 channel misses its tolerance gets a key at its worst frame (:func:`fit_keys`).
 Bones are fitted parents first, each to the channels that give its every-frame
 orientation and scale under its parent's *fitted* pose, so fit errors do not
-add up down a chain. The tolerances are halved until the *evaluated* motion,
+add up down a chain. The tolerances are tightened until the *evaluated* motion,
 every bone's head and tail posed by :func:`..matching.fk.pose_matrices` as
 Blender poses the rig, stays within ``fraction × body length`` of the
 every-frame motion on every frame. Each fitted quaternion takes the sign of the
@@ -46,10 +46,12 @@ from ..matching.rig import RestPose
 CHANNEL_PROPS: dict[str, int] = {"rotation_quaternion": 4, "scale": 3, "location": 3}
 #: Share of the motion bound the fit aims for (float32 keys, Blender's own rounding).
 FIT_MARGIN = 0.9
-#: Tolerance halvings before falling back to a key on every frame.
-MAX_TIGHTENING = 12
-#: First tolerance factor tried (then halved); errors of a chain seldom add up in full.
-START_FACTOR = 4.0
+#: Tolerance reductions (each by :data:`TIGHTENING`) before keying every frame.
+MAX_TIGHTENING = 16
+#: Factor applied to the tolerances when the posed motion misses the bound.
+TIGHTENING = 0.7
+#: First tolerance factor tried; the errors along a chain seldom add up in full.
+START_FACTOR = 3.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,9 +239,10 @@ def fit_keys(frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike) -> Key
     The values and slopes at the keys are the least-squares fit of all frames
     (a C1 cubic spline with the keys as knots), so a key need not sit on a
     jittery sample. Keys start at the first and last frame; every segment where
-    some channel misses by more than its tolerance gets a key at its worst
-    frame, and the fit is repeated until no frame misses (at worst a key on
-    every frame, which reproduces the samples).
+    some channel misses by more than its tolerance gets a new key (at its worst
+    frame if that is near its middle, else at its middle), and the fit is
+    repeated until no frame misses (at worst a key on every frame, which
+    reproduces the samples).
 
     Parameters
     ----------
@@ -287,11 +290,15 @@ def fit_keys(frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike) -> Key
         cand = np.flatnonzero(bad)
         if cand.shape[0] == 0:
             break
-        # One new key per failing segment, at its worst frame.
+        # One new key per failing segment: at its worst frame if that lies in the
+        # segment's middle half (a kink, e.g. a contact), else at its middle.
         seg = np.searchsorted(knots, cand) - 1
         order = np.lexsort((-err[cand], seg))
         first = np.r_[True, np.diff(seg[order]) != 0]
-        keep[cand[order][first]] = True
+        worst, s_fail = cand[order][first], seg[order][first]
+        lo, hi = knots[s_fail], knots[s_fail + 1]
+        central = np.abs(2 * worst - lo - hi) <= (hi - lo) // 2
+        keep[np.where(central, worst, (lo + hi) // 2)] = True
     return KeyFit(knots.astype(np.int64), coef[0::2].T.copy(), coef[1::2].T.copy())
 
 
@@ -472,8 +479,13 @@ def sparse_channels(
     # Each bone is fitted after its parent, to the channels that give its reference
     # orientation and scale *under the parent's fitted pose*: a parent's fit error is
     # not passed down the chain, so a channel error ε moves joints by ~ε times the
-    # bone's own length, and the errors of a chain add up to at most ~ε × its length.
-    extent = max(float(rest.lengths[[rest.index(n) for n in names]].sum()), body_length)
+    # bone's own length, and the errors add up to at most ~ε × the keyed length above.
+    keyed = {rest.index(n) for n in names}
+    down = np.zeros(rest.n_bones)  # keyed bone lengths from the top of the rig to the tail
+    for i in range(rest.n_bones):
+        p = int(rest.parents[i])
+        down[i] = (down[p] if p >= 0 else 0.0) + (rest.lengths[i] if i in keyed else 0.0)
+    extent = max(float(down.max()), 1e-12)
     tol = np.empty(len(rows))
     for c, (_, prop, _) in enumerate(rows):
         tol[c] = 0.5 * bound if prop == "location" else bound / extent
@@ -539,5 +551,5 @@ def sparse_channels(
         got = _joints(rest, *pose_from_channels(rest, channels, f))
         if float(np.max(np.linalg.norm(got - ref_joints, axis=-1))) <= FIT_MARGIN * bound:
             return channels
-        factor *= 0.5
+        factor *= TIGHTENING
     return build(0.0)

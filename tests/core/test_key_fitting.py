@@ -1,0 +1,195 @@
+"""Keys from solved poses: only the bones that need them, and sparse Bézier keys that
+keep the posed motion within 0.5 % of the body length of the every-frame keys.
+
+The motion comes from the whole core solve (a hand-drawn-like path stroke matched to a
+rig with branches off the line) and is re-posed with the FK evaluator that follows
+Blender's rules, so the checks measure what Blender shows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicHermiteSpline
+from space_time_sketch.stc_core.errors import KeyFitError
+from space_time_sketch.stc_core.keys.fitting import (
+    bezier_channel,
+    evaluate_channel,
+    every_frame_channels,
+    fit_keys,
+    motion_error,
+    pose_from_channels,
+    sparse_channels,
+)
+from space_time_sketch.stc_core.matching.rig import RestPose, rest_pose_from_bones
+from space_time_sketch.stc_core.matching.view import PlaneView
+from space_time_sketch.stc_core.solve import BakeSettings, Solution, solve_stroke_file
+from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE, StrokeFile, StrokeRecord
+from space_time_sketch.stc_core.strokes.stroke import Stroke
+
+FRONT = PlaneView(DEFAULT_PLANE.origin, DEFAULT_PLANE.u, DEFAULT_PLANE.v)
+FRACTION = 0.005
+
+
+def dragonish() -> RestPose:
+    """A 6-bone spine along +X with a two-bone leg and a one-bone wing off it."""
+    names = ["root", "s0", "s1", "s2", "s3", "s4", "s5", "leg", "shin", "wing"]
+    parents = [-1, 0, 1, 2, 3, 4, 5, 3, 7, 4]
+    heads = [[0, 0, 0]] + [[x, 0, 1.0] for x in np.arange(6) * 0.5]
+    heads += [[1.0, 0.05, 1.0], [1.1, 0.1, 0.5], [1.5, 0.0, 1.0]]
+    tails = [[0, 0.3, 0]] + [[x + 0.5, 0, 1.0] for x in np.arange(6) * 0.5]
+    tails += [[1.1, 0.1, 0.5], [1.0, 0.1, 0.0], [1.9, 0.3, 1.4]]
+    return rest_pose_from_bones(names, parents, heads, tails)
+
+
+def path_stroke(seed: int = 0, tremor: float = 2e-4) -> Stroke:
+    rng = np.random.default_rng(seed)
+    n = 300
+    u = np.linspace(0.0, 1.0, n)
+    w = u + 0.06 * np.sin(2 * np.pi * u)
+    pts = np.c_[12.0 * w, 1.0 + 1.2 * np.sin(2.5 * np.pi * w)]
+    pts += rng.normal(0.0, 12.0 * tremor, (n, 2))
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.006, 0.012, n - 1)])
+    return Stroke(pts, times=t)
+
+
+def solved(stretch: bool = True, seed: int = 0) -> tuple[RestPose, Solution]:
+    rest = dragonish()
+    sf = StrokeFile((StrokeRecord(path_stroke(seed)),), plane=DEFAULT_PLANE, source="test")
+    settings = BakeSettings(frames=(1, 120), mode="path", stretch=stretch)
+    return rest, solve_stroke_file(sf, rest, ("s0", "s5"), FRONT, settings)
+
+
+def line_names(rest: RestPose, sol: Solution) -> list[str]:
+    return [rest.names[i] for i in sol.body_line.bones]
+
+
+# -- which bones get keys --------------------------------------------------------------------
+
+
+def test_keyed_bones_are_the_line_and_its_compensated_children() -> None:
+    rest, sol = solved()
+    line = line_names(rest, sol)
+    extra = [n for n in sol.bone_names if n not in line]
+    # The leg, its shin (sheared by the leg's compensation) and the wing hang off
+    # stretched spine bones; the rig's root above the line is never keyed.
+    assert set(extra) == {"leg", "shin", "wing"}
+    assert "root" not in sol.bone_names
+    for n in extra:
+        b = sol.bone_names.index(n)
+        assert np.max(np.abs(sol.scales[:, b] - 1.0)) > 1e-6, n
+
+
+def test_rigid_bones_key_only_the_line() -> None:
+    rest, sol = solved(stretch=False)
+    assert list(sol.bone_names) == sorted(line_names(rest, sol), key=rest.index)
+
+
+def test_compensated_children_are_keyed_on_scale_only() -> None:
+    rest, sol = solved()
+    line = set(line_names(rest, sol))
+    scale_only = [n for n in sol.bone_names if n not in line]
+    chans = every_frame_channels(
+        sol.bone_names, sol.frames, sol.rotations, sol.scales, sol.locations, scale_only=scale_only
+    )
+    props = {(c.bone, c.prop) for c in chans}
+    for n in scale_only:
+        assert {p for b, p in props if b == n} == {"scale"}
+    for n in line:
+        assert (n, "rotation_quaternion") in props and (n, "scale") in props
+    assert all(c.n_keys == sol.frames.shape[0] for c in chans)
+
+
+# -- fitting ---------------------------------------------------------------------------------
+
+
+def test_bezier_keys_evaluate_as_the_hermite_spline() -> None:
+    rng = np.random.default_rng(3)
+    x = np.cumsum(rng.uniform(1.0, 9.0, 8))
+    y = rng.normal(size=8)
+    m = rng.normal(size=8)
+    ch = bezier_channel("b", "scale", 0, x, y, m)
+    at = np.linspace(x[0], x[-1], 400)
+    np.testing.assert_allclose(
+        evaluate_channel(ch, at), CubicHermiteSpline(x, y, m)(at), atol=1e-12
+    )
+    # The two handles of a key are collinear with it: one slope, ALIGNED in Blender.
+    assert ch.handle_left is not None and ch.handle_right is not None
+    left = (ch.co[:, 1] - ch.handle_left[:, 1]) / (ch.co[:, 0] - ch.handle_left[:, 0])
+    right = (ch.handle_right[:, 1] - ch.co[:, 1]) / (ch.handle_right[:, 0] - ch.co[:, 0])
+    np.testing.assert_allclose(left, m, atol=1e-12)
+    np.testing.assert_allclose(right, m, atol=1e-12)
+
+
+def test_fit_keys_stays_within_each_tolerance() -> None:
+    rng = np.random.default_rng(4)
+    f = np.arange(1.0, 201.0)
+    vals = np.stack([np.sin(f / 17.0), np.cos(f / 5.0) + rng.normal(0, 1e-3, 200), f / 200])
+    tol = np.array([1e-4, 5e-3, 1e-9])
+    fit = fit_keys(f, vals, tol)
+    for c in range(3):
+        ch = bezier_channel("b", "scale", c, f[fit.indices], fit.values[c], fit.slopes[c])
+        assert np.max(np.abs(evaluate_channel(ch, f) - vals[c])) <= tol[c] * (1 + 1e-9)
+    assert fit.indices[0] == 0 and fit.indices[-1] == 199
+    assert len(fit.indices) < 60
+
+
+def test_zero_tolerance_reproduces_every_sample() -> None:
+    rng = np.random.default_rng(5)
+    f = np.arange(0.0, 40.0)
+    vals = rng.normal(size=(2, 40))
+    fit = fit_keys(f, vals, [0.0, 0.0])
+    assert fit.indices.tolist() == list(range(40))
+    np.testing.assert_allclose(fit.values, vals, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("frames", "values", "tol", "message"),
+    [
+        (np.arange(5.0), np.zeros((2, 4)), [0.1, 0.1], "expected frames"),
+        (np.arange(5.0), np.zeros((2, 5)), [0.1], "expected frames"),
+        (np.arange(5.0), np.zeros((1, 5)), [-1.0], "tolerances must be >= 0"),
+    ],
+)
+def test_fit_keys_bad_input(frames: object, values: object, tol: object, message: str) -> None:
+    with pytest.raises(KeyFitError, match=message):
+        fit_keys(frames, values, tol)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sparse_keys_pose_within_half_a_percent_of_body_length(seed: int) -> None:
+    rest, sol = solved(seed=seed)
+    line = line_names(rest, sol)
+    scale_only = [n for n in sol.bone_names if n not in line]
+    body = float(rest.lengths[list(sol.body_line.bones)].sum())
+    args = (sol.bone_names, sol.frames, sol.rotations, sol.scales, sol.locations)
+    dense = every_frame_channels(*args, scale_only=scale_only)
+    sparse = sparse_channels(
+        rest, *args, body_length=body, fraction=FRACTION, scale_only=scale_only
+    )
+    assert [(c.bone, c.prop, c.index) for c in sparse] == [(c.bone, c.prop, c.index) for c in dense]
+    assert all(c.is_bezier for c in sparse)
+    assert motion_error(rest, dense, sparse, sol.frames) <= FRACTION * body
+    n_dense = sum(c.n_keys for c in dense)
+    n_sparse = sum(c.n_keys for c in sparse)
+    assert n_sparse * 1.5 <= n_dense, (n_sparse, n_dense)
+    # Rotation channels stay sign-continuous: neighbouring frames' quaternions agree.
+    rot, _, _ = pose_from_channels(rest, sparse, sol.frames)
+    idx = [rest.index(n) for n in line]
+    dots = np.einsum("fbc,fbc->fb", rot[1:, idx], rot[:-1, idx])
+    norms = np.linalg.norm(rot[1:, idx], axis=-1) * np.linalg.norm(rot[:-1, idx], axis=-1)
+    assert np.all(dots / norms > 0.99)
+
+
+def test_sparse_keys_bad_input() -> None:
+    rest, sol = solved()
+    args = (sol.bone_names, sol.frames, sol.rotations, sol.scales, sol.locations)
+    with pytest.raises(KeyFitError, match="body length must be a positive number"):
+        sparse_channels(rest, *args, body_length=0.0)
+    with pytest.raises(KeyFitError, match="fraction must be a positive number"):
+        sparse_channels(rest, *args, body_length=1.0, fraction=float("nan"))
+    with pytest.raises(KeyFitError, match="no bone named 'nope'"):
+        names = ("nope", *sol.bone_names[1:])
+        sparse_channels(rest, names, *args[1:], body_length=1.0)
+    with pytest.raises(KeyFitError, match="rotations must have shape"):
+        sparse_channels(rest, sol.bone_names, sol.frames, sol.rotations[:, :1], body_length=1.0)
