@@ -188,8 +188,8 @@ def test_sparse_keys_bad_input() -> None:
         sparse_channels(rest, *args, body_length=0.0)
     with pytest.raises(KeyFitError, match="fraction must be a positive number"):
         sparse_channels(rest, *args, body_length=1.0, fraction=float("nan"))
+    names = ("nope", *sol.bone_names[1:])
     with pytest.raises(KeyFitError, match="no bone named 'nope'"):
-        names = ("nope", *sol.bone_names[1:])
         sparse_channels(rest, names, *args[1:], body_length=1.0)
     with pytest.raises(KeyFitError, match="rotations must have shape"):
         sparse_channels(rest, sol.bone_names, sol.frames, sol.rotations[:, :1], body_length=1.0)
