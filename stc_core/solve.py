@@ -138,8 +138,9 @@ def evaluate_shot(shot: Shot) -> EvaluatedShot:
     return shot.evaluate()
 
 
-#: A pose scale within this of 1 (relative) is the rest scale: no compensation key.
-COMPENSATION_TOLERANCE = 1e-9
+#: A pose scale within this of 1 is the rest scale: a length change of one part in a
+#: million is invisible (and near float32 key precision), so it gets no compensation key.
+COMPENSATION_TOLERANCE = 1e-6
 
 
 def keyed_bones(rest: RestPose, line: BodyLine, result: MatchResult) -> tuple[str, ...]:
@@ -148,8 +149,11 @@ def keyed_bones(rest: RestPose, line: BodyLine, result: MatchResult) -> tuple[st
     A bone off the line is keyed only when the matcher gave it a pose scale
     other than 1 (beyond :data:`COMPENSATION_TOLERANCE`), i.e. when it would
     otherwise carry over a stretched parent's length (§6, squash and stretch).
-    Its descendants inherit the compensated, unit-length frame and stay unkeyed.
-    Off the line the matcher leaves rotations at identity and locations at zero.
+    A child's scale can undo the stretch along its own axes but not the shear a
+    non-uniformly scaled parent passes to a child at an angle, so bones further
+    down can need compensation too; the others stay unkeyed. Off the line the
+    matcher leaves rotations at identity and locations at zero: such bones are
+    keyed on scale only (see :func:`...keys.fitting.every_frame_channels`).
 
     Examples
     --------

@@ -73,10 +73,10 @@ def is_stc_action(action: bpy.types.Action | None, binding: str | None = None) -
 
 def _check_editable(id_block: Any, what: str) -> None:
     override = getattr(id_block, "override_library", None)
-    if id_block.library is None and not id_block.is_editable and override is not None:
+    if id_block.library is None and override is not None and override.is_system_override:
         raise KeyWriteError(
             f"{what} {id_block.name!r} is a system library override, not editable "
-            "(make it editable: Outliner > Library Override > Make > Selected & Content)"
+            "(make it editable: Outliner > right-click > Library Override > Make Editable)"
         )
     if id_block.library is not None or not id_block.is_editable:
         lib = id_block.library.filepath if id_block.library is not None else "not editable"
