@@ -31,7 +31,8 @@ from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
 from space_time_sketch.addon.bridge import keys, rig_io, view_io
 from space_time_sketch.stc_core.dloa.classify import classify
 from space_time_sketch.stc_core.io.stroke_json import write_stroke_file
-from space_time_sketch.stc_core.solve import BakeSettings, solve_stroke_file
+from space_time_sketch.stc_core.keys.fitting import every_frame_channels, sparse_channels
+from space_time_sketch.stc_core.solve import BakeSettings, Solution, solve_stroke_file
 from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE, StrokeFile, StrokeRecord
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 
@@ -130,8 +131,10 @@ def peer_bake(ob: bpy.types.Object, stroke: Stroke, frames: int) -> float:
     return dt
 
 
-def our_solve_and_write(ob: bpy.types.Object, sf: StrokeFile, frames: int) -> tuple[float, float]:
-    """(solve seconds, key-writing seconds) for our path-following conversion."""
+def our_solve_and_write(
+    ob: bpy.types.Object, sf: StrokeFile, frames: int
+) -> tuple[float, float, Solution]:
+    """(solve seconds, key-writing seconds, solution) for our path-following conversion."""
     rest = rig_io.rest_pose_from_armature(ob)
     view = view_io.plane_view(DEFAULT_PLANE.origin, DEFAULT_PLANE.u, DEFAULT_PLANE.v)
     names = [b.name for b in ob.data.bones]
@@ -146,11 +149,70 @@ def our_solve_and_write(ob: bpy.types.Object, sf: StrokeFile, frames: int) -> tu
     assert sol is not None
     t0 = time.perf_counter()
     keys.write_pose_action(ob, sol.bone_names, sol.frames, sol.rotations, sol.scales)
-    return t_solve, time.perf_counter() - t0
+    return t_solve, time.perf_counter() - t0, sol
 
 
-def foreach_set_floor(n_keys_per_curve: int, n_curves: int) -> float:
-    """Raw ``keyframe_points.add`` + ``foreach_set`` on bare fcurves: the floor for writing keys."""
+def key_writer_vs_floor(
+    ob: bpy.types.Object, sol: Solution, repeat: int = 5
+) -> tuple[float, float, float]:
+    """Best (writer, floor, floor + interpolation) seconds over *repeat* alternating runs.
+
+    The writer is :func:`keys.write_pose_action` for the solution (7 curves per
+    bone); the floor writes as many bare curves with ``add`` + ``foreach_set('co')``
+    + ``update``; the third adds the per-key ``foreach_set('interpolation')`` that
+    linear keys need, because ``keyframe_points.add`` makes Bézier keys whatever
+    the user's keyframe preference says (see :func:`interpolation_at_creation`).
+    """
+    n_frames, n_curves = sol.frames.shape[0], len(sol.bone_names) * 7
+    best = [float("inf")] * 3
+    for _ in range(repeat):
+        ob.animation_data_clear()
+        t0 = time.perf_counter()
+        keys.write_pose_action(ob, sol.bone_names, sol.frames, sol.rotations, sol.scales)
+        best[0] = min(best[0], time.perf_counter() - t0)
+        best[1] = min(best[1], foreach_set_floor(n_frames, n_curves))
+        best[2] = min(best[2], foreach_set_floor(n_frames, n_curves, linear=True))
+    return best[0], best[1], best[2]
+
+
+def interpolation_at_creation() -> str:
+    """The interpolation ``keyframe_points.add`` gives with the LINEAR keyframe preference."""
+    prefs = bpy.context.preferences.edit
+    saved = prefs.keyframe_new_interpolation_type
+    try:
+        prefs.keyframe_new_interpolation_type = "LINEAR"
+        ob = bpy.data.objects.new("pref_probe", None)
+        act = bpy.data.actions.new("pref_probe")
+        slot = act.slots.new(id_type="OBJECT", name=ob.name)
+        from space_time_sketch.addon.bridge import compat
+
+        fc = compat.ensure_channelbag(act, slot).fcurves.new('["p"]', index=0)
+        fc.keyframe_points.add(2)
+        return str(fc.keyframe_points[0].interpolation)
+    finally:
+        prefs.keyframe_new_interpolation_type = saved
+
+
+def sparse_write(ob: bpy.types.Object, sol: Solution) -> tuple[int, int, float, float]:
+    """(every-frame keys, sparse keys, fit seconds, write seconds) for the solution."""
+    rest = rig_io.rest_pose_from_armature(ob)
+    body = float(rest.lengths[list(sol.body_line.bones)].sum())
+    args = (sol.bone_names, sol.frames, sol.rotations, sol.scales, sol.locations)
+    dense = every_frame_channels(*args)
+    t0 = time.perf_counter()
+    chans = sparse_channels(rest, *args, body_length=body)
+    t_fit = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    keys.write_pose_keys(ob, chans, binding="sparse-bench")
+    t_write = time.perf_counter() - t0
+    return sum(c.n_keys for c in dense), sum(c.n_keys for c in chans), t_fit, t_write
+
+
+def foreach_set_floor(n_keys_per_curve: int, n_curves: int, *, linear: bool = False) -> float:
+    """Raw ``keyframe_points.add`` + ``foreach_set`` on bare fcurves: the floor for writing keys.
+
+    With *linear*, also ``foreach_set('interpolation', LINEAR)`` per curve.
+    """
     act = bpy.data.actions.new("floor")
     from space_time_sketch.addon.bridge import compat
 
@@ -162,11 +224,14 @@ def foreach_set_floor(n_keys_per_curve: int, n_curves: int) -> float:
     ob.animation_data.action_slot = slot
     cb = compat.ensure_channelbag(act, slot)
     co = np.c_[np.arange(n_keys_per_curve), np.zeros(n_keys_per_curve)].astype(np.float32).ravel()
+    lin = np.full(n_keys_per_curve, 1, dtype=np.uint8)  # LINEAR; uint8 like BezTriple.ipo
     t0 = time.perf_counter()
     for i in range(n_curves):
         fc = cb.fcurves.new(f'["p{i}"]', index=0)
         fc.keyframe_points.add(n_keys_per_curve)
         fc.keyframe_points.foreach_set("co", co)
+        if linear:
+            fc.keyframe_points.foreach_set("interpolation", lin)
         fc.update()
     return time.perf_counter() - t0
 
@@ -231,19 +296,27 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
     for frames, bones in sizes:
         bpy.ops.wm.read_homefile(use_empty=True)
         ob = chain_rig(bones, bone_length=10.0 / bones)
-        t_solve, t_write = our_solve_and_write(ob, sf, frames)
+        t_solve, t_write, sol = our_solve_and_write(ob, sf, frames)
+        t_keys, t_floor, t_floor_lin = key_writer_vs_floor(ob, sol, repeat=3 if quick else 5)
+        n_dense, n_sparse, t_fit, t_sparse = sparse_write(ob, sol)
         bpy.ops.wm.read_homefile(use_empty=True)
         ob = chain_rig(bones, bone_length=10.0 / bones)
         t_peer = peer_bake(ob, stroke, frames)
         n_keys = frames * bones * 7
-        t_floor = foreach_set_floor(frames, bones * 7)
         ours = t_solve + t_write
         rows += [
             (f"solve {frames}×{bones}", f"{t_solve * 1e3:.1f} ms", ""),
             (
                 f"write keys {frames}×{bones}",
-                f"{n_keys / t_write / 1e6:.2f} M keys/s",
-                f"floor {n_keys / t_floor / 1e6:.2f} M keys/s, ratio {t_floor / t_write:.2f}",
+                f"{n_keys / t_keys / 1e6:.2f} M keys/s",
+                f"floor {n_keys / t_floor / 1e6:.2f} M keys/s, ratio {t_floor / t_keys:.2f}; "
+                f"floor + interpolation: ratio {t_floor / t_floor_lin:.2f} (goal 0.9)",
+            ),
+            (
+                f"sparse keys {frames}×{bones}",
+                f"{n_sparse} keys ({n_dense / n_sparse:.1f}× fewer)",
+                f"fit {t_fit * 1e3:.0f} ms, write {t_sparse * 1e3:.1f} ms "
+                f"({n_sparse / t_sparse / 1e6:.2f} M keys/s)",
             ),
             (
                 f"solve+write vs nla.bake {frames}×{bones}",
@@ -251,6 +324,7 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
                 f"{t_peer / ours:.1f}× faster",
             ),
         ]
+    rows.append(("interpolation of add() with LINEAR preference", interpolation_at_creation(), ""))
     for n, t in analysis_growth():
         rows.append((f"stroke analysis {n // 1000} k samples", f"{t * 1e3:.1f} ms", ""))
     if not quick:

@@ -87,12 +87,27 @@ def ensure_channelbag(action: bpy.types.Action, slot: bpy.types.ActionSlot) -> A
     return strip.channelbag(slot, ensure=True)
 
 
+_GROUP_NAME_ARG: dict[str, bool] = {}
+
+
+def _takes_group_name(channelbag: Any) -> bool:
+    # Probed once per RNA type: the lookup costs as much as writing a short curve.
+    rna = channelbag.fcurves.bl_rna
+    known = _GROUP_NAME_ARG.get(rna.identifier)
+    if known is None:
+        known = _GROUP_NAME_ARG[rna.identifier] = "group_name" in rna.functions["new"].parameters
+    return known
+
+
 def new_fcurve(channelbag: Any, data_path: str, index: int, group: str | None = None) -> Any:
     """Create an F-Curve in *channelbag*, optionally in the channel group *group*.
 
-    4.5's ``fcurves.new`` has no ``group_name`` argument, so the group is found or
-    created through ``channelbag.groups`` and assigned afterwards on every version.
+    5.x's ``fcurves.new`` finds or creates the group itself (``group_name``);
+    4.5's has no such argument, so there the group is found or created through
+    ``channelbag.groups`` and assigned afterwards.
     """
+    if group is not None and _takes_group_name(channelbag):
+        return channelbag.fcurves.new(data_path, index=index, group_name=group)
     fc = channelbag.fcurves.new(data_path, index=index)
     if group is not None:
         grp = channelbag.groups.get(group)

@@ -136,22 +136,33 @@ def _validate_arrays(
     return f, r, s, loc
 
 
-def _write_channel(cb: Any, path: str, group: str, ch: Channel) -> None:
-    """One F-Curve in bulk: ``add(n)``, then ``foreach_set`` per key property."""
+def _write_channel(
+    cb: Any, path: str, group: str, ch: Channel, enums: dict[tuple[int, int], Any]
+) -> None:
+    """One F-Curve in bulk: ``add(n)``, then one ``foreach_set`` per key property.
+
+    ``add`` makes Bézier keys whatever the keyframe preference says, so linear keys
+    need their interpolation set; *enums* caches the (value, n) enum arrays.
+    """
     fc = compat.new_fcurve(cb, path, ch.index, group)
     n = ch.n_keys
     kp = fc.keyframe_points
     kp.add(n)
-    kp.foreach_set("co", ch.co.astype(np.float32).ravel())
+    kp.foreach_set("co", np.asarray(ch.co, dtype=np.float32).reshape(-1))
     if ch.handle_left is not None and ch.handle_right is not None:
         # add() makes BEZIER keys; only the handles and their type are set.
-        kp.foreach_set("handle_left", ch.handle_left.astype(np.float32).ravel())
-        kp.foreach_set("handle_right", ch.handle_right.astype(np.float32).ravel())
-        aligned = np.full(n, _ALIGNED, dtype=np.int32)
+        kp.foreach_set("handle_left", np.asarray(ch.handle_left, dtype=np.float32).reshape(-1))
+        kp.foreach_set("handle_right", np.asarray(ch.handle_right, dtype=np.float32).reshape(-1))
+        aligned = enums.get((_ALIGNED, n))
+        if aligned is None:
+            aligned = enums[(_ALIGNED, n)] = np.full(n, _ALIGNED, dtype=np.uint8)
         kp.foreach_set("handle_left_type", aligned)
         kp.foreach_set("handle_right_type", aligned)
     else:
-        kp.foreach_set("interpolation", np.full(n, _LINEAR, dtype=np.int32))
+        linear = enums.get((_LINEAR, n))
+        if linear is None:
+            linear = enums[(_LINEAR, n)] = np.full(n, _LINEAR, dtype=np.uint8)
+        kp.foreach_set("interpolation", linear)
     fc.update()
 
 
@@ -280,10 +291,23 @@ def write_pose_keys(
     _check_editable(ob, "object")
     if output not in OUTPUTS:
         raise KeyWriteError(f"{ob.name}: unknown output {output!r} (choose from {OUTPUTS})")
+    _check_channels(ob, channels)
+    return _write_keys(ob, channels, action_name, binding, replace, output)
+
+
+def _write_keys(
+    ob: bpy.types.Object,
+    channels: Sequence[Channel],
+    action_name: str,
+    binding: str,
+    replace: bool | None,
+    output: str,
+) -> bpy.types.Action:
+    """:func:`write_pose_keys` once *ob* and *channels* are known to be valid."""
+    if output not in OUTPUTS:
+        raise KeyWriteError(f"{ob.name}: unknown output {output!r} (choose from {OUTPUTS})")
     if not isinstance(binding, str) or not binding:
         raise KeyWriteError(f"{ob.name}: binding id must be a non-empty string")
-    _check_channels(ob, channels)
-
     ad = ob.animation_data
     if ad is not None and ad.use_tweak_mode:
         raise KeyWriteError(f"{ob.name}: the NLA is in tweak mode; leave it first")
@@ -316,18 +340,21 @@ def write_pose_keys(
             _keep_previous(ob, current, ad.action_slot)
         act = bpy.data.actions.new(action_name)
         slot = act.slots.new(id_type="OBJECT", name=ob.name)
-    if to_action:
-        ad.action = act
-        ad.action_slot = slot
-
     cb = compat.ensure_channelbag(act, slot)
-    paths = {}
+    paths: dict[str, str] = {}
+    enums: dict[tuple[int, int], Any] = {}
     for ch in channels:
         if ch.bone not in paths:
             paths[ch.bone] = f'pose.bones["{bpy.utils.escape_identifier(ch.bone)}"]'
-        _write_channel(cb, f"{paths[ch.bone]}.{ch.prop}", ch.bone, ch)
+        _write_channel(cb, f"{paths[ch.bone]}.{ch.prop}", ch.bone, ch, enums)
     act[MARKER_KEY] = 1
     act[BINDING_KEY] = binding
+    # Assigned once its curves exist: edits to a playing action re-tag the object each time.
+    if to_action and ad.action != act:
+        ad.action = act
+        ad.action_slot = slot
+    elif to_action:
+        ad.action_slot = slot
     if not to_action:
         _place_strip(ob, act, slot, binding, output)
 
@@ -415,6 +442,5 @@ def write_pose_action(
         raise KeyWriteError(f"{ob.name}: no pose bone named {missing[0]!r}")
     f, r, s, loc = _validate_arrays(ob.name, len(names), frames, rotations, scales, locations)
     channels = every_frame_channels(names, f, r, s, loc, scale_only=scale_only)
-    return write_pose_keys(
-        ob, channels, action_name=action_name, binding=binding, replace=replace, output=output
-    )
+    # Channels made from validated arrays of existing bones need no second check.
+    return _write_keys(ob, channels, action_name, binding, replace, output)

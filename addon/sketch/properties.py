@@ -36,6 +36,15 @@ MODE_ITEMS = (
     ("roll", "Roll", "Roll along the loops of the curve"),
     ("keys", "Keys", "Interpolate the key lines only"),
 )
+KEY_MODE_ITEMS = (
+    ("every-frame", "Every Frame", "A key on every frame of every keyed channel"),
+    ("sparse", "Sparse", "Bézier keys within 0.5% of the body length of the every-frame motion"),
+)
+OUTPUT_ITEMS = (
+    ("action", "Action", "Keys in the rig's action; the previous one is kept on a muted NLA track"),
+    ("nla-replace", "NLA Strip (Replace)", "A strip on its own NLA track, blend mode Replace"),
+    ("nla-combine", "NLA Strip (Combine)", "A strip on its own NLA track, blend mode Combine"),
+)
 VIEW_ITEMS = (
     ("CAMERA", "Camera", "Strokes are drawn through the scene camera"),
     ("PLANE", "Plane", "Strokes are drawn on a plane through the body line's root"),
@@ -210,6 +219,12 @@ class STC_Shot(bpy.types.PropertyGroup):
     )
     volume: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Keep Volume", default=True, update=_changed
+    )
+    key_mode: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Keys", items=KEY_MODE_ITEMS, default="every-frame", update=_changed
+    )
+    output_as: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Output", items=OUTPUT_ITEMS, default="action", update=_changed
     )
     strokes: bpy.props.CollectionProperty(type=STC_StrokeRef)  # type: ignore[valid-type]
     stroke_index: bpy.props.IntProperty(name="Active Stroke")  # type: ignore[valid-type]

@@ -177,10 +177,10 @@ def every_frame_channels(
     """
     f, r, s, loc = _pose_arrays(names, frames, rotations, scales, locations)
     rows, values = _channel_table(names, r, s, loc, scale_only)
-    return tuple(
-        Channel(names[b], prop, i, np.column_stack([f, values[c]]))
-        for c, (b, prop, i) in enumerate(rows)
-    )
+    co = np.empty((len(rows), f.shape[0], 2))  # one buffer; each channel's keys are a view
+    co[:, :, 0] = f
+    co[:, :, 1] = values
+    return tuple(Channel(names[b], prop, i, co[c]) for c, (b, prop, i) in enumerate(rows))
 
 
 def _hermite_basis(frames: FloatArray, knots: IntArray) -> tuple[IntArray, FloatArray]:
