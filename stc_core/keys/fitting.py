@@ -215,9 +215,11 @@ def _solve_fit(
     ab = np.zeros((4, n))
     for d in range(4):
         for r in range(4 - d):
-            np.add.at(ab[3 - d], cols[:, r + d], w[:, r] * w[:, r + d])
+            ab[3 - d] += np.bincount(cols[:, r + d], weights=w[:, r] * w[:, r + d], minlength=n)
     aty = np.zeros((n, y.shape[0]))
-    np.add.at(aty, cols, w[:, :, None] * y.T[:, None, :])
+    for r in range(4):
+        for c in range(y.shape[0]):
+            aty[:, c] += np.bincount(cols[:, r], weights=w[:, r] * y[c], minlength=n)
     reg = 1e-12 * max(float(ab[3].mean()), 1.0)
     ab[3, 1::2] += reg
     aty[1::2] += reg * slope_prior.T
@@ -233,7 +235,9 @@ class KeyFit:
     slopes: FloatArray
 
 
-def fit_keys(frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike) -> KeyFit:
+def fit_keys(
+    frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike, start: ArrayLike | None = None
+) -> KeyFit:
     """Few shared keys whose Hermite curves keep each channel within its tolerance.
 
     The values and slopes at the keys are the least-squares fit of all frames
@@ -252,6 +256,8 @@ def fit_keys(frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike) -> Key
         The channels sampled on *frames*.
     tolerances : array_like, shape (C,)
         Largest allowed |fit - sample| per channel, >= 0.
+    start : array_like of int, optional
+        Frame indices keyed from the start (e.g. a looser fit's keys).
 
     Examples
     --------
@@ -275,6 +281,8 @@ def fit_keys(frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike) -> Key
         return KeyFit(np.arange(n, dtype=np.int64), y.copy(), np.zeros_like(y))
     keep = np.zeros(n, dtype=bool)
     keep[[0, n - 1]] = True
+    if start is not None:
+        keep[np.asarray(start, dtype=np.int64)] = True
     # Error relative to each tolerance; a zero tolerance asks for the samples themselves.
     inv_tol = 1.0 / np.where(tol > 0, tol, np.finfo(np.float64).tiny)
     slopes = np.gradient(y, x, axis=1)
@@ -302,33 +310,12 @@ def fit_keys(frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike) -> Key
     return KeyFit(knots.astype(np.int64), coef[0::2].T.copy(), coef[1::2].T.copy())
 
 
-def _reach_and_span(
-    rest: RestPose, heads: FloatArray, tails: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Per bone, over all frames: farthest joint below it, and farthest of its tail and
-    its children's heads, measured from its head."""
-    n_b = rest.n_bones
-    reach = np.zeros(n_b)
-    span = np.zeros(n_b)
-    children: list[list[int]] = [[] for _ in range(n_b)]
-    for c in range(n_b):
-        p = int(rest.parents[c])
-        if p >= 0:
-            children[p].append(c)
-    far = np.zeros(n_b)  # per bone, the joints below it (itself included), seen from its head
-    for b in range(n_b - 1, -1, -1):  # parents come first in rig order
-        below = [b]
-        stack = list(children[b])
-        while stack:
-            c = stack.pop()
-            below.append(c)
-            stack += children[c]
-        pts = np.concatenate([heads[:, below], tails[:, below]], axis=1)
-        far[b] = float(np.max(np.linalg.norm(pts - heads[:, b : b + 1], axis=-1)))
-        near = np.concatenate([tails[:, [b]], heads[:, children[b]]], axis=1)
-        span[b] = float(np.max(np.linalg.norm(near - heads[:, b : b + 1], axis=-1)))
-    reach[:] = far
-    return reach, span
+def _inverse3(m: FloatArray) -> FloatArray:
+    """Inverses of a stack of 3×3 matrices (..., 3, 3) by the adjugate."""
+    a, b, c = m[..., 0, :], m[..., 1, :], m[..., 2, :]
+    adj = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=-1)
+    det = np.einsum("...i,...i->...", a, adj[..., :, 0])
+    return np.asarray(adj / det[..., None, None], dtype=np.float64)
 
 
 def bezier_channel(
@@ -508,7 +495,11 @@ def sparse_channels(
             return out
         fit_ps = parent_transform(rest, i, fit_pose[:, p], f.shape[0]).rotscale[:, :3, :3]
         ref_ps = parent_transform(rest, i, pose[:, p], f.shape[0]).rotscale[:, :3, :3]
-        m = np.linalg.solve(fit_ps, ref_ps @ ref_chan[:, i])  # wanted R @ S, (F, 3, 3)
+        # Wanted R @ S, (F, 3, 3). Explicit 3×3 inverses: a stack of tiny LAPACK
+        # solves is slow where BLAS threads compete for the cores.
+        m = np.einsum(
+            "fij,fjk->fik", _inverse3(fit_ps), np.einsum("fij,fjk->fik", ref_ps, ref_chan[:, i])
+        )
         scl = np.linalg.norm(m, axis=1)
         q = quat.from_matrix(m / scl[:, None, :])
         # Same sign as the reference quaternion on every frame: sign-continuous.
@@ -521,6 +512,8 @@ def sparse_channels(
                 out[j] = scl[:, comp]
         return out
 
+    previous: dict[int, IntArray] = {}
+
     def build(factor: float) -> tuple[Channel, ...]:
         out: list[Channel | None] = [None] * len(rows)
         # A keyed bone's parent is keyed too, or has no keyed bone above it (then its
@@ -529,7 +522,9 @@ def sparse_channels(
         for b in bone_order:
             cols = by_bone[b]
             # A bone's channels share their key frames: one column of keys per bone.
-            fit = fit_keys(f, targets(b, fit_pose), tol[cols] * factor)
+            # A tighter fit starts from the looser one's keys.
+            fit = fit_keys(f, targets(b, fit_pose), tol[cols] * factor, previous.get(b))
+            previous[b] = fit.indices
             kf = f[fit.indices]
             mine = []
             for j, c in enumerate(cols):
