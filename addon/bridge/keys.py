@@ -1,4 +1,21 @@
-"""The one key writer: per-bone rotation/scale curves into a new slotted action, in bulk.
+"""The one key writer: F-Curve keys for pose channels, in bulk, into an action or an NLA strip.
+
+What is written
+---------------
+:func:`write_pose_keys` writes :class:`...stc_core.keys.fitting.Channel` keys:
+linear keys on every frame, or sparse Bézier keys with ``ALIGNED`` handles
+(ordinary keys in the graph editor). :func:`write_pose_action` is the same for
+per-frame arrays. Each curve is ``keyframe_points.add(n)`` + one
+``foreach_set`` per key property + ``fc.update()``: ``add`` makes Bézier keys
+whatever the user's keyframe preference says, so linear keys get their
+``interpolation`` set, as a ``uint8`` array (``BezTriple.ipo`` is a char, which
+takes Blender's raw-copy path).
+
+Where it goes
+-------------
+``output="action"`` (default): the rig's active action. ``"nla-replace"`` /
+``"nla-combine"``: a new action played as the only strip of the NLA track
+``"STC: <binding>"`` with that blend mode; the active action is left as is.
 
 Safety of the user's animation
 ------------------------------
@@ -9,16 +26,13 @@ The action the rig already plays is never modified or lost:
   NLA track named ``"STC: previous <action name>"``. Muted so it does not blend
   under the new keys (bones we do not key would otherwise still move); kept on
   the NLA so the user finds it right where Blender shows animation, and can
-  un-mute or re-assign it.
+  un-mute or re-assign it. The linked action of a library-override rig stays in
+  its library (no fake user needed) and is kept on the track the same way.
 * If it *is* ours with the same binding id and no other data-block uses it,
   writing again replaces its keys in place (same data-block, same slot), so
   re-baking does not pile up actions. A shared one is kept like a foreign one.
-* A linked (library) or otherwise non-editable object or action raises
-  :class:`KeyWriteError` before anything is touched.
-
-Keys are written with ``keyframe_points.add(n)`` + ``foreach_set('co', ...)`` +
-``foreach_set('interpolation', LINEAR)`` + ``fc.update()``: hundreds of times
-faster than ``keyframe_insert``.
+* A linked (library) or otherwise non-editable object or action, or a system
+  library override, raises :class:`KeyWriteError` before anything is touched.
 """
 
 from __future__ import annotations
