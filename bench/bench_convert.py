@@ -298,7 +298,8 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
         ob = chain_rig(bones, bone_length=10.0 / bones)
         t_solve, t_write, sol = our_solve_and_write(ob, sf, frames)
         t_keys, t_floor, t_floor_lin = key_writer_vs_floor(ob, sol, repeat=3 if quick else 5)
-        n_dense, n_sparse, t_fit, t_sparse = sparse_write(ob, sol)
+        # Sparse fitting is timed at the live-editing size only (it grows with frames × bones).
+        sparse = sparse_write(ob, sol) if (frames, bones) == SIZES[0] else None
         bpy.ops.wm.read_homefile(use_empty=True)
         ob = chain_rig(bones, bone_length=10.0 / bones)
         t_peer = peer_bake(ob, stroke, frames)
@@ -313,17 +314,21 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
                 f"floor + interpolation: ratio {t_floor / t_floor_lin:.2f} (goal 0.9)",
             ),
             (
-                f"sparse keys {frames}×{bones}",
-                f"{n_sparse} keys ({n_dense / n_sparse:.1f}× fewer)",
-                f"fit {t_fit * 1e3:.0f} ms, write {t_sparse * 1e3:.1f} ms "
-                f"({n_sparse / t_sparse / 1e6:.2f} M keys/s)",
-            ),
-            (
                 f"solve+write vs nla.bake {frames}×{bones}",
                 f"{ours:.3f} s vs {t_peer:.3f} s",
                 f"{t_peer / ours:.1f}× faster",
             ),
         ]
+        if sparse is not None:
+            n_dense, n_sparse, t_fit, t_sparse = sparse
+            rows.append(
+                (
+                    f"sparse keys {frames}×{bones}",
+                    f"{n_sparse} keys ({n_dense / n_sparse:.1f}× fewer)",
+                    f"fit {t_fit * 1e3:.0f} ms, write {t_sparse * 1e3:.1f} ms "
+                    f"({n_sparse / t_sparse / 1e6:.2f} M keys/s)",
+                )
+            )
     rows.append(("interpolation of add() with LINEAR preference", interpolation_at_creation(), ""))
     for n, t in analysis_growth():
         rows.append((f"stroke analysis {n // 1000} k samples", f"{t * 1e3:.1f} ms", ""))
