@@ -1,0 +1,68 @@
+"""Key counts, .blend sizes and times of the demo shots: every-frame keys vs sparse keys.
+
+Run::
+
+    .venv/bin/python bench/bench_keys.py
+
+Builds the demo dragon, converts each bundled demo shot twice with
+:func:`convert_file` (``key_mode="every-frame"`` and ``"sparse"``) and prints, per
+shot, the keys written, the output file sizes, the ratios and the conversion
+times, all measured in the same run. Not part of the test run.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-bench-user-"))
+
+import bpy
+from space_time_sketch.addon.batch import demo, demo_rig
+from space_time_sketch.addon.batch.cli import _blender_stdout_to_stderr
+from space_time_sketch.addon.batch.convert import ConvertOptions, ConvertResult, convert_file
+from space_time_sketch.stc_core.io._common import package_data_path
+
+#: The issue's goal for sparse keys on the demo shots.
+GOAL_RATIO = 5.0
+
+
+def convert_demo(out: Path) -> tuple[int, list[tuple[str, ConvertResult, int, ConvertResult, int]]]:
+    """(rig file size, per shot: name, every-frame result and size, sparse result and size)."""
+    rig = demo.build_demo_rig(out / "rig.blend")
+    lines = demo_rig.body_line_ends()
+    rows = []
+    for name, line in demo.DEMO_SHOTS:
+        src = package_data_path("strokes", name)
+        got = []
+        for mode in ("every-frame", "sparse"):
+            dst = out / f"{Path(name).stem}-{mode}.blend"
+            opts = ConvertOptions(rig=rig, line=lines[line], force=True, key_mode=mode)
+            got.append((convert_file(src, dst, opts), dst.stat().st_size))
+        rows.append((name, got[0][0], got[0][1], got[1][0], got[1][1]))
+    return rig.stat().st_size, rows
+
+
+def main() -> int:
+    with tempfile.TemporaryDirectory() as tmp, _blender_stdout_to_stderr():
+        rig_size, rows = convert_demo(Path(tmp))
+    print(f"bpy {bpy.app.version_string}; demo rig {rig_size / 1024:.0f} KiB")
+    print(
+        f"{'shot':<14}{'keys every':>11}{'keys sparse':>12}{'ratio':>7}"
+        f"{'KiB every':>10}{'KiB sparse':>11}{'s every':>8}{'s sparse':>9}"
+    )
+    for name, dense, d_size, sparse, s_size in rows:
+        print(
+            f"{name:<14}{dense.keys:>11}{sparse.keys:>12}{dense.keys / sparse.keys:>7.1f}"
+            f"{d_size / 1024:>10.0f}{s_size / 1024:>11.0f}"
+            f"{dense.seconds:>8.2f}{sparse.seconds:>9.2f}"
+        )
+    total = sum(r[1].keys for r in rows) / sum(r[3].keys for r in rows)
+    print(f"all shots: {total:.1f}x fewer keys (goal {GOAL_RATIO:.0f}x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
