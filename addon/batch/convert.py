@@ -127,15 +127,25 @@ def _open_rig(rig: Path) -> None:
 
 
 def find_armature(name: str | None, rig: Path) -> bpy.types.Object:
-    """The armature to drive: by name, or the only armature of the file."""
+    """The armature to drive: by name, or the only armature of the file.
+
+    A linked armature with a library override in the file is the override: the
+    linked original (same name, from its library) is not a candidate.
+    """
+    overridden = {
+        ob.override_library.reference
+        for ob in bpy.data.objects
+        if ob.override_library is not None and ob.override_library.reference is not None
+    }
+    objects = [ob for ob in bpy.data.objects if ob not in overridden]
     if name is not None:
-        ob = bpy.data.objects.get(name)
+        ob = next((o for o in objects if o.name == name), None)
         if ob is None:
             raise ConvertError(f"{rig}: no object named {name!r}")
         if ob.type != "ARMATURE":
             raise ConvertError(f"{rig}: object {name!r} is a {ob.type.lower()}, not an armature")
         return ob
-    arms = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
+    arms = [ob for ob in objects if ob.type == "ARMATURE"]
     if not arms:
         raise ConvertError(f"{rig}: no armature object in the file")
     if len(arms) > 1:

@@ -271,6 +271,21 @@ def test_library_override_rig_converts(stroke: Path, tmp_path: Path) -> None:
     assert float(np.max(np.linalg.norm(got - want, axis=-1))) <= SAME_MOTION * length
 
 
+def test_convert_file_drives_the_override_of_a_linked_rig(stroke: Path, tmp_path: Path) -> None:
+    ov = _override_file(tmp_path, editable=True)
+    name = ov.name
+    shot = tmp_path / "shot_file.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot), check_existing=False)
+    out = tmp_path / "out.blend"
+    # No --armature: the linked original behind the override is not a second candidate.
+    result = convert_file(stroke, out, ConvertOptions(rig=shot, line=LINE, frames=FRAMES))
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False, use_scripts=False)
+    (ov,) = [o for o in bpy.data.objects if o.name == name and o.library is None]
+    assert ov.override_library is not None
+    assert keys.is_stc_action(ov.animation_data.action)
+    assert result.keys == _n_keys(ov.animation_data.action)
+
+
 def test_system_override_refused_without_change(stroke: Path, tmp_path: Path) -> None:
     ov = _override_file(tmp_path, editable=False)
     # What the Outliner's "Clear Editable" does: the override becomes a system one.
