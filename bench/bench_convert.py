@@ -158,20 +158,23 @@ def key_writer_vs_floor(
     """Best (writer, floor, floor + interpolation) seconds over *repeat* alternating runs.
 
     The writer is :func:`keys.write_pose_action` for the solution (7 curves per
-    bone); the floor writes as many bare curves with ``add`` + ``foreach_set('co')``
-    + ``update``; the third adds the per-key ``foreach_set('interpolation')`` that
-    linear keys need, because ``keyframe_points.add`` makes Bézier keys whatever
-    the user's keyframe preference says (see :func:`interpolation_at_creation`).
+    bone); the floor writes the same keys as bare curves with ``add`` +
+    ``foreach_set('co')`` + ``update``; the third adds what the writer must also do:
+    a channel group per bone, and the ``foreach_set('interpolation')`` linear keys
+    need, because ``keyframe_points.add`` makes Bézier keys whatever the user's
+    keyframe preference says (see :func:`interpolation_at_creation`).
     """
-    n_frames, n_curves = sol.frames.shape[0], len(sol.bone_names) * 7
+    # The same numbers the writer writes: 4 rotation and 3 scale curves per bone.
+    values = np.concatenate([sol.rotations, sol.scales], axis=2).transpose(1, 2, 0)
+    values = values.reshape(-1, sol.frames.shape[0])
     best = [float("inf")] * 3
     for _ in range(repeat):
         ob.animation_data_clear()
         t0 = time.perf_counter()
         keys.write_pose_action(ob, sol.bone_names, sol.frames, sol.rotations, sol.scales)
         best[0] = min(best[0], time.perf_counter() - t0)
-        best[1] = min(best[1], foreach_set_floor(n_frames, n_curves))
-        best[2] = min(best[2], foreach_set_floor(n_frames, n_curves, linear=True))
+        best[1] = min(best[1], foreach_set_floor(values))
+        best[2] = min(best[2], foreach_set_floor(values, linear=True, groups=7))
     return best[0], best[1], best[2]
 
 
@@ -208,10 +211,14 @@ def sparse_write(ob: bpy.types.Object, sol: Solution) -> tuple[int, int, float, 
     return sum(c.n_keys for c in dense), sum(c.n_keys for c in chans), t_fit, t_write
 
 
-def foreach_set_floor(n_keys_per_curve: int, n_curves: int, *, linear: bool = False) -> float:
+def foreach_set_floor(values: np.ndarray, *, linear: bool = False, groups: int = 0) -> float:
     """Raw ``keyframe_points.add`` + ``foreach_set`` on bare fcurves: the floor for writing keys.
 
-    With *linear*, also ``foreach_set('interpolation', LINEAR)`` per curve.
+    *values* (C, F) are the keys written, one curve per row at frames 0..F-1: the
+    floor writes the same numbers as the writer it is compared with, since
+    ``fc.update()`` costs more on real motion than on constant curves. With
+    *linear*, also ``foreach_set('interpolation', LINEAR)`` per curve; with
+    *groups* = n, every n curves share a channel group (one per bone).
     """
     act = bpy.data.actions.new("floor")
     from space_time_sketch.addon.bridge import compat
@@ -223,13 +230,18 @@ def foreach_set_floor(n_keys_per_curve: int, n_curves: int, *, linear: bool = Fa
     ob.animation_data.action = act
     ob.animation_data.action_slot = slot
     cb = compat.ensure_channelbag(act, slot)
-    co = np.c_[np.arange(n_keys_per_curve), np.zeros(n_keys_per_curve)].astype(np.float32).ravel()
-    lin = np.full(n_keys_per_curve, 1, dtype=np.uint8)  # LINEAR; uint8 like BezTriple.ipo
+    make = compat.fcurve_maker(cb)
+    n_curves, n_keys = values.shape
+    co = np.empty((n_curves, n_keys, 2), dtype=np.float32)
+    co[:, :, 0] = np.arange(n_keys)
+    co[:, :, 1] = values
+    flat = co.reshape(n_curves, -1)
+    lin = np.full(n_keys, 1, dtype=np.uint8)  # LINEAR; uint8 like BezTriple.ipo
     t0 = time.perf_counter()
     for i in range(n_curves):
-        fc = cb.fcurves.new(f'["p{i}"]', index=0)
-        fc.keyframe_points.add(n_keys_per_curve)
-        fc.keyframe_points.foreach_set("co", co)
+        fc = make(f'["p{i}"]', 0, f"g{i // groups}" if groups else None)
+        fc.keyframe_points.add(n_keys)
+        fc.keyframe_points.foreach_set("co", flat[i])
         if linear:
             fc.keyframe_points.foreach_set("interpolation", lin)
         fc.update()
@@ -297,7 +309,7 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
         bpy.ops.wm.read_homefile(use_empty=True)
         ob = chain_rig(bones, bone_length=10.0 / bones)
         t_solve, t_write, sol = our_solve_and_write(ob, sf, frames)
-        t_keys, t_floor, t_floor_lin = key_writer_vs_floor(ob, sol, repeat=3 if quick else 5)
+        t_keys, t_floor, t_floor_lin = key_writer_vs_floor(ob, sol, repeat=7)
         # Sparse fitting is timed at the live-editing size only (it grows with frames × bones).
         sparse = sparse_write(ob, sol) if (frames, bones) == SIZES[0] else None
         bpy.ops.wm.read_homefile(use_empty=True)
@@ -311,7 +323,7 @@ def measure(sizes: tuple[tuple[int, int], ...], *, quick: bool) -> list[tuple[st
                 f"write keys {frames}×{bones}",
                 f"{n_keys / t_keys / 1e6:.2f} M keys/s",
                 f"floor {n_keys / t_floor / 1e6:.2f} M keys/s, ratio {t_floor / t_keys:.2f}; "
-                f"floor + interpolation: ratio {t_floor / t_floor_lin:.2f} (goal 0.9)",
+                f"vs floor + groups + interpolation: ratio {t_floor_lin / t_keys:.2f} (goal 0.9)",
             ),
             (
                 f"solve+write vs nla.bake {frames}×{bones}",

@@ -23,7 +23,7 @@ are the *legacy* (v2) Grease Pencil, which this project does not support.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import bpy
@@ -36,6 +36,7 @@ __all__ = [
     "bone_select_get",
     "bone_select_set",
     "ensure_channelbag",
+    "fcurve_maker",
     "gp_data_collection",
     "gp_data_type",
     "is_gp_data",
@@ -87,34 +88,42 @@ def ensure_channelbag(action: bpy.types.Action, slot: bpy.types.ActionSlot) -> A
     return strip.channelbag(slot, ensure=True)
 
 
-_GROUP_NAME_ARG: dict[str, bool] = {}
+def fcurve_maker(channelbag: Any) -> Callable[[str, int, str | None], Any]:
+    """A function ``(data_path, index, group) -> F-Curve`` creating curves in *channelbag*.
 
+    5.x's ``fcurves.new`` finds or creates the channel group itself
+    (``group_name``); 4.5's has no such argument, so there the group is found or
+    created through ``channelbag.groups`` and assigned afterwards. The probe is
+    made once per channelbag: it costs as much as writing a short curve.
+    """
+    fcurves = channelbag.fcurves
+    if "group_name" in fcurves.bl_rna.functions["new"].parameters:
 
-def _takes_group_name(channelbag: Any) -> bool:
-    # Probed once per RNA type: the lookup costs as much as writing a short curve.
-    rna = channelbag.fcurves.bl_rna
-    known = _GROUP_NAME_ARG.get(rna.identifier)
-    if known is None:
-        known = _GROUP_NAME_ARG[rna.identifier] = "group_name" in rna.functions["new"].parameters
-    return known
+        def make(data_path: str, index: int, group: str | None) -> Any:
+            if group is None:
+                return fcurves.new(data_path, index=index)
+            return fcurves.new(data_path, index=index, group_name=group)
+
+        return make
+
+    def make_45(data_path: str, index: int, group: str | None) -> Any:
+        fc = fcurves.new(data_path, index=index)
+        if group is not None:
+            grp = channelbag.groups.get(group)
+            if grp is None:
+                grp = channelbag.groups.new(group)
+            fc.group = grp
+        return fc
+
+    return make_45
 
 
 def new_fcurve(channelbag: Any, data_path: str, index: int, group: str | None = None) -> Any:
     """Create an F-Curve in *channelbag*, optionally in the channel group *group*.
 
-    5.x's ``fcurves.new`` finds or creates the group itself (``group_name``);
-    4.5's has no such argument, so there the group is found or created through
-    ``channelbag.groups`` and assigned afterwards.
+    One call of :func:`fcurve_maker`; use that directly to create many curves.
     """
-    if group is not None and _takes_group_name(channelbag):
-        return channelbag.fcurves.new(data_path, index=index, group_name=group)
-    fc = channelbag.fcurves.new(data_path, index=index)
-    if group is not None:
-        grp = channelbag.groups.get(group)
-        if grp is None:
-            grp = channelbag.groups.new(group)
-        fc.group = grp
-    return fc
+    return fcurve_maker(channelbag)(data_path, index, group)
 
 
 def action_fcurves(action: bpy.types.Action) -> Iterator[Any]:

@@ -151,14 +151,14 @@ def _validate_arrays(
 
 
 def _write_channel(
-    cb: Any, path: str, group: str, ch: Channel, enums: dict[tuple[int, int], Any]
+    make: Any, path: str, group: str, ch: Channel, enums: dict[tuple[int, int], Any]
 ) -> None:
     """One F-Curve in bulk: ``add(n)``, then one ``foreach_set`` per key property.
 
     ``add`` makes Bézier keys whatever the keyframe preference says, so linear keys
     need their interpolation set; *enums* caches the (value, n) enum arrays.
     """
-    fc = compat.new_fcurve(cb, path, ch.index, group)
+    fc = make(path, ch.index, group)
     n = ch.n_keys
     kp = fc.keyframe_points
     kp.add(n)
@@ -354,13 +354,13 @@ def _write_keys(
             _keep_previous(ob, current, ad.action_slot)
         act = bpy.data.actions.new(action_name)
         slot = act.slots.new(id_type="OBJECT", name=ob.name)
-    cb = compat.ensure_channelbag(act, slot)
+    make = compat.fcurve_maker(compat.ensure_channelbag(act, slot))
     paths: dict[str, str] = {}
     enums: dict[tuple[int, int], Any] = {}
     for ch in channels:
         if ch.bone not in paths:
             paths[ch.bone] = f'pose.bones["{bpy.utils.escape_identifier(ch.bone)}"]'
-        _write_channel(cb, f"{paths[ch.bone]}.{ch.prop}", ch.bone, ch, enums)
+        _write_channel(make, f"{paths[ch.bone]}.{ch.prop}", ch.bone, ch, enums)
     act[MARKER_KEY] = 1
     act[BINDING_KEY] = binding
     # Assigned once its curves exist: edits to a playing action re-tag the object each time.
