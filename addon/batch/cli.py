@@ -21,6 +21,7 @@ from ...stc_core.dloa.classify import MODES
 from ...stc_core.errors import StcError
 from ...stc_core.io.readers import read_stroke_file
 from ...stc_core.io.summary import summarise_stroke_file
+from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
 from ..errors import UsageError
 
 EXIT_OK = 0
@@ -158,6 +159,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
             volume=args.volume,
             force=args.force,
             previews=(Path(args.preview),) if args.preview else (),
+            key_mode=args.keys,
+            output_as=args.output_as,
         )
         results = convert_files(
             args.inputs,
@@ -274,6 +277,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--preview",
         metavar="FILE.png|FILE.gif",
         help="also render a contact sheet (.png) or an animated GIF",
+    )
+    p.add_argument(
+        "--keys",
+        default="every-frame",
+        choices=KEY_MODES,
+        help="a key on every frame (default), or Bézier keys within 0.5%% of the body length",
+    )
+    p.add_argument(
+        "--output-as",
+        default="action",
+        choices=KEY_OUTPUTS,
+        help="keys in the rig's action (default), or a strip on a new NLA track (Replace/Combine)",
     )
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")

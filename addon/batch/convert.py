@@ -25,12 +25,13 @@ import numpy as np
 
 from ...stc_core.dloa.classify import AUTO, MODES
 from ...stc_core.errors import StcError
+from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
-from ..bridge import compat, gpencil_io, keys
+from ..bridge import compat, gpencil_io
 from ..errors import ConvertError
 from ..preview import solution as solution_preview
-from .bake import solve, view_for
+from .bake import solve, view_for, write_solutions
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,8 @@ class ConvertOptions:
     volume: bool = True
     force: bool = False
     previews: tuple[Path, ...] = ()
+    key_mode: str = "every-frame"
+    output_as: str = "action"
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -57,6 +60,16 @@ class ConvertOptions:
             raise ConvertError(f"--frames: start must be before end, got {self.frames}")
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise ConvertError(f"--fps: must be a positive number, got {self.fps}")
+        if self.key_mode not in KEY_MODES:
+            choices = ", ".join(KEY_MODES)
+            raise ConvertError(
+                f"--keys: unknown key mode {self.key_mode!r} (choose from {choices})"
+            )
+        if self.output_as not in KEY_OUTPUTS:
+            choices = ", ".join(KEY_OUTPUTS)
+            raise ConvertError(
+                f"--output-as: unknown output {self.output_as!r} (choose from {choices})"
+            )
         for p in self.previews:
             if p.suffix.lower() not in (".png", ".gif"):
                 raise ConvertError(f"--preview: {p}: must end in .png or .gif")
@@ -114,15 +127,25 @@ def _open_rig(rig: Path) -> None:
 
 
 def find_armature(name: str | None, rig: Path) -> bpy.types.Object:
-    """The armature to drive: by name, or the only armature of the file."""
+    """The armature to drive: by name, or the only armature of the file.
+
+    A linked armature with a library override in the file is the override: the
+    linked original (same name, from its library) is not a candidate.
+    """
+    overridden = {
+        ob.override_library.reference
+        for ob in bpy.data.objects
+        if ob.override_library is not None and ob.override_library.reference is not None
+    }
+    objects = [ob for ob in bpy.data.objects if ob not in overridden]
     if name is not None:
-        ob = bpy.data.objects.get(name)
+        ob = next((o for o in objects if o.name == name), None)
         if ob is None:
             raise ConvertError(f"{rig}: no object named {name!r}")
         if ob.type != "ARMATURE":
             raise ConvertError(f"{rig}: object {name!r} is a {ob.type.lower()}, not an armature")
         return ob
-    arms = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
+    arms = [ob for ob in objects if ob.type == "ARMATURE"]
     if not arms:
         raise ConvertError(f"{rig}: no armature object in the file")
     if len(arms) > 1:
@@ -181,16 +204,14 @@ def convert_file(
     settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
     sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
     sol = sols[0]
-    names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
+    names = merge_solutions(sols)[0]
 
     # Everything is validated and solved: now change the (opened, unsaved) file.
-    action = keys.write_pose_action(
+    action = write_solutions(
         arm,
-        names,
-        frame_numbers,
-        rotations,
-        scales,
-        locations=locations,
+        sols,
+        key_mode=options.key_mode,
+        output=options.output_as,
         action_name=f"STC {model.name or src.stem}",
         binding=f"{options.line[0]}:{options.line[1]}",
     )
