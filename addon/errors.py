@@ -49,3 +49,15 @@ class GifError(StcError):
 
 class DemoRigError(StcError):
     """The demo character cannot be built or framed here (wrong mode, bad target...)."""
+
+
+class PreviewRenderError(RuntimeError):
+    """A preview of a converted shot failed on the project's own data: an internal error.
+
+    Not an :class:`StcError`: the request was valid (its paths were checked before
+    anything ran), so ``stc`` exits 1, not 2.
+    """
+
+
+class WorkerError(RuntimeError):
+    """A worker process ended or answered in a way the protocol does not allow."""

@@ -37,3 +37,19 @@ class MatchError(StcError):
 
 class ShotError(StcError):
     """A shot or one of its layers is inconsistent (bad times, unknown body line...)."""
+
+
+class ManifestError(StcError):
+    """A shot manifest is malformed; the message names the file, the row and the column."""
+
+    def __init__(self, source: str, row: int | None, column: str | None, problem: str) -> None:
+        self.source = source
+        self.row = row
+        self.column = column
+        self.problem = problem
+        where = [source]
+        if row is not None:
+            where.append(f"row {row}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        super().__init__(f"{': '.join(where)}: {problem}")

@@ -1,35 +1,45 @@
 """File-level conversion: stroke files + a rig .blend -> .blend files with a keyed action.
 
-Safety rules (issue "Headless conversion", §4):
+Safety rules:
 
 * the rig file is opened with scripts disabled (no auto-run Python, no Python
-  drivers);
+  drivers), and the preference that says so is restored afterwards;
 * every input is read and validated before the rig is opened;
 * the output is written to a temp file in the output folder, then renamed, so a
   failure or Ctrl-C never leaves a partial ``.blend``;
-* an existing output is not overwritten unless ``force`` is set.
+* an existing output is not overwritten unless ``force`` is set;
+* :func:`convert_file` called from someone's Blender session converts in a
+  separate process (:mod:`.worker`), so the open file is never replaced; the
+  ``stc`` command and its workers own their session and convert in place
+  (:func:`convert_here`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import difflib
 import math
 import os
+import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import bpy
 import numpy as np
 
-from ...stc_core.errors import StcError
+from ...stc_core.io.shot_json import write_shot_file
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
 from ..bridge import compat, gpencil_io, keys
-from ..errors import ConvertError
+from ..errors import ConvertError, PreviewError, PreviewRenderError, WorkerError
 from ..preview import solution as solution_preview
+from . import exits, session, worker
 from .bake import solve, view_for
+from .plan import batch_outputs
+from .results import ConvertResult
 
 MODES = ("auto", "path", "bounce", "roll", "keys")
 
@@ -62,24 +72,28 @@ class ConvertOptions:
             if p.suffix.lower() not in (".png", ".gif"):
                 raise ConvertError(f"--preview: {p}: must end in .png or .gif")
 
-
-@dataclass
-class ConvertResult:
-    """Summary of one input of a batch (``stc convert --json`` prints these)."""
-
-    input: str
-    output: str | None
-    ok: bool
-    error: str | None = None
-    kind: str | None = None
-    frames: list[int] = field(default_factory=list)
-    bones: list[str] = field(default_factory=list)
-    keys: int = 0
-    previews: list[str] = field(default_factory=list)
-    seconds: float = 0.0
-
     def to_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__)
+        """Plain JSON values, for a worker process (:meth:`from_dict` reads them back)."""
+        d = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        d["rig"] = str(self.rig)
+        d["previews"] = [str(p) for p in self.previews]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ConvertOptions:
+        return cls(
+            rig=Path(d["rig"]),
+            line=(str(d["line"][0]), str(d["line"][1])),
+            armature=d.get("armature"),
+            camera=d.get("camera"),
+            frames=None if d.get("frames") is None else (int(d["frames"][0]), int(d["frames"][1])),
+            fps=d.get("fps"),
+            mode=d.get("mode", "auto"),
+            stretch=bool(d.get("stretch", True)),
+            volume=bool(d.get("volume", True)),
+            force=bool(d.get("force", False)),
+            previews=tuple(Path(p) for p in d.get("previews", ())),
+        )
 
 
 def _temp_path(out: Path) -> Path:
@@ -101,29 +115,66 @@ def save_atomic(out: Path) -> None:
             tmp.unlink()
 
 
+#: First bytes of a .blend: plain, gzip-compressed (Blender < 3.0), zstd-compressed.
+BLEND_MAGIC: tuple[bytes, ...] = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
+
+
+def did_you_mean(name: str, candidates: Sequence[str]) -> str:
+    """`` (did you mean 'head'?)`` for the closest of *candidates*, or ``""``.
+
+    Examples
+    --------
+    >>> did_you_mean("Head", ["neck", "head", "tail"])
+    " (did you mean 'head'?)"
+    >>> did_you_mean("wing", ["neck", "head"])
+    ''
+    """
+    folded = {c.casefold(): c for c in candidates}
+    best = folded.get(name.casefold())
+    if best is None:
+        close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+        best = close[0] if close else None
+    return f" (did you mean {best!r}?)" if best is not None else ""
+
+
+def check_blend_file(path: Path, what: str = "rig") -> None:
+    """Refuse a missing file, a wrong suffix or a file that is not a .blend, in one line."""
+    if not path.is_file():
+        raise ConvertError(f"{path}: {what} file not found")
+    if path.suffix.lower() != ".blend":
+        raise ConvertError(f"{path}: {what} must be a .blend file")
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(8)
+    except OSError as exc:
+        raise ConvertError(f"{path}: cannot read the {what} file ({exc.strerror})") from None
+    if not head.startswith(BLEND_MAGIC):
+        raise ConvertError(f"{path}: not a .blend file")
+
+
 def _open_rig(rig: Path) -> None:
-    if not rig.is_file():
-        raise ConvertError(f"{rig}: rig file not found")
-    if rig.suffix.lower() != ".blend":
-        raise ConvertError(f"{rig}: rig must be a .blend file")
+    """Open *rig* with scripts off; the caller restores the preference (:func:`convert_here`)."""
+    check_blend_file(rig)
     # Never run code from a file we did not write: no auto-run scripts, no Python drivers.
     bpy.context.preferences.filepaths.use_scripts_auto_execute = False
     try:
         bpy.ops.wm.open_mainfile(filepath=str(rig), load_ui=False, use_scripts=False)
-    except RuntimeError as exc:
-        raise ConvertError(f"{rig}: cannot be opened as a .blend file ({exc})") from None
+    except RuntimeError:
+        # Blender's own text (paths, C function names) is in the log, not in the message.
+        raise ConvertError(f"{rig}: not a readable .blend file (damaged or truncated)") from None
 
 
 def find_armature(name: str | None, rig: Path) -> bpy.types.Object:
     """The armature to drive: by name, or the only armature of the file."""
+    arms = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
     if name is not None:
         ob = bpy.data.objects.get(name)
         if ob is None:
-            raise ConvertError(f"{rig}: no object named {name!r}")
+            hint = did_you_mean(name, [a.name for a in arms])
+            raise ConvertError(f"{rig}: no armature named {name!r}{hint}")
         if ob.type != "ARMATURE":
             raise ConvertError(f"{rig}: object {name!r} is a {ob.type.lower()}, not an armature")
         return ob
-    arms = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
     if not arms:
         raise ConvertError(f"{rig}: no armature object in the file")
     if len(arms) > 1:
@@ -132,10 +183,20 @@ def find_armature(name: str | None, rig: Path) -> bpy.types.Object:
     return arms[0]
 
 
+def check_bones(arm: bpy.types.Object, line: tuple[str, str], rig: Path) -> None:
+    """Both ends of the body line are bones of *arm*; else name the rig and the closest bone."""
+    names = [b.name for b in arm.data.bones]
+    for bone in line:
+        if bone not in arm.data.bones:
+            hint = did_you_mean(bone, names)
+            raise ConvertError(f"{rig}: armature {arm.name!r} has no bone {bone!r}{hint}")
+
+
 def find_camera(name: str, where: str) -> bpy.types.Object:
     ob = bpy.data.objects.get(name)
     if ob is None:
-        raise ConvertError(f"{where}: no camera object named {name!r}")
+        cams = [c.name for c in bpy.data.objects if c.type == "CAMERA"]
+        raise ConvertError(f"{where}: no camera named {name!r}{did_you_mean(name, cams)}")
     if ob.type != "CAMERA":
         raise ConvertError(f"{where}: object {name!r} is a {ob.type.lower()}, not a camera")
     return ob
@@ -158,7 +219,90 @@ def convert_file(
     *,
     shot: Shot | None = None,
 ) -> ConvertResult:
-    """Convert one stroke file into ``output_path`` (a new .blend); see module docs."""
+    """Convert one stroke or shot file into ``output_path`` (a new .blend).
+
+    Called from a Blender session (a script, the Python console, an add-on),
+    the conversion runs in a separate process (:mod:`.worker`): the open file,
+    its unsaved changes and the preferences are left exactly as they were. The
+    ``stc`` command, which owns its process, converts in place.
+
+    Parameters
+    ----------
+    input_path, output_path : str or Path
+        The stroke or shot file, and the ``.blend`` to write.
+    options : ConvertOptions
+        Rig, body line, frames, mode, previews...
+    shot : Shot, optional
+        An already loaded shot to convert instead of reading *input_path*
+        (which then only names it in messages).
+
+    Returns
+    -------
+    ConvertResult
+        Kind, frames, bones, keys written, previews, seconds.
+
+    Raises
+    ------
+    StcError
+        Bad input (the message names the file, object or bone); nothing is written.
+    """
+    if session.owned():
+        return convert_here(input_path, output_path, options, shot=shot)
+    return _convert_isolated(input_path, output_path, options, shot=shot)
+
+
+def _convert_isolated(
+    input_path: str | Path, output_path: str | Path, options: ConvertOptions, *, shot: Shot | None
+) -> ConvertResult:
+    """Convert in a fresh worker process; re-raise its error as the same class of error."""
+    with contextlib.ExitStack() as stack:
+        src = str(input_path)
+        if shot is not None:
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="stc-shot-")))
+            src = str(tmp / f"{Path(input_path).stem or 'shot'}.json")
+            write_shot_file(shot, src)
+        answer = worker.call_isolated(
+            {"op": "convert", "input": src, "output": str(output_path), **options.to_dict()}
+        )
+    if "error" in answer:
+        message = str(answer["error"])
+        if shot is not None:
+            message = message.replace(src, str(input_path))
+        if answer.get("class") == "bad input":
+            raise ConvertError(message)
+        raise WorkerError(f"conversion of {input_path} failed: {message}")
+    result = ConvertResult.from_dict(answer["result"])
+    result.input = str(input_path)
+    return result
+
+
+def convert_here(
+    input_path: str | Path,
+    output_path: str | Path,
+    options: ConvertOptions,
+    *,
+    shot: Shot | None = None,
+) -> ConvertResult:
+    """:func:`convert_file` in this process: opens the rig here, replacing the open file.
+
+    Only for processes that own their session (``stc``, its workers); every
+    preference changed on the way is restored.
+    """
+    prefs = bpy.context.preferences.filepaths
+    auto_exec = prefs.use_scripts_auto_execute
+    try:
+        return _convert_here(input_path, output_path, options, shot=shot)
+    finally:
+        prefs.use_scripts_auto_execute = auto_exec
+
+
+def _convert_here(
+    input_path: str | Path,
+    output_path: str | Path,
+    options: ConvertOptions,
+    *,
+    shot: Shot | None = None,
+) -> ConvertResult:
     t0 = time.perf_counter()
     src, out = Path(input_path), Path(output_path)
     if out.suffix.lower() != ".blend":
@@ -176,6 +320,7 @@ def convert_file(
     _open_rig(options.rig)
     scene = bpy.context.scene
     arm = find_armature(options.armature, options.rig)
+    check_bones(arm, options.line, options.rig)
     cam_name = options.camera or model.camera
     camera = find_camera(cam_name, str(options.rig)) if cam_name else None
     frames = options.frames or model.frame_range or (scene.frame_start, scene.frame_end)
@@ -222,7 +367,11 @@ def convert_file(
     try:
         for p in options.previews:
             written.append(p)
-            solution_preview.write_solution_preview(scene, arm, sol, view, p, sf)
+            try:
+                solution_preview.write_solution_preview(scene, arm, sol, view, p, sf)
+            except PreviewError as exc:
+                # The path was checked above: what fails now is our own data.
+                raise PreviewRenderError(f"{p}: preview of {src} failed: {exc}") from exc
     except BaseException:
         # A failed input leaves no output: not the .blend, not half its previews.
         for p in [out, *written]:
@@ -233,6 +382,94 @@ def convert_file(
     return result
 
 
+def check_rig_here(
+    rig: Path, armature: str | None, lines: Sequence[tuple[str, str]], cameras: Sequence[str]
+) -> dict[str, Any]:
+    """Open *rig* once and check what a batch's shots ask of it.
+
+    Returns ``{"rig": error or None, "lines": {"A:B": error}, "cameras": {name:
+    error}}``: a rig-level error (missing file, not a .blend, unknown armature)
+    fails every shot on the rig; a body line or camera error only the shots
+    that use it. Every message names the rig file and the closest names.
+    """
+    prefs = bpy.context.preferences.filepaths
+    auto_exec = prefs.use_scripts_auto_execute
+    out: dict[str, Any] = {"rig": None, "lines": {}, "cameras": {}}
+    try:
+        _open_rig(rig)
+        arm = find_armature(armature, rig)
+    except ConvertError as exc:
+        out["rig"] = str(exc)
+        return out
+    finally:
+        prefs.use_scripts_auto_execute = auto_exec
+    for line in lines:
+        try:
+            check_bones(arm, line, rig)
+        except ConvertError as exc:
+            out["lines"][":".join(line)] = str(exc)
+    for cam in cameras:
+        try:
+            find_camera(cam, str(rig))
+        except ConvertError as exc:
+            out["cameras"][cam] = str(exc)
+    return out
+
+
+def isolated_rig_check(
+    rig: Path, armature: str | None, lines: Sequence[tuple[str, str]], cameras: Sequence[str]
+) -> dict[str, Any]:
+    """:func:`check_rig_here` in a fresh worker process."""
+    answer = worker.call_isolated(rig_check_request(rig, armature, lines, cameras))
+    if "error" in answer:
+        raise WorkerError(f"checking {rig} failed: {answer['error']}")
+    result: dict[str, Any] = answer["result"]
+    return result
+
+
+def rig_check_request(
+    rig: Path, armature: str | None, lines: Sequence[tuple[str, str]], cameras: Sequence[str]
+) -> dict[str, Any]:
+    """The worker request for :func:`check_rig_here` (answered by :func:`answer_here`)."""
+    return {
+        "op": "check_rig",
+        "rig": str(rig),
+        "armature": armature,
+        "lines": [list(x) for x in lines],
+        "cameras": list(cameras),
+    }
+
+
+def answer_here(request: dict[str, Any]) -> dict[str, Any]:
+    """Carry out one worker request in this process: ``{"result": ...}`` or ``{"error": ...}``."""
+    try:
+        if request.get("op") == "check_rig":
+            lines = [(str(a), str(b)) for a, b in request["lines"]]
+            result = check_rig_here(
+                Path(request["rig"]), request.get("armature"), lines, request["cameras"]
+            )
+        elif request.get("op") == "convert":
+            result = convert_request_here(request)
+        else:
+            raise WorkerError(f"unknown request {request.get('op')!r}")
+    except Exception as exc:  # every shot's failure goes back to the parent, classified
+        return {"error": str(exc), "class": exits.classify(exc)[1], "type": type(exc).__name__}
+    return {"result": result}
+
+
+def convert_request_here(request: dict[str, Any]) -> dict[str, Any]:
+    """One ``{"op": "convert", "input", "output", **ConvertOptions.to_dict()}`` request, here."""
+    options = ConvertOptions.from_dict(request)
+    return convert_here(request["input"], request["output"], options).to_dict()
+
+
+def previews_for(output: Path, previews: Sequence[Path], *, single: bool) -> tuple[Path, ...]:
+    """In a batch each output gets its own previews beside it, named after it."""
+    if single:
+        return tuple(previews)
+    return tuple(output.with_suffix(p.suffix) for p in previews)
+
+
 def convert_files(
     inputs: Sequence[str | Path],
     options: ConvertOptions,
@@ -241,33 +478,47 @@ def convert_files(
     output_dir: Path | None = None,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> list[ConvertResult]:
-    """Convert a batch in this process; a failing input is reported and the batch goes on."""
-    if (output is None) == (output_dir is None):
-        raise ConvertError("give exactly one of --output or --output-dir")
-    if output is not None and len(inputs) != 1:
-        raise ConvertError("--output takes one input; use --output-dir for several")
-    if output_dir is not None and not output_dir.is_dir():
-        raise ConvertError(f"{output_dir}: output folder does not exist")
-    stems = [Path(p).stem for p in inputs]
-    if output_dir is not None and len(set(stems)) != len(stems):
-        dup = next(s for s in stems if stems.count(s) > 1)
-        raise ConvertError(f"two inputs would both write {dup}.blend in {output_dir}")
+    """Convert a batch with one rig; a failing input is reported and the batch goes on.
+
+    The rig is checked once (file, armature, body line, camera) before any input
+    is converted: a rig error fails every input with that one message.
+    """
+    outs = batch_outputs(inputs, output=output, output_dir=output_dir)
+    cameras = [options.camera] if options.camera else []
+    if session.owned():
+        check = check_rig_here(options.rig, options.armature, [options.line], cameras)
+    else:  # from a user's session: open the rig in a worker, not here
+        check = isolated_rig_check(options.rig, options.armature, [options.line], cameras)
+    rig_error = check["rig"] or next(iter(check["lines"].values()), None)
+    rig_error = rig_error or next(iter(check["cameras"].values()), None)
     results: list[ConvertResult] = []
-    for i, src in enumerate(inputs):
-        out = output if output is not None else output_dir / f"{Path(src).stem}.blend"  # type: ignore[operator]
+    for i, (src, out) in enumerate(zip(inputs, outs, strict=True)):
         if progress is not None:
             progress(i, len(inputs), str(src))
-        opts = options
-        if options.previews and output_dir is not None:
-            # In a batch each output gets its own previews, named after the input.
-            stem = Path(src).stem
-            opts = replace(
-                options, previews=tuple(output_dir / f"{stem}{p.suffix}" for p in options.previews)
-            )
+        if rig_error is not None:
+            results.append(_failed(src, rig_error, "bad input", rig_error=True))
+            continue
+        opts = replace(
+            options, previews=previews_for(out, options.previews, single=output is not None)
+        )
         try:
             results.append(convert_file(src, out, opts))
-        except StcError as exc:
-            results.append(ConvertResult(input=str(src), output=None, ok=False, error=str(exc)))
+        except Exception as exc:  # the batch goes on; the class decides the exit code
+            results.append(_failed(src, str(exc), exits.classify(exc)[1]))
     if progress is not None:
         progress(len(inputs), len(inputs), "")
     return results
+
+
+def _failed(
+    src: str | Path, error: str, error_class: str, *, rig_error: bool = False
+) -> ConvertResult:
+    return ConvertResult(
+        input=str(src),
+        output=None,
+        ok=False,
+        error=error,
+        status="failed",
+        error_class=error_class,
+        rig_error=rig_error,
+    )

@@ -1,0 +1,124 @@
+"""Worker processes: a Blender each, answering JSON requests one line at a time.
+
+A worker is started with the interpreter that runs this code (the Blender
+binary in ``--background`` mode when ``bpy.app.binary_path`` is set, else this
+Python, which can import ``bpy``). It imports the package from the folder this
+file lives in, so the pip package and an installed extension both work. The
+worker's own side is :mod:`.serve`; Blender's output goes to its stderr, which
+the parent points at its log.
+
+Nothing here imports ``bpy``: ``stc convert --jobs N`` schedules without Blender.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import IO, Any
+
+from ..errors import WorkerError
+
+#: The folder holding the package, and the package's name in it.
+_PACKAGE_DIR = Path(__file__).absolute().parents[2]
+
+
+def worker_command() -> list[str]:
+    """The command line that starts one worker (see module docs)."""
+    paths = [str(_PACKAGE_DIR.parent), *(p for p in sys.path if p)]
+    code = (
+        f"import sys; sys.path[:0] = {paths!r}; "
+        f"from {_PACKAGE_DIR.name}.addon.batch import serve; raise SystemExit(serve.main())"
+    )
+    bpy = sys.modules.get("bpy")
+    binary = str(getattr(getattr(bpy, "app", None), "binary_path", "") or "")
+    if binary:
+        return [binary, "--background", "--factory-startup", "--python-expr", code]
+    return [sys.executable, "-c", code]
+
+
+class Worker:
+    """One worker process; :meth:`call` sends a request and waits for its answer."""
+
+    def __init__(self, stderr: IO[Any] | int | None = None) -> None:
+        self.proc = subprocess.Popen(
+            worker_command(),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+            bufsize=1,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def call(self, request: dict[str, Any]) -> dict[str, Any]:
+        """Send *request*; return the answer: ``{"result": ...}`` or ``{"error": ...}``."""
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        try:
+            self.proc.stdin.write(json.dumps(request) + "\n")
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError):
+            pass  # the answer below reports how the worker ended
+        line = self.proc.stdout.readline()
+        if not line:
+            code = self.proc.wait()
+            raise WorkerError(f"worker process {self.pid} ended (exit {code})")
+        answer = json.loads(line)
+        if not isinstance(answer, dict):
+            raise WorkerError(f"worker process {self.pid} answered {line[:80]!r}")
+        return answer
+
+    def close(self) -> None:
+        """Let the worker finish: end its input and wait."""
+        if self.proc.stdin is not None and not self.proc.stdin.closed:
+            with contextlib.suppress(OSError):
+                self.proc.stdin.close()
+        try:
+            self.proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self.kill()
+
+    def kill(self) -> None:
+        """Stop the worker now (Ctrl-C in the parent)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout):
+            if stream is not None:
+                with contextlib.suppress(OSError):
+                    stream.close()
+
+
+def call_isolated(request: dict[str, Any]) -> dict[str, Any]:
+    """Answer one request in a fresh worker; its output is kept only in a failure's message."""
+    with tempfile.TemporaryFile("w+", prefix="stc-worker-") as log:
+        worker = Worker(stderr=log)
+        try:
+            answer = worker.call(request)
+        except WorkerError as exc:
+            log.seek(0)
+            tail = "".join(log.readlines()[-20:])
+            raise WorkerError(f"{exc}; its last output:\n{tail}") from None
+        finally:
+            worker.close()
+    return answer
+
+
+def temp_paths_of(pid: int, outputs: list[str]) -> list[Path]:
+    """The temp files a worker *pid* may have left beside *outputs* when it was killed."""
+    return [Path(o).with_name(f".{Path(o).stem}.stc-tmp-{pid}.blend") for o in outputs]
+
+
+def cpu_count() -> int:
+    """Cores this process may use (the default of ``--jobs``)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
