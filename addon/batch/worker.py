@@ -29,7 +29,10 @@ _PACKAGE_DIR = Path(__file__).absolute().parents[2]
 
 def worker_command() -> list[str]:
     """The command line that starts one worker (see module docs)."""
-    paths = [str(_PACKAGE_DIR.parent), *(p for p in sys.path if p)]
+    # This process's path (an extension's bundled wheels live on it), without the
+    # folders Blender adds itself: under the PyPI bpy they would shadow bpy.
+    inherited = [p for p in sys.path if p and "bpy" not in Path(p).parts]
+    paths = [str(_PACKAGE_DIR.parent), *inherited]
     code = (
         f"import sys; sys.path[:0] = {paths!r}; "
         f"from {_PACKAGE_DIR.name}.addon.batch import serve; raise SystemExit(serve.main())"

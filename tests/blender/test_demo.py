@@ -1,7 +1,8 @@
-"""``stc demo`` writes the rig and one keyed .blend per bundled shot."""
+"""``stc demo`` writes the rig and one keyed .blend per bundled shot, and says only that."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -22,7 +23,18 @@ def test_demo_writes_keyed_blend_files(tmp_path: Path) -> None:
         check=False,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    listed = [Path(line) for line in proc.stdout.split("\n") if line]
+    # Only the demo's own lines: the rig, then one line per shot with what it wrote.
+    assert proc.stderr == ""
+    lines = proc.stdout.splitlines()
+    assert len(lines) == 1 + len(DEMO_SHOTS), proc.stdout
+    shot_line = re.compile(
+        r"^(\w+) +(\S+\.blend)(?: \(([a-z]+), (\d+) bones, frames \d+-\d+, .* s\))?$"
+    )
+    matches = [shot_line.match(line) for line in lines]
+    assert all(matches), lines
+    labels = [m.group(1) for m in matches if m]
+    assert labels == ["rig"] + [Path(n).stem for n, _ in DEMO_SHOTS]
+    listed = [Path(m.group(2)) for m in matches if m]
     expected = [out / RIG_FILE] + [out / f"dragon_{Path(n).stem}.blend" for n, _ in DEMO_SHOTS]
     assert listed == expected
     for path in expected[1:]:
