@@ -4,8 +4,9 @@
 preferences, the property groups (a pointer property needs its group first),
 operators, then panels and lists (they draw the operators). :func:`register` adds
 them, then what hangs on Blender types (``Scene.stc``, the File > Import entry),
-then the application handlers, the viewport draw handler and the key map (whose
-items name the operators). :func:`unregister` is the exact reverse.
+then the application handlers, the viewport draw handler, the key map (whose
+items name the operators) and the ``blender -c stc`` command. :func:`unregister`
+is the exact reverse.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import bpy
 
 from .. import operators, panels
+from .batch import blender_command
 from .sketch import handlers, keymap, overlay, preferences, properties
 
 CLASSES: tuple[type, ...] = (
@@ -31,9 +33,11 @@ def register() -> None:
     handlers.register()
     overlay.register()
     keymap.register()
+    blender_command.register()
 
 
 def unregister() -> None:
+    blender_command.unregister()
     keymap.unregister()
     overlay.unregister()
     handlers.unregister()

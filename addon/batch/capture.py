@@ -39,6 +39,8 @@ class BlenderLog:
         self._saved: tuple[int, int] | None = None
         self.out: TextIO = sys.stdout
         self.err: TextIO = sys.stderr
+        self._streams: tuple[TextIO, TextIO] = (sys.stdout, sys.stderr)
+        self._log_text: TextIO | None = None
 
     def __enter__(self) -> BlenderLog:
         if self.path is None:
@@ -58,6 +60,13 @@ class BlenderLog:
         os.dup2(log, 1)
         os.dup2(log, 2)
         os.close(log)
+        # Python-level prints (Blender's own scripts, add-ons) go to the log as well,
+        # even when sys.stdout is not fd 1 (e.g. under a test runner's capture).
+        self._streams = (sys.stdout, sys.stderr)
+        self._log_text = open(  # noqa: SIM115  (closed in __exit__)
+            self.path, "a", buffering=1, encoding="utf-8", errors="replace"
+        )
+        sys.stdout = sys.stderr = self._log_text
         return self
 
     def __exit__(
@@ -69,6 +78,9 @@ class BlenderLog:
         for stream in (sys.stdout, sys.stderr, self.out, self.err):
             with contextlib.suppress(BrokenPipeError, OSError, ValueError):
                 stream.flush()
+        sys.stdout, sys.stderr = self._streams
+        if self._log_text is not None:
+            self._log_text.close()
         assert self._saved is not None
         os.dup2(self._saved[0], 1)
         os.dup2(self._saved[1], 2)

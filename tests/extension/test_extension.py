@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import json
 import subprocess
 import sys
 import zipfile
@@ -50,7 +52,7 @@ def test_zip_contents(built_zips: list[Path]) -> None:
         names = zf.namelist()
     assert "blender_manifest.toml" in names
     assert "__init__.py" in names
-    assert "stc_core/stroke.py" in names
+    assert "stc_core/strokes/stroke.py" in names
     # Tests, benchmarks, tools and dev files stay out of the zip.
     for prefix in ("tests/", "bench/", "tools/", ".ci/", ".git/", "pyproject.toml", ".venv"):
         assert not any(n.startswith(prefix) for n in names), prefix
@@ -64,7 +66,34 @@ def _is_registered() -> bool:
     return any(hasattr(bpy.types, name) for name in OUR_CLASSES)
 
 
-def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path) -> None:
+def _run_cli_command(tmp: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """Run the installed extension's ``blender -c stc`` handler on a bundled stroke file."""
+    demo = importlib.import_module(f"{MODULE}.addon.batch.demo")
+    demo_rig = importlib.import_module(f"{MODULE}.addon.batch.demo_rig")
+    common = importlib.import_module(f"{MODULE}.stc_core.io._common")
+    command = importlib.import_module(f"{MODULE}.addon.batch.blender_command")
+    rig = demo.build_demo_rig(tmp / "rig.blend")
+    line = ":".join(demo_rig.body_line_ends()["spine"])
+    stroke = common.package_data_path("strokes", "path.json")
+    out = tmp / "shot.blend"
+    capfd.readouterr()
+    args = ["convert", str(stroke), "--rig", str(rig)]
+    code = command.execute([*args, "--line", line, "--output", str(out), "--json"])
+    printed = capfd.readouterr()
+    assert code == 0, printed.err
+    assert printed.out, printed
+    (result,) = json.loads(printed.out)["results"]
+    assert result["status"] == "ok" and result["kind"] == "path" and result["keys"] > 0
+    assert out.read_bytes()[:4] in (b"BLEN", b"\x28\xb5\x2f\xfd")
+    # The handler's exit codes follow the same table: bad input is 2.
+    bad = command.execute([*args, "--line", "no_such:head", "--output", str(tmp / "x.blend")])
+    assert bad == 2
+    assert "no bone 'no_such'" in capfd.readouterr().err
+
+
+def test_install_enable_disable_uninstall(
+    built_zips: list[Path], user_dir: Path, tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
     bpy.ops.wm.read_homefile(use_empty=True)
     assert not _is_registered()
     zip_path = _linux_zip(built_zips)
@@ -94,12 +123,20 @@ def test_install_enable_disable_uninstall(built_zips: list[Path], user_dir: Path
     assert list(local.rglob("scipy/__init__.py")), f"no scipy under {local}"
     # The extension's preferences are keyed by its real package name.
     assert bpy.context.preferences.addons[MODULE].preferences is not None
+    # `blender -c stc` is registered, and its handler converts the bundled strokes.
+    command = installed.addon.batch.blender_command
+    assert command.registered()
+    _run_cli_command(tmp_path, capfd)
 
     addon_utils.disable(MODULE, default_set=True)
     assert MODULE not in bpy.context.preferences.addons
     assert not _is_registered()
     assert not any(cls.is_registered for cls in classes)
     assert not hasattr(bpy.types.Scene, "stc")
+    assert not command.registered()
+    # Its id is free again: registering it now gives a handle we can remove.
+    handle = bpy.utils.register_cli_command("stc", lambda argv: 0)
+    bpy.utils.unregister_cli_command(handle)
 
     repo_index = next(
         i
