@@ -224,7 +224,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
                 if text:
                     term.line(text.rstrip("\n"), error=True)
             if r.status == "failed" and not r.rig_error:
-                term.line(f"stc: error: {r.error}", error=True)
+                label = "internal error" if r.error_class == "internal" else "error"
+                term.line(f"stc: {label}: {r.error}", error=True)
             elif r.status != "failed" and not args.json:
                 term.line(_shot_line(r))
 

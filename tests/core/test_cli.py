@@ -94,3 +94,135 @@ def test_usage_error_exits_2() -> None:
     stc = Path(sys.executable).with_name("stc")
     proc = subprocess.run([str(stc), "frobnicate"], capture_output=True, text=True, check=False)
     assert proc.returncode == 2
+
+
+# -- closed pipes, help, exit codes ---------------------------------------------------------
+def _stc() -> str:
+    return str(Path(sys.executable).with_name("stc"))
+
+
+def test_a_closed_pipe_ends_quietly_with_0() -> None:
+    path = str(package_data_path("strokes", "bounce.json"))
+    # The reader is gone before stc writes a byte: its first write meets a closed pipe.
+    proc = subprocess.Popen(
+        [_stc(), "inspect", path, path, path, "--compact"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0, err
+    assert err == ""
+
+
+def test_inspect_into_head_prints_no_internal_error() -> None:
+    path = str(package_data_path("strokes", "bounce.json"))
+    script = f'"{_stc()}" inspect "{path}" --compact | head -c 600; exit "${{PIPESTATUS[0]}}"'
+    proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "internal error" not in proc.stderr and "BrokenPipe" not in proc.stderr
+    assert len(proc.stdout) == 600
+
+
+def _flat(text: str) -> str:
+    return " ".join(text.split())
+
+
+def test_help_has_examples_and_the_documented_exit_codes() -> None:
+    from space_time_sketch.addon.batch import exits
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "batches.md").read_text(encoding="utf-8")
+    for args in (["--help"], ["convert", "--help"]):
+        proc = subprocess.run([_stc(), *args], capture_output=True, text=True, check=False)
+        assert proc.returncode == 0
+        assert "examples:" in proc.stdout and "stc convert --manifest" in proc.stdout
+        assert _flat(exits.EXIT_CODES_HELP) in _flat(proc.stdout)
+    assert _flat(exits.EXIT_CODES_HELP) in _flat(docs)
+    for code in (0, 1, 2, 130):
+        assert f"{code} " in exits.EXIT_CODES_HELP
+
+
+def test_error_classes_map_to_exit_codes_by_one_table() -> None:
+    from space_time_sketch.addon import errors as addon_errors
+    from space_time_sketch.addon.batch import exits
+    from space_time_sketch.stc_core import errors as core_errors
+
+    bad_input = [
+        cls
+        for module in (core_errors, addon_errors)
+        for cls in vars(module).values()
+        if isinstance(cls, type) and issubclass(cls, core_errors.StcError)
+    ]
+    assert len(bad_input) >= 15
+    for cls in bad_input:
+        exc = cls("f", "w", "p") if cls is core_errors.StrokeFileError else None
+        exc = exc or (cls("f", 1, "c", "p") if cls is core_errors.ManifestError else cls("x"))
+        assert exits.classify(exc) == (2, "bad input"), cls
+    # A preview failing on a shot that converted is ours, not the user's.
+    assert exits.classify(addon_errors.PreviewRenderError("p.png: failed")) == (1, "internal")
+    assert exits.classify(addon_errors.PreviewError("--preview: bad path")) == (2, "bad input")
+    assert exits.classify(addon_errors.WorkerError("died")) == (1, "internal")
+    assert exits.classify(RuntimeError()) == (1, "internal")
+    assert exits.classify(KeyboardInterrupt()) == (130, "interrupted")
+    assert exits.batch_exit_code(["bad input", "internal", None]) == 1
+    assert exits.batch_exit_code(["bad input"]) == 2
+    assert exits.batch_exit_code([]) == 0
+
+
+def test_an_internal_error_exits_1_and_says_so(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def broken(*_: object, **__: object) -> None:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "summarise_stroke_file", broken)
+    rc, _, err = run(capsys, "inspect", str(package_data_path("strokes", "keys.json")))
+    assert rc == 1
+    assert err.strip() == "stc: internal error: RuntimeError: a bug"
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["--manifest", "m.csv", "a.json"], "not both"),
+        (["a.json"], "--output"),
+        (
+            ["--rig", "r.blend", "--line", "a:b", "--output-dir", ".", "--shard", "3/3", "a.json"],
+            "--shard",
+        ),
+        (["--line", "a", "--rig", "r.blend", "--output", "o.blend", "a.json"], "FROM_BONE:TO_BONE"),
+        (
+            ["--fps", "-3", "--rig", "r.blend", "--line", "a:b", "--output", "o.blend", "a.json"],
+            "--fps",
+        ),
+    ],
+)
+def test_bad_convert_requests_fail_before_blender_starts(
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    args: list[str],
+    match: str,
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a.json").write_text("{}")
+    (tmp_path / "m.csv").write_text("input\na.json\n")
+    rc, out, err = run(capsys, "convert", *args)
+    assert rc == 2 and out == ""
+    assert err.startswith("stc: error:") and match in err and len(err.splitlines()) == 1
+    assert "bpy" not in sys.modules or "bpy" in _PRELOADED
+
+
+def test_a_bad_manifest_names_the_row_and_column(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    m = tmp_path / "shots.csv"
+    m.write_text("input,rig,line,frames\na.json,r.blend,a:b,1:9\nb.json,r.blend,a:b,9:1\n")
+    rc, _, err = run(capsys, "convert", "--manifest", str(m), "--output-dir", str(tmp_path))
+    assert rc == 2
+    problem = "expected START:END with START < END, got '9:1'"
+    assert err.strip() == f"stc: error: {m}: row 2: column 'frames': {problem}"
+
+
+_PRELOADED = set(sys.modules)
