@@ -26,7 +26,8 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-ben
 
 import bpy
 import numpy as np
-from space_time_sketch.addon.batch.cli import _blender_stdout_to_stderr
+from space_time_sketch.addon.batch import session
+from space_time_sketch.addon.batch.capture import BlenderLog
 from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
 from space_time_sketch.addon.bridge import keys, rig_io, view_io
 from space_time_sketch.stc_core.dloa.classify import classify
@@ -205,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true", help="print a README-ready table")
     args = ap.parse_args(argv)
     sizes = SIZES[:1] if args.quick else SIZES
-    with _blender_stdout_to_stderr():
+    session.claim()  # this process owns its session: convert in place
+    with BlenderLog():  # Blender's output off the table
         rows = measure(sizes, quick=args.quick)
     head = (
         f"bpy {bpy.app.version_string}, Python {platform.python_version()}, "

@@ -166,7 +166,7 @@ def _pool(jobs: int) -> Executor:
         for item in enumerate(requests):
             todo.put(item)
         answers: queue.Queue[tuple[int, Answer]] = queue.Queue()
-        pool = [workers.Worker() for _ in range(min(jobs, len(requests)))]
+        pool = [workers.Worker(one_thread=True) for _ in range(min(jobs, len(requests)))]
         busy: dict[int, dict[str, Any]] = {}
 
         def serve(w: workers.Worker) -> None:

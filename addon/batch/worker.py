@@ -23,6 +23,8 @@ from typing import IO, Any
 
 from ..errors import WorkerError
 
+#: Thread-pool sizes of numpy's BLAS and OpenMP, read when a process starts.
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: The folder holding the package, and the package's name in it.
 _PACKAGE_DIR = Path(__file__).absolute().parents[2]
 
@@ -47,7 +49,11 @@ def worker_command() -> list[str]:
 class Worker:
     """One worker process; :meth:`call` sends a request and waits for its answer."""
 
-    def __init__(self, stderr: IO[Any] | int | None = None) -> None:
+    def __init__(self, stderr: IO[Any] | int | None = None, *, one_thread: bool = False) -> None:
+        env = None
+        if one_thread:
+            # N workers on N cores: a BLAS thread pool in each would oversubscribe them.
+            env = dict(os.environ, **dict.fromkeys(_THREAD_VARIABLES, "1"))
         self.proc = subprocess.Popen(
             worker_command(),
             stdin=subprocess.PIPE,
@@ -55,6 +61,7 @@ class Worker:
             stderr=stderr,
             text=True,
             bufsize=1,
+            env=env,
         )
 
     @property
