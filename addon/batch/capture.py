@@ -63,9 +63,7 @@ class BlenderLog:
         # Python-level prints (Blender's own scripts, add-ons) go to the log as well,
         # even when sys.stdout is not fd 1 (e.g. under a test runner's capture).
         self._streams = (sys.stdout, sys.stderr)
-        self._log_text = open(
-            self.path, "a", buffering=1, encoding="utf-8", errors="replace"
-        )
+        self._log_text = open(self.path, "a", buffering=1, encoding="utf-8", errors="replace")
         sys.stdout = sys.stderr = self._log_text
         return self
 

@@ -97,7 +97,7 @@ class ConvertOptions:
 
 
 def _temp_path(out: Path) -> Path:
-    return out.with_name(f".{out.stem}.stc-tmp-{os.getpid()}.blend")
+    return worker.temp_path(out, os.getpid())
 
 
 def save_atomic(out: Path) -> None:

@@ -156,17 +156,23 @@ def _here(between: Callable[[], None]) -> Executor:
     return run
 
 
-def _pool(jobs: int) -> Executor:
-    """Requests spread over *jobs* workers, started on first use, stopped at the end."""
+class _Pool:
+    """Requests spread over up to *jobs* workers, started when first needed, kept for the
+    whole batch (rig checks, then shots), stopped by :meth:`close`."""
 
-    def run(requests: list[dict[str, Any]], done: Callable[[int, Answer], None]) -> None:
+    def __init__(self, jobs: int) -> None:
+        self.jobs = jobs
+        self.workers: list[workers.Worker] = []
+
+    def __call__(self, requests: list[dict[str, Any]], done: Callable[[int, Answer], None]) -> None:
         if not requests:
             return
+        while len(self.workers) < min(self.jobs, len(requests)):
+            self.workers.append(workers.Worker(one_thread=True))
         todo: queue.Queue[tuple[int, dict[str, Any]]] = queue.Queue()
         for item in enumerate(requests):
             todo.put(item)
         answers: queue.Queue[tuple[int, Answer]] = queue.Queue()
-        pool = [workers.Worker(one_thread=True) for _ in range(min(jobs, len(requests)))]
         busy: dict[int, dict[str, Any]] = {}
 
         def serve(w: workers.Worker) -> None:
@@ -183,7 +189,7 @@ def _pool(jobs: int) -> Executor:
                 busy.pop(w.pid, None)
                 answers.put((i, answer))
 
-        threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
+        threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in self.workers]
         for t in threads:
             t.start()
         try:
@@ -197,22 +203,27 @@ def _pool(jobs: int) -> Executor:
                 done(i, answer)
         except BaseException:
             # Ctrl-C (or a failing callback): stop every worker, leave no temp file.
-            for w in pool:
-                w.kill()
-                request = busy.get(w.pid)
-                if request is not None and request.get("op") == "convert":
-                    for tmp in workers.temp_paths_of(w.pid, [request["output"]]):
-                        tmp.unlink(missing_ok=True)
-                    if request.get("previews"):  # a half-written shot leaves nothing
-                        for p in [request["output"], *request["previews"]]:
-                            Path(p).unlink(missing_ok=True)
+            self.kill(busy)
             raise
-        for w in pool:
-            w.close()
         for t in threads:
             t.join()
 
-    return run
+    def kill(self, busy: dict[int, dict[str, Any]]) -> None:
+        for w in self.workers:
+            w.kill()
+            request = busy.get(w.pid)
+            if request is not None and request.get("op") == "convert":
+                for tmp in workers.temp_paths_of(w.pid, [request["output"]]):
+                    tmp.unlink(missing_ok=True)
+                if request.get("previews"):  # a half-written shot leaves nothing
+                    for p in [request["output"], *request["previews"]]:
+                        Path(p).unlink(missing_ok=True)
+        self.workers = []
+
+    def close(self) -> None:
+        for w in self.workers:
+            w.close()
+        self.workers = []
 
 
 def run_batch(
@@ -266,7 +277,24 @@ def run_batch(
         else:
             todo.append(i)
 
-    run = _here(between) if settings.jobs <= 1 else _pool(settings.jobs)
+    pool = _Pool(settings.jobs) if settings.jobs > 1 else None
+    run: Executor = pool if pool is not None else _here(between)
+    try:
+        _run_checked(shots, todo, settings, run, record)
+    finally:
+        if pool is not None:
+            pool.close()
+    return [r for r in order.results if r is not None]
+
+
+def _run_checked(
+    shots: Sequence[ShotSpec],
+    todo: list[int],
+    settings: BatchSettings,
+    run: Executor,
+    record: Callable[[int, ConvertResult], None],
+) -> None:
+    """Check each rig of the *todo* shots once, then convert those whose rig passed."""
 
     # Each rig (and armature) once, before any shot is converted.
     groups: dict[tuple[Path, str | None], list[int]] = {}
@@ -301,4 +329,3 @@ def run_batch(
             record(i, result)
 
     run([convert_request(shots[i], settings) for i in convert], converted)
-    return [r for r in order.results if r is not None]

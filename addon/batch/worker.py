@@ -121,9 +121,14 @@ def call_isolated(request: dict[str, Any]) -> dict[str, Any]:
     return answer
 
 
+def temp_path(out: Path, pid: int) -> Path:
+    """The temp file process *pid* saves *out* to before renaming it (one per process)."""
+    return out.with_name(f".{out.stem}.stc-tmp-{pid}.blend")
+
+
 def temp_paths_of(pid: int, outputs: list[str]) -> list[Path]:
     """The temp files a worker *pid* may have left beside *outputs* when it was killed."""
-    return [Path(o).with_name(f".{Path(o).stem}.stc-tmp-{pid}.blend") for o in outputs]
+    return [temp_path(Path(o), pid) for o in outputs]
 
 
 def cpu_count() -> int:
