@@ -114,6 +114,7 @@ class _Terminal:
         self.out, self.err = out, err
         self.bar = bar and err.isatty()
         self._drawn = ""
+        self._closed: set[TextIO] = set()
 
     def _erase(self) -> None:
         if self._drawn:
@@ -125,8 +126,14 @@ class _Terminal:
         drawn = self._drawn
         self._erase()
         stream = self.err if error else self.out
-        stream.write(text + "\n")
-        stream.flush()
+        if stream not in self._closed:
+            try:
+                stream.write(text + "\n")
+                stream.flush()
+            except BrokenPipeError:
+                # The reader went away: the batch still runs to the end (and its exit
+                # code and --report still say how it went).
+                self._closed.add(stream)
         if drawn:
             self.err.write(drawn)
             self.err.flush()
