@@ -186,6 +186,8 @@ def find_armature(name: str | None, rig: Path) -> bpy.types.Object:
 def check_bones(arm: bpy.types.Object, line: tuple[str, str], rig: Path) -> None:
     """Both ends of the body line are bones of *arm*; else name the rig and the closest bone."""
     names = [b.name for b in arm.data.bones]
+    if not names:
+        raise ConvertError(f"{rig}: armature {arm.name!r} has no bones")
     for bone in line:
         if bone not in arm.data.bones:
             hint = did_you_mean(bone, names)
