@@ -38,7 +38,7 @@ from ..errors import ConvertError, PreviewError, PreviewRenderError, WorkerError
 from ..preview import solution as solution_preview
 from . import exits, session, worker
 from .bake import solve, view_for
-from .plan import batch_outputs
+from .plan import batch_outputs, previews_for
 from .results import ConvertResult
 
 MODES = ("auto", "path", "bounce", "roll", "keys")
@@ -463,13 +463,6 @@ def convert_request_here(request: dict[str, Any]) -> dict[str, Any]:
     """One ``{"op": "convert", "input", "output", **ConvertOptions.to_dict()}`` request, here."""
     options = ConvertOptions.from_dict(request)
     return convert_here(request["input"], request["output"], options).to_dict()
-
-
-def previews_for(output: Path, previews: Sequence[Path], *, single: bool) -> tuple[Path, ...]:
-    """In a batch each output gets its own previews beside it, named after it."""
-    if single:
-        return tuple(previews)
-    return tuple(output.with_suffix(p.suffix) for p in previews)
 
 
 def convert_files(

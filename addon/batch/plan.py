@@ -59,3 +59,11 @@ def shots_from_inputs(
         )
         for i, (src, out) in enumerate(zip(inputs, outs, strict=True))
     ]
+
+
+def previews_for(output: Path, previews: Sequence[Path], *, single: bool) -> tuple[Path, ...]:
+    """The previews of one output: as given for a single shot (``--output``), else beside
+    each output of the batch and named after it."""
+    if single:
+        return tuple(previews)
+    return tuple(output.with_suffix(p.suffix) for p in previews)

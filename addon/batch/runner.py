@@ -25,6 +25,7 @@ from typing import Any
 
 from ...stc_core.io.manifest import ShotSpec
 from . import worker as workers
+from .plan import previews_for
 from .results import ConvertResult
 
 Answer = dict[str, Any]
@@ -49,9 +50,7 @@ class BatchSettings:
 
 def previews_of(shot: ShotSpec, settings: BatchSettings) -> tuple[Path, ...]:
     """The preview files of *shot* (see :class:`BatchSettings`)."""
-    if settings.single:
-        return settings.previews
-    return tuple(shot.output.with_suffix(p.suffix) for p in settings.previews)
+    return previews_for(shot.output, settings.previews, single=settings.single)
 
 
 def up_to_date(shot: ShotSpec, settings: BatchSettings) -> bool:
