@@ -422,24 +422,11 @@ def isolated_rig_check(
     rig: Path, armature: str | None, lines: Sequence[tuple[str, str]], cameras: Sequence[str]
 ) -> dict[str, Any]:
     """:func:`check_rig_here` in a fresh worker process."""
-    answer = worker.call_isolated(rig_check_request(rig, armature, lines, cameras))
+    answer = worker.call_isolated(worker.rig_check_request(rig, armature, lines, cameras))
     if "error" in answer:
         raise WorkerError(f"checking {rig} failed: {answer['error']}")
     result: dict[str, Any] = answer["result"]
     return result
-
-
-def rig_check_request(
-    rig: Path, armature: str | None, lines: Sequence[tuple[str, str]], cameras: Sequence[str]
-) -> dict[str, Any]:
-    """The worker request for :func:`check_rig_here` (answered by :func:`answer_here`)."""
-    return {
-        "op": "check_rig",
-        "rig": str(rig),
-        "armature": armature,
-        "lines": [list(x) for x in lines],
-        "cameras": list(cameras),
-    }
 
 
 def answer_here(request: dict[str, Any]) -> dict[str, Any]:
@@ -491,7 +478,7 @@ def convert_files(
         if progress is not None:
             progress(i, len(inputs), str(src))
         if rig_error is not None:
-            results.append(_failed(src, rig_error, "bad input", rig_error=True))
+            results.append(ConvertResult.failed(src, rig_error, "bad input", rig_error=True))
             continue
         opts = replace(
             options, previews=previews_for(out, options.previews, single=output is not None)
@@ -499,21 +486,7 @@ def convert_files(
         try:
             results.append(convert_file(src, out, opts))
         except Exception as exc:  # the batch goes on; the class decides the exit code
-            results.append(_failed(src, str(exc), exits.classify(exc)[1]))
+            results.append(ConvertResult.failed(src, str(exc), exits.classify(exc)[1]))
     if progress is not None:
         progress(len(inputs), len(inputs), "")
     return results
-
-
-def _failed(
-    src: str | Path, error: str, error_class: str, *, rig_error: bool = False
-) -> ConvertResult:
-    return ConvertResult(
-        input=str(src),
-        output=None,
-        ok=False,
-        error=error,
-        status="failed",
-        error_class=error_class,
-        rig_error=rig_error,
-    )

@@ -56,6 +56,28 @@ class ConvertResult:
         return dict(self.__dict__)
 
     @classmethod
+    def failed(
+        cls,
+        src: str | Path,
+        error: str,
+        error_class: str,
+        *,
+        rig_error: bool = False,
+        row: int | None = None,
+    ) -> ConvertResult:
+        """A shot that wrote nothing: *error* and its class (``bad input``, ``internal``)."""
+        return cls(
+            input=str(src),
+            output=None,
+            ok=False,
+            error=error,
+            status="failed",
+            error_class=error_class,
+            rig_error=rig_error,
+            row=row,
+        )
+
+    @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ConvertResult:
         return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 

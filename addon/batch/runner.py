@@ -88,26 +88,7 @@ def rig_request(rig: Path, armature: str | None, shots: Sequence[ShotSpec]) -> d
     """The worker request checking *rig* for every line and camera *shots* name."""
     lines = sorted({s.line for s in shots})
     cameras = sorted({s.camera for s in shots if s.camera})
-    return {
-        "op": "check_rig",
-        "rig": str(rig),
-        "armature": armature,
-        "lines": [list(x) for x in lines],
-        "cameras": cameras,
-    }
-
-
-def _failed(shot: ShotSpec, error: str, error_class: str, *, rig_error: bool) -> ConvertResult:
-    return ConvertResult(
-        input=str(shot.input),
-        output=None,
-        ok=False,
-        error=error,
-        status="failed",
-        error_class=error_class,
-        rig_error=rig_error,
-        row=shot.row,
-    )
+    return workers.rig_check_request(rig, armature, lines, cameras)
 
 
 def _rig_failure(shot: ShotSpec, check: Answer) -> str | None:
@@ -312,7 +293,12 @@ def _run_checked(
         shot = shots[i]
         problem = _rig_failure(shot, checks[(shot.rig, shot.armature)])
         if problem is not None:
-            record(i, _failed(shot, problem, "bad input", rig_error=True))
+            record(
+                i,
+                ConvertResult.failed(
+                    shot.input, problem, "bad input", rig_error=True, row=shot.row
+                ),
+            )
         else:
             convert.append(i)
 
@@ -320,7 +306,10 @@ def _run_checked(
         i = convert[k]
         if "error" in answer:
             record(
-                i, _failed(shots[i], str(answer["error"]), str(answer["class"]), rig_error=False)
+                i,
+                ConvertResult.failed(
+                    shots[i].input, str(answer["error"]), str(answer["class"]), row=shots[i].row
+                ),
             )
         else:
             result = ConvertResult.from_dict(answer["result"])

@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -104,6 +105,19 @@ class Worker:
             if stream is not None:
                 with contextlib.suppress(OSError):
                     stream.close()
+
+
+def rig_check_request(
+    rig: Path, armature: str | None, lines: Sequence[tuple[str, str]], cameras: Sequence[str]
+) -> dict[str, Any]:
+    """The request checking *rig* once for a batch (``convert.check_rig_here`` answers it)."""
+    return {
+        "op": "check_rig",
+        "rig": str(rig),
+        "armature": armature,
+        "lines": [list(x) for x in lines],
+        "cameras": list(cameras),
+    }
 
 
 def call_isolated(request: dict[str, Any]) -> dict[str, Any]:
