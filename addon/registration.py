@@ -5,8 +5,9 @@ preferences, the property groups (a pointer property needs its group first),
 operators, then panels and lists (they draw the operators). :func:`register` adds
 them, then what hangs on Blender types (``Scene.stc``, whose motion edits re-solve
 through :func:`.sketch.solving.on_motion_change`; the File > Import entry),
-then the application handlers, the viewport draw handler and the key map (whose
-items name the operators). :func:`unregister` is the exact reverse.
+then the application handlers, the viewport draw handler, the key map (whose
+items name the operators) and the ``blender -c stc`` command. :func:`unregister`
+is the exact reverse.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import bpy
 
 from .. import operators, panels
+from .batch import blender_command
 from .sketch import handlers, keymap, overlay, preferences, properties, solving
 
 CLASSES: tuple[type, ...] = (
@@ -32,9 +34,11 @@ def register() -> None:
     handlers.register()
     overlay.register()
     keymap.register()
+    blender_command.register()
 
 
 def unregister() -> None:
+    blender_command.unregister()
     keymap.unregister()
     overlay.unregister()
     handlers.unregister()

@@ -41,3 +41,19 @@ class ShotError(StcError):
 
 class KeyFitError(StcError):
     """Pose channels cannot be turned into keys (bad shapes, frames, tolerance)."""
+
+
+class ManifestError(StcError):
+    """A shot manifest is malformed; the message names the file, the row and the column."""
+
+    def __init__(self, source: str, row: int | None, column: str | None, problem: str) -> None:
+        self.source = source
+        self.row = row
+        self.column = column
+        self.problem = problem
+        where = [source]
+        if row is not None:
+            where.append(f"row {row}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        super().__init__(f"{': '.join(where)}: {problem}")
