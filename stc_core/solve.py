@@ -157,8 +157,13 @@ def match_line(
     body_line: tuple[str, str],
     view: View,
     settings: BakeSettings,
+    place_root: bool = True,
 ) -> Solution:
-    """Match one body line of a rig to line *name* of an evaluated shot, every frame."""
+    """Match one body line of a rig to line *name* of an evaluated shot, every frame.
+
+    ``place_root`` moves the line's top bone onto the DLOA through its pose
+    location; it is off for a line the hierarchy already carries.
+    """
     if name not in evaluated.dloas:
         raise DloaError(f"the shot has no line {name!r} (it has {sorted(evaluated.dloas)})")
     line = body_line_path(rest, *body_line)
@@ -173,7 +178,7 @@ def match_line(
         points,
         s_grid,
         twist,
-        MatchOptions(stretch=settings.stretch, volume=settings.volume),
+        MatchOptions(stretch=settings.stretch, volume=settings.volume, place_root=place_root),
     )
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
@@ -211,7 +216,11 @@ def solve_shot(
 
     Secondary lines are matched on their own planes (``secondary_views``, by
     line name) to the bones ``shot.bindings`` gives them; a secondary line
-    without a binding or a view is left out.
+    without a binding or a view is left out. The root of a secondary line is
+    placed on its (snapped) DLOA only when the hierarchy does not already carry
+    it (:func:`carried_by_hierarchy`): a wing parented to the spine follows the
+    spine as Blender evaluates the pose, and moving its root too would count
+    the spine's motion twice.
     """
     line = body_line_path(rest, *body_line)
     length = projected_body_length(rest, line, view)
@@ -225,12 +234,35 @@ def solve_shot(
     prepared = prepare_shot(shot, length, settings.mode)
     evaluated = evaluate_shot(prepared)
     out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]
+    moved = {rest.index(n) for n in out[0].bone_names}
     for sec in prepared.secondaries:
         bones = prepared.bindings.get(sec.name)
         sec_view = (secondary_views or {}).get(sec.name)
         if bones is not None and sec_view is not None:
-            out.append(match_line(evaluated, sec.name, rest, bones, sec_view, settings))
+            top = body_line_path(rest, *bones).top_bone
+            place = not carried_by_hierarchy(rest, top, moved)
+            sol = match_line(evaluated, sec.name, rest, bones, sec_view, settings, place)
+            out.append(sol)
+            moved |= {rest.index(n) for n in sol.bone_names}
     return out
+
+
+def carried_by_hierarchy(rest: RestPose, bone: int, moved: set[int]) -> bool:
+    """Whether an ancestor of *bone* is among the *moved* bones (posed by other lines).
+
+    Examples
+    --------
+    >>> from .matching.rig import make_chain_rest_pose
+    >>> rp = make_chain_rest_pose([[0, 0, 0], [0, 0, 1], [0, 0, 2]])
+    >>> carried_by_hierarchy(rp, 1, {0}), carried_by_hierarchy(rp, 0, {1})
+    (True, False)
+    """
+    p = int(rest.parents[bone])
+    while p >= 0:
+        if p in moved:
+            return True
+        p = int(rest.parents[p])
+    return False
 
 
 def solve_stroke_file(

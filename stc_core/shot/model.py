@@ -72,6 +72,9 @@ MODES: Final = ("auto", "path", "bounce", "roll")
 DEFAULT_SEGMENTS: Final = 64
 TIME_SEARCH_SAMPLES: Final = 1001
 KEY_TIME_MARGIN: Final = 1e-3
+#: Smallest angle (degrees) between a snapped secondary plane and its parent's plane:
+#: nearer to parallel, the planes' intersection with the parent line is ill-defined.
+MIN_SNAP_PLANE_ANGLE: Final = 10.0
 
 
 # -- bases --------------------------------------------------------------------------------
@@ -323,6 +326,8 @@ class Shot:
                 raise ShotError(
                     f"secondary line {sec.name!r}: snapping needs the shot's 3D plane, not a camera"
                 )
+            if sec.snap:
+                self._check_snap_plane(sec)
             names.append(sec.name)
         for i, layer in enumerate(self.layers):
             if not isinstance(layer, KeyLayer | WaveLayer | TwistLayer):
@@ -339,6 +344,22 @@ class Shot:
             for layer in self.layers:
                 if isinstance(layer, TwistLayer) and layer.body_line == line:
                     layer.field(times)  # unknown key names, duplicate cans
+
+    def _check_snap_plane(self, sec: SecondaryLine) -> None:
+        """Refuse a snapped secondary line whose plane is (nearly) parallel to its parent's."""
+        if sec.parent == PRIMARY:
+            parent_plane = self.plane
+        else:
+            parent_plane = next(s.plane for s in self.secondaries if s.name == sec.parent)
+        assert parent_plane is not None  # snapping on a camera shot is refused above
+        cos = abs(float(np.dot(parent_plane.normal, sec.plane.normal)))
+        angle = float(np.degrees(np.arccos(min(cos, 1.0))))
+        if angle < MIN_SNAP_PLANE_ANGLE:
+            raise ShotError(
+                f"secondary line {sec.name!r}: its plane is {angle:.1f}° from the plane of "
+                f"{sec.parent!r} (snapping needs at least {MIN_SNAP_PLANE_ANGLE:g}°): it cannot "
+                "cut the parent line; draw it from another view or turn snapping off"
+            )
 
     # -- queries ---------------------------------------------------------------------
     @property

@@ -346,3 +346,17 @@ def test_layered_lines_are_finite_and_independent_of_the_frame_batch():
     assert_allclose(np.stack([d.lines(T[i : i + 1])[0] for i in range(T.size)]), many, atol=1e-12)
     p = d.psi(T)
     assert_allclose(polar_integrate(p.theta, p.lengths, p.root), many, atol=1e-12)
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 4.0, -9.5])
+def test_a_snapped_secondary_plane_nearly_parallel_to_the_main_one_is_refused(tilt_deg):
+    a = np.radians(tilt_deg)
+    near_front = Plane((0.0, 1.0, 0.0), (np.cos(a), np.sin(a), 0.0), (0.0, 0.0, 1.0))
+    sec = SecondaryLine("wing", _wing_keys(), near_front)
+    with pytest.raises(ShotError, match=r"wing.*from the plane of 'primary'.*snapping off"):
+        _path_shot(secondaries=(sec,))
+    # Unsnapped, or cut at a real angle, the same line is accepted.
+    _path_shot(secondaries=(dataclasses.replace(sec, snap=False),))
+    b = np.radians(12.0)
+    tilted = Plane((0.0, 1.0, 0.0), (np.cos(b), np.sin(b), 0.0), (0.0, 0.0, 1.0))
+    _path_shot(secondaries=(dataclasses.replace(sec, plane=tilted),))
