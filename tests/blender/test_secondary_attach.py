@@ -46,7 +46,9 @@ def _winged_rig(scene: bpy.types.Scene, parented: bool) -> bpy.types.Object:
             (WING_X, 0.4, 1.1),
             parent="spine.001" if parented else None,
         ),
-        BoneSpec("wing_tip.L", (WING_X, 0.4, 1.1), (WING_X, 0.8, 1.1), parent="wing.L", connect=True),
+        BoneSpec(
+            "wing_tip.L", (WING_X, 0.4, 1.1), (WING_X, 0.8, 1.1), parent="wing.L", connect=True
+        ),
     ]
     return build_rig(scene, "Winged", specs)
 
