@@ -102,29 +102,33 @@ def prepare_shot(shot: Shot, body_length: float, mode: str = "auto") -> Shot:
     """The shot with the body's length (eq. 6) and a mode override applied to its base.
 
     ``mode="keys"`` turns a shot whose base is an STC into one keyframed by its
-    over-sketched keys; any other override replaces the STC's mode.
+    over-sketched keys; any other override replaces the STC's mode. Keys with
+    no time are placed on the STC (:meth:`.Shot.placed`) with the body's window.
     """
     base = shot.base
     if isinstance(base, StcBase):
+        if base.b is None and base.body_length is None:
+            base = dataclasses.replace(base, body_length=body_length)
+        if mode not in ("auto", "keys"):
+            base = dataclasses.replace(base, mode=mode)
+        shot = dataclasses.replace(shot, base=base).placed()
         if mode == "keys":
             key_layers = [
                 x for x in shot.layers if isinstance(x, KeyLayer) and x.body_line == PRIMARY
             ]
-            keys = [k for layer in key_layers for k in layer.keys]
-            if len(keys) < 2:
+            timed = [
+                (float(t), k)
+                for layer in key_layers
+                for t, k in zip(layer.times, layer.keys, strict=True)
+            ]
+            if len(timed) < 2:
                 raise DloaError("mode 'keys' needs at least 2 key strokes")
             new_base = KeyframedBase(
-                tuple(
-                    Keyframe(k.stroke, k.time, k.name) for k in sorted(keys, key=lambda k: k.time)
-                )
+                tuple(Keyframe(k.stroke, t, k.name) for t, k in sorted(timed, key=lambda x: x[0]))
             )
             rest_layers = tuple(x for x in shot.layers if x not in key_layers)
             return dataclasses.replace(shot, base=new_base, layers=rest_layers)
-        if base.b is None and base.body_length is None:
-            base = dataclasses.replace(base, body_length=body_length)
-        if mode != "auto":
-            base = dataclasses.replace(base, mode=mode)
-        return dataclasses.replace(shot, base=base)
+        return shot
     if mode not in ("auto", "keys"):
         raise DloaError(f"mode {mode!r} needs a space-time curve; this shot has only key lines")
     return shot
@@ -232,6 +236,8 @@ def solve_shot(
             "(its bones have zero length or point along the view direction)"
         )
     prepared = prepare_shot(shot, length, settings.mode)
+    # Over-sketched keys are met exactly on the frame nearest their time.
+    prepared = prepared.with_keys_on_frames(frame_grid(settings, 1)[1])
     evaluated = evaluate_shot(prepared)
     out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]
     moved = {rest.index(n) for n in out[0].bone_names}

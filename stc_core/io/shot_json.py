@@ -199,7 +199,7 @@ class _ShotReader(_Reader):
         if "stroke" not in d:
             raise self.fail(f"{where}.stroke", "is required")
         rec = self.ref(d["stroke"], f"{where}.stroke", "key")
-        time = self.timed(rec, where)
+        time = rec.time  # None: placed on the STC where it was drawn (u* -> t*)
         interval: tuple[float, float] | None = None
         if "interval" in d:
             iv = self.array(d["interval"], f"{where}.interval")

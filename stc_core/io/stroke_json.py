@@ -28,7 +28,6 @@ import numpy as np
 from .._typing import FloatArray
 from ..errors import StrokeFileError
 from ..strokes.record import (
-    ERR_KEY_TIME,
     ERR_PLACEMENT,
     ERR_ROLE,
     ERR_TIME_RANGE,
@@ -179,8 +178,6 @@ class _Reader:
             time = self.number(d["time"], f"{where}.time")
             if not 0.0 <= time <= 1.0:
                 raise self.fail(f"{where}.time", f"{ERR_TIME_RANGE}, got {time}")
-        elif role == "key":
-            raise self.fail(f"{where}.time", ERR_KEY_TIME)
         name = self.string(d["name"], f"{where}.name") if "name" in d else None
         param = self.string(d.get("parameterisation", "uniform"), f"{where}.parameterisation")
         if param not in PARAMETERISATIONS:

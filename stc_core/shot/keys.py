@@ -12,6 +12,13 @@ per frame, segment angles Θ (F, n), lengths L (F, n) and root X0 (F, 2).
   Automatic intervals run to the neighbouring keys, at most ``span`` away:
   lo_k = max(t_k - span, t_{k-1}, 0), hi_k = min(t_k + span, t_{k+1}, 1), so
   between two close keys the weights sum to one and the base drops out.
+  Each key is *anchored* on the lines below it at t_k (:meth:`KeyLayer.anchor`):
+  a key drawn from the other end is reversed (the orientation whose points,
+  after the best translation, lie nearer to the lines below), and it is turned
+  by the whole turns that bring it closest to them at t_k. Across its interval
+  those turns follow the lines below continuously (tracked on a fixed time
+  grid, so the result does not depend on which frames are evaluated), so the
+  blend never jumps by a fraction of a turn.
 - :class:`WaveLayer` — a wave stroke, **relative** (§5.2): angle offsets
   Δθ(s, t) = ∠(x_ref, c'(w_π(s, t))), x_ref = c(1) - c(0), added to Θ with
   basis weight 1.
@@ -40,7 +47,7 @@ are continuous in s and t.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Final
 
@@ -52,8 +59,10 @@ from ..dloa.keyframed import KeyframedDloa
 from ..dloa.polar import (
     TWO_PI,
     PolarLines,
+    align_turns,
     as_param,
     polar_decompose,
+    polar_integrate,
     resample_line,
     smoothstep,
 )
@@ -63,11 +72,14 @@ from .common import PRIMARY, _check_extent, _check_name, _finite
 
 DEFAULT_SPAN: Final = 0.25
 """Half-width of an automatic key influence interval, in normalised time."""
+ANCHOR_SAMPLES: Final = 257
+"""Fixed time samples over a key's interval on which the turns of the lines below are tracked."""
 
 ERR_KEY_TIME = "over-sketched key time must lie in (0, 1)"
 ERR_KEY_ORDER = "key times must be strictly increasing"
 ERR_INTERVAL = "interval must satisfy 0 <= lo < time < hi <= 1"
 ERR_SPAN = "span must be in (0, 1]"
+ERR_UNPLACED = "a key has no time yet: place the shot's keys first (Shot.placed)"
 
 
 def key_polar(stroke: Stroke, n_segments: int) -> PolarLines:
@@ -114,18 +126,24 @@ def keyframed_dloa(keys: Sequence[Keyframe], n_points: int) -> KeyframedDloa:
 class SketchedKey:
     """A key stroke over-sketched at time ``time`` in (0, 1).
 
+    ``time`` None places the key where it was drawn over the STC (u* -> t*,
+    :meth:`~stc_core.shot.model.Shot.key_time`) when the shot is evaluated.
     ``interval`` is the influence interval ``(lo, hi)`` with lo < time < hi,
     or None for the automatic one (see the module docstring).
     """
 
     stroke: Stroke
-    time: float
+    time: float | None
     interval: tuple[float, float] | None = None
     name: str | None = None
 
     def __post_init__(self) -> None:
         label = f"over-sketched key {self.name!r}" if self.name else "over-sketched key"
         _check_extent(self.stroke, label)
+        if self.time is None:
+            if self.interval is not None:
+                raise ShotError(f"{label}: an interval needs the key's time")
+            return
         t = _finite(self.time, label)
         if not 0.0 < t < 1.0:
             raise ShotError(f"{label}: {ERR_KEY_TIME}, got {t}")
@@ -160,12 +178,19 @@ class KeyLayer:
         if not 0.0 < sp <= 1.0:
             raise ShotError(f"key layer: {ERR_SPAN}, got {sp}")
         object.__setattr__(self, "span", sp)
-        times = [k.time for k in self.keys]
+        times = [k.time for k in self.keys if k.time is not None]
         if any(b <= a for a, b in itertools.pairwise(times)):
             raise ShotError(f"key layer {self.body_line!r}: {ERR_KEY_ORDER}, got {times}")
 
     @property
+    def placed(self) -> bool:
+        """Whether every key has a time (see :meth:`~stc_core.shot.model.Shot.placed`)."""
+        return all(k.time is not None for k in self.keys)
+
+    @property
     def times(self) -> FloatArray:
+        if not self.placed:
+            raise ShotError(f"key layer {self.body_line!r}: {ERR_UNPLACED}")
         return np.array([k.time for k in self.keys], dtype=np.float64)
 
     def intervals(self) -> FloatArray:
@@ -194,19 +219,52 @@ class KeyLayer:
         # Only user-edited overlapping intervals can push the sum above one.
         return np.asarray(w / np.maximum(total, 1.0), dtype=np.float64)
 
-    def apply(self, polar: PolarLines, t: FloatArray) -> PolarLines:
-        """Blend the keys over ``polar`` (the lines below this layer at times ``t``)."""
+    def anchor(self, below: Callable[[FloatArray], PolarLines], n_segments: int) -> KeyAnchors:
+        """Orientation and turns of every key against the lines ``below`` this layer.
+
+        ``below(t)`` gives the polar form (``n_segments`` segments) of the lines
+        under this layer at times t (F,). See the module docstring.
+        """
+        iv = self.intervals()
+        polars: list[PolarLines] = []
+        grids: list[FloatArray] = []
+        offsets: list[FloatArray] = []
+        for key, tk, (lo, hi) in zip(self.keys, self.times, iv, strict=True):
+            # t_k is a sample of the grid, so the tracked turns are exact there.
+            grid = np.unique(np.concatenate([np.linspace(lo, hi, ANCHOR_SAMPLES), [tk]]))
+            p = below(grid)
+            k = int(np.searchsorted(grid, tk))
+            at_key = polar_integrate(p.theta[k], p.lengths[k], p.root[k])
+            pts = resample_line(key.stroke.points, n_segments + 1)
+            if _misfit(pts[::-1], at_key) < _misfit(pts, at_key):
+                pts = pts[::-1]  # drawn head to tail
+            theta, lengths, root = polar_decompose(pts)
+            kp = PolarLines(theta=theta[None], lengths=lengths[None], root=root[None])
+            # Mean angle of the lines below, continuous over the grid, shifted so
+            # that at t_k it is the key's mean angle within half a turn.
+            mean = np.mean(align_turns(p.theta), axis=-1)
+            mean -= TWO_PI * np.round((mean[k] - float(np.mean(theta))) / TWO_PI)
+            polars.append(kp)
+            grids.append(grid)
+            offsets.append(mean)
+        return KeyAnchors(tuple(polars), tuple(grids), tuple(offsets))
+
+    def apply(self, polar: PolarLines, t: FloatArray, anchors: KeyAnchors) -> PolarLines:
+        """Blend the keys over ``polar`` (the lines below this layer at times ``t``).
+
+        ``anchors`` come from :meth:`anchor` on the same lines below.
+        """
         if not self.keys:
             return polar
         w = self.weights(t)
-        n = polar.n_segments
+        tt = np.clip(t, 0.0, 1.0)
         theta, lengths, root = polar.theta.copy(), polar.lengths.copy(), polar.root.copy()
-        for i, key in enumerate(self.keys):
-            kp = key_polar(key.stroke, n)
-            # Per frame, the key is turned by whole turns to be closest to the
-            # base on average, so the result does not depend on which frames
-            # are evaluated together.
-            turns = np.round(np.mean(polar.theta - kp.theta, axis=-1) / TWO_PI)
+        below_mean = np.mean(polar.theta, axis=-1)
+        for i, kp in enumerate(anchors.keys):
+            # Whole turns of this frame's lines below against the tracked angle:
+            # the key follows them, so a turn of theirs is not a jump.
+            tracked = np.interp(tt, anchors.grids[i], anchors.means[i])
+            turns = np.round((below_mean - tracked) / TWO_PI)
             wi = w[:, i : i + 1]
             theta += wi * (kp.theta + TWO_PI * turns[:, None] - polar.theta)
             lengths += wi * (kp.lengths - polar.lengths)
@@ -214,8 +272,10 @@ class KeyLayer:
         return PolarLines(theta=theta, lengths=lengths, root=root)
 
     def with_key(self, key: SketchedKey) -> KeyLayer:
-        """A layer with ``key`` inserted in time order; its neighbours' intervals reset."""
-        times = [k.time for k in self.keys]
+        """A layer with ``key`` (placed) inserted in time order; its neighbours' intervals reset."""
+        times = self.times.tolist()
+        if key.time is None:
+            raise ShotError(f"key layer {self.body_line!r}: {ERR_UNPLACED}")
         if key.time in times:
             raise ShotError(f"key layer {self.body_line!r}: a key already sits at t = {key.time}")
         i = int(np.searchsorted(np.array(times, dtype=np.float64), key.time))
@@ -235,11 +295,12 @@ class KeyLayer:
         if isinstance(index, bool) or not isinstance(index, int) or not -m <= index < m:
             raise ShotError(f"key layer {self.body_line!r}: no key {index!r} (has {m})")
         i = index % m
+        tk = self.times  # refuses unplaced keys
         t = _finite(time, "move key: time")
         if not 0.0 < t < 1.0:
             raise ShotError(f"move key: {ERR_KEY_TIME}, got {t}")
-        lo = self.keys[i - 1].time if i > 0 else 0.0
-        hi = self.keys[i + 1].time if i + 1 < m else 1.0
+        lo = float(tk[i - 1]) if i > 0 else 0.0
+        hi = float(tk[i + 1]) if i + 1 < m else 1.0
         if not lo < t < hi:
             raise ShotError(
                 f"move key: time {t} would change the key order (must lie in ({lo}, {hi}))"
@@ -250,6 +311,27 @@ class KeyLayer:
             if 0 <= j < m:
                 keys[j] = _reset(keys[j])
         return KeyLayer(tuple(keys), self.body_line, self.span)
+
+
+@dataclass(frozen=True, eq=False)
+class KeyAnchors:
+    """Keys of a layer anchored on the lines below (:meth:`KeyLayer.anchor`).
+
+    ``keys`` are the keys' polar forms (oriented, one frame each); ``means``
+    is the mean angle of the lines below on the time samples ``grids`` of each
+    key's interval, continuous and within half a turn of the key at t_k.
+    """
+
+    keys: tuple[PolarLines, ...]
+    grids: tuple[FloatArray, ...]
+    means: tuple[FloatArray, ...]
+
+
+def _misfit(points: FloatArray, line: FloatArray) -> float:
+    """Sum of squared distances between two polylines after the best translation."""
+    d = points - line
+    d = d - d.mean(axis=0)
+    return float(np.einsum("ij,ij->", d, d))
 
 
 def _reset(key: SketchedKey) -> SketchedKey:

@@ -33,6 +33,7 @@ clamped into [:data:`KEY_TIME_MARGIN`, 1 - margin] since keys live in (0, 1).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -44,13 +45,13 @@ from numpy.typing import ArrayLike
 from .._typing import FloatArray
 from ..dloa.classify import Classification, synthesise
 from ..dloa.path import PathFollowingDloa, resolve_b
-from ..dloa.polar import PolarLines, polar_integrate, resample_line
+from ..dloa.polar import PolarLines, as_param, polar_integrate, resample_line
 from ..dloa.surface import Dloa, GridDloa, frames_to_t
 from ..errors import ShotError
 from ..strokes.record import Plane, StrokeFile
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
 from .common import PRIMARY
-from .keys import Keyframe, KeyLayer, SketchedKey, keyframed_dloa
+from .keys import KeyAnchors, Keyframe, KeyLayer, SketchedKey, keyframed_dloa
 from .layer import Layer
 from .secondary import SecondaryLine
 from .twist import ZERO_TWIST, TwistField, TwistLayer
@@ -138,14 +139,29 @@ class LayeredDloa(GridDloa):
         self.layers = layers
         self.n_segments = int(n_segments)
         self.s_grid = np.linspace(0.0, 1.0, self.n_segments + 1)
+        # Each key layer is anchored once on the layers below it (bottom-up).
+        self.anchors: list[KeyAnchors | None] = []
+        for i, layer in enumerate(layers):
+            if isinstance(layer, KeyLayer):
+                below = functools.partial(self._psi, upto=i)
+                self.anchors.append(layer.anchor(below, self.n_segments))
+            else:
+                self.anchors.append(None)
+
+    def _psi(self, t: FloatArray, upto: int) -> PolarLines:
+        tt = np.clip(t, 0.0, 1.0)
+        p = self.base.polar(tt, self.n_segments)
+        for layer, anchors in zip(self.layers[:upto], self.anchors, strict=False):
+            if isinstance(layer, KeyLayer):
+                assert anchors is not None
+                p = layer.apply(p, tt, anchors)
+            else:
+                p = layer.apply(p, tt)
+        return p
 
     def psi(self, t: FloatArray) -> PolarLines:
         """Polar form after every layer, at times t (F,) (clamped to [0, 1])."""
-        tt = np.clip(t, 0.0, 1.0)
-        p = self.base.polar(tt, self.n_segments)
-        for layer in self.layers:
-            p = layer.apply(p, tt)
-        return p
+        return self._psi(t, len(self.layers))
 
     def polar(self, t: ArrayLike, n_segments: int) -> PolarLines:
         if n_segments == self.n_segments and not isinstance(n_segments, bool):
@@ -340,7 +356,11 @@ class Shot:
             if not all(isinstance(b, str) and b for b in bones):
                 raise ShotError(f"shot: binding {line!r} must be (from_bone, to_bone) names")
         for line in names:
-            times = self._key_times(line)
+            # Unplaced keys get distinct stand-in times: only names are checked here.
+            times = {
+                k: -1.0 - i if t is None else t
+                for i, (k, t) in enumerate(self._key_times(line).items())
+            }
             for layer in self.layers:
                 if isinstance(layer, TwistLayer) and layer.body_line == line:
                     layer.field(times)  # unknown key names, duplicate cans
@@ -367,7 +387,7 @@ class Shot:
         """Names of the body lines: ``"primary"`` then the secondary lines in order."""
         return (PRIMARY, *(s.name for s in self.secondaries))
 
-    def _key_times(self, body_line: str) -> dict[str, float]:
+    def _key_times(self, body_line: str) -> dict[str, float | None]:
         """Named keys of a body line (base, secondary, over-sketched) -> time, for cans.
 
         A name given to two keys of the line is left out, so a can on it is refused.
@@ -405,7 +425,9 @@ class Shot:
         return self.base.synthesise(self.n_segments + 1)
 
     def evaluate(self) -> EvaluatedShot:
-        """Final DLOA and twist of every body line."""
+        """Final DLOA and twist of every body line (unplaced keys placed first)."""
+        if not self.is_placed:
+            return self.placed().evaluate()
         base, cls = self.base_dloa()
         dloas: dict[str, GridDloa] = {
             PRIMARY: LayeredDloa(base, self._shape_layers(PRIMARY), self.n_segments)
@@ -437,7 +459,8 @@ class Shot:
         if not layers:
             return ZERO_TWIST
         cans = tuple(c for layer in layers for c in layer.cans)
-        return TwistLayer(cans, body_line).field(self._key_times(body_line))
+        times = {k: t for k, t in self._key_times(body_line).items() if t is not None}
+        return TwistLayer(cans, body_line).field(times)
 
     # -- editing (each returns a new shot) -------------------------------------------------
     def with_base_stroke(self, stroke: Stroke) -> Shot:
@@ -464,6 +487,67 @@ class Shot:
         centre = base.evaluate(np.array([0.5]), t)[:, 0]
         return _clamp_key_time(float(t[np.argmin(np.linalg.norm(centre - target, axis=-1))]))
 
+    @property
+    def is_placed(self) -> bool:
+        """Whether every over-sketched key has a time."""
+        return all(x.placed for x in self.layers if isinstance(x, KeyLayer))
+
+    def placed(self) -> Shot:
+        """The shot with every key that has no time placed at its :meth:`key_time`.
+
+        Each key layer is put back in time order; two keys landing on the same
+        time are refused, naming the layer and the time.
+        """
+        if self.is_placed:
+            return self
+        layers = list(self.layers)
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, KeyLayer) or layer.placed:
+                continue
+            keys = sorted(
+                (
+                    k
+                    if k.time is not None
+                    else SketchedKey(k.stroke, self.key_time(k.stroke), None, k.name)
+                    for k in layer.keys
+                ),
+                key=lambda k: float(k.time or 0.0),
+            )
+            for a, b in itertools.pairwise(keys):
+                if a.time == b.time:
+                    raise ShotError(
+                        f"key layer {layer.body_line!r}: two keys land at t = {a.time} "
+                        "(give one of them a 'time')"
+                    )
+            layers[i] = KeyLayer(tuple(keys), layer.body_line, layer.span)
+        return dataclasses.replace(self, layers=tuple(layers))
+
+    def with_keys_on_frames(self, t_frames: ArrayLike) -> Shot:
+        """The shot with every over-sketched key moved to the nearest of the times ``t_frames``.
+
+        So a key is met exactly on a frame (its blend weight is 1 only at t_k).
+        A key stays where it is when the move would leave (0, 1) or its
+        explicit interval, or change the order of its layer's keys.
+        """
+        grid = np.sort(as_param(t_frames, "shot: frame times", ndim=1))
+        shot = self.placed()
+        layers = list(shot.layers)
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, KeyLayer) or not layer.keys:
+                continue
+            tk = layer.times
+            near = grid[np.argmin(np.abs(grid[None, :] - tk[:, None]), axis=1)]
+            iv = layer.intervals()
+            ok = (near > 0.0) & (near < 1.0) & (near > iv[:, 0]) & (near < iv[:, 1])
+            new = np.where(ok, near, tk)
+            if np.any(np.diff(new) <= 0.0):
+                new = tk
+            keys = tuple(
+                dataclasses.replace(k, time=float(t)) for k, t in zip(layer.keys, new, strict=True)
+            )
+            layers[i] = KeyLayer(keys, layer.body_line, layer.span)
+        return dataclasses.replace(shot, layers=tuple(layers))
+
     def insert_key(
         self,
         stroke: Stroke,
@@ -482,7 +566,7 @@ class Shot:
             raise ShotError(f"insert key: unknown body line {body_line!r}")
         t = self.key_time(stroke) if time is None else time
         key = SketchedKey(stroke, t, None, name)
-        found = self.key_layer(body_line)
+        found = self.placed().key_layer(body_line)
         layers = list(self.layers)
         if found is None:
             layers.insert(0, KeyLayer((key,), body_line))
@@ -510,7 +594,8 @@ class Shot:
         """A shot from an ``stc-stroke`` file: its STC (or keys) as the base.
 
         With an STC, key strokes become over-sketched keys (times clamped into
-        (0, 1)); without one they are the keyframed base. Wave strokes become
+        (0, 1); a key with no time is placed where it was drawn, see
+        :meth:`placed`); without one they are the keyframed base. Wave strokes become
         wave layers with default parameters. Twist and secondary strokes need
         the parameters only a shot file holds, so they are refused.
         """
@@ -528,7 +613,9 @@ class Shot:
             base = StcBase(r.stroke, mode, parameterisation=r.parameterisation, name=r.name)
             if keys:
                 sk = tuple(
-                    SketchedKey(k.stroke, _clamp_key_time(float(k.time or 0.0)), None, k.name)
+                    SketchedKey(
+                        k.stroke, None if k.time is None else _clamp_key_time(k.time), None, k.name
+                    )
                     for k in keys
                 )
                 layers.append(KeyLayer(sk))

@@ -21,7 +21,7 @@ ERR_PARALLEL = "u and v are parallel"
 ERR_ZERO = "is the zero vector"
 ERR_ROLE = "unknown role"
 ERR_TIME_RANGE = "must lie in [0, 1]"
-ERR_KEY_TIME = "a 'key' stroke needs a 'time'"
+ERR_KEY_TIME = "a 'key' stroke needs a 'time' unless the file has an 'stc' stroke to place it on"
 
 Vec3 = tuple[float, float, float]
 
@@ -108,9 +108,11 @@ DEFAULT_PLANE: Final = Plane((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
 class StrokeRecord:
     """A stroke with its role in the animation.
 
-    ``time`` is the normalised animation time in [0, 1] (required for role
-    ``"key"``). ``parameterisation`` is how the stroke should be parameterised
-    by default: ``"uniform"`` (the paper's default) or ``"arc_length"`` for
+    ``time`` is the normalised animation time in [0, 1]. A ``"key"`` stroke
+    without one is placed on the file's STC where it was drawn (u* -> t*, see
+    :meth:`~stc_core.shot.model.Shot.key_time`); without an STC it needs one.
+    ``parameterisation`` is how the stroke should be parameterised by
+    default: ``"uniform"`` (the paper's default) or ``"arc_length"`` for
     strokes without timing such as SVG paths.
     """
 
@@ -127,10 +129,7 @@ class StrokeRecord:
             raise StrokeFileError(
                 self.stroke.label, "parameterisation", f"unknown {self.parameterisation!r}"
             )
-        if self.time is None:
-            if self.role == "key":
-                raise StrokeFileError(self.stroke.label, "time", ERR_KEY_TIME)
-        elif not (math.isfinite(self.time) and 0.0 <= self.time <= 1.0):
+        if self.time is not None and not (math.isfinite(self.time) and 0.0 <= self.time <= 1.0):
             raise StrokeFileError(self.stroke.label, "time", f"{ERR_TIME_RANGE}, got {self.time}")
 
 
@@ -151,6 +150,10 @@ class StrokeFile:
             raise StrokeFileError(self.source, "strokes", "needs at least one stroke")
         if (self.plane is None) == (self.camera is None):
             raise StrokeFileError(self.source, "", ERR_PLACEMENT)
+        if not any(r.role == "stc" for r in self.strokes):
+            for i, r in enumerate(self.strokes):
+                if r.role == "key" and r.time is None:
+                    raise StrokeFileError(self.source, f"strokes[{i}].time", ERR_KEY_TIME)
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise StrokeFileError(self.source, "fps", "must be positive")
         if self.frame_range is not None and not self.frame_range[0] < self.frame_range[1]:

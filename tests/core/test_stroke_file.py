@@ -257,7 +257,12 @@ ERROR_CASES = [
     (_set("strokes[0].role", "tail"), "strokes[0].role", "unknown role 'tail'"),
     (_set("strokes[0].role", "key"), "strokes[0].time", "needs a 'time'"),
     (_set("strokes[1].time", 1.5), "strokes[1].time", "[0, 1]"),
-    (_set("strokes[1].time", ...), "strokes[1].time", "needs a 'time'"),
+    # An untimed key is placed on the STC; with no STC in the file it needs a time.
+    (
+        lambda d: _set("strokes[1].time", ...)(_set("strokes[0].role", "wave")(d)),
+        "strokes[1].time",
+        "needs a 'time'",
+    ),
     (_set("strokes[1].name", ["k"]), "strokes[1].name", "must be a string"),
     (_set("strokes[1].parameterisation", "speed"), "strokes[1].parameterisation", "unknown"),
 ]
@@ -384,8 +389,9 @@ def test_to_world_needs_pairs() -> None:
 
 def test_record_and_file_invariants() -> None:
     s = Stroke([[0, 0], [1, 1]])
-    with pytest.raises(StrokeFileError, match="needs a 'time'"):
-        StrokeRecord(s, role="key")
+    with pytest.raises(StrokeFileError, match=r"strokes\[0\]\.time: .*needs a 'time'"):
+        StrokeFile((StrokeRecord(s, role="key"),), plane=DEFAULT_PLANE)
+    StrokeFile((StrokeRecord(s), StrokeRecord(s, role="key")), plane=DEFAULT_PLANE)
     with pytest.raises(StrokeFileError, match="unknown role"):
         StrokeRecord(s, role="tail")
     with pytest.raises(StrokeFileError, match=r"\[0, 1\]"):
