@@ -26,7 +26,7 @@ from .matching.body_line import BodyLine, body_line_path
 from .matching.fk import to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
-from .matching.view import View
+from .matching.view import CameraView, View
 from .shot.common import PRIMARY
 from .shot.keys import Keyframe, KeyLayer
 from .shot.model import EvaluatedShot, KeyframedBase, Shot, StcBase
@@ -218,6 +218,13 @@ def solve_shot(
 ) -> list[Solution]:
     """Solve a shot for one rig: the primary line on *body_line*, then bound secondaries.
 
+    A shot drawn in a camera's frame is analysed, interpolated and matched in
+    the camera's isotropic screen space (:meth:`.CameraView.screen_view`): its
+    strokes are scaled by the frame's aspect first, so lengths, angles, the
+    window width b (eq. 6) and the classifier's turn thresholds are those seen
+    on screen. The primary solution's ``dloa_points`` are mapped back to the
+    normalised frame; its ``dloa`` stays in screen space.
+
     Secondary lines are matched on their own planes (``secondary_views``, by
     line name) to the bones ``shot.bindings`` gives them; a secondary line
     without a binding or a view is left out. The root of a secondary line is
@@ -226,6 +233,12 @@ def solve_shot(
     spine as Blender evaluates the pose, and moving its root too would count
     the spine's motion twice.
     """
+    # A camera's normalised frame is not isotropic: work in its screen space.
+    scale = np.ones(2)
+    if isinstance(view, CameraView):
+        screen = view.screen_view()
+        view, scale = screen, screen.scale
+        shot = shot.scaled_drawing(scale)
     line = body_line_path(rest, *body_line)
     length = projected_body_length(rest, line, view)
     # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
@@ -239,7 +252,9 @@ def solve_shot(
     # Over-sketched keys are met exactly on the frame nearest their time.
     prepared = prepared.with_keys_on_frames(frame_grid(settings, 1)[1])
     evaluated = evaluate_shot(prepared)
-    out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]
+    primary = match_line(evaluated, PRIMARY, rest, body_line, view, settings)
+    # Shown in the frame it was drawn in.
+    out = [dataclasses.replace(primary, dloa_points=primary.dloa_points / scale)]
     moved = {rest.index(n) for n in out[0].bone_names}
     for sec in prepared.secondaries:
         bones = prepared.bindings.get(sec.name)

@@ -8,6 +8,13 @@ casts 2D points back onto a 3D plane facing the view.
 * :class:`CameraView` — a Blender camera: 2D is the normalised camera frame
   coordinate in [0, 1] from the bottom-left, exactly as
   ``bpy_extras.object_utils.world_to_camera_view`` returns it.
+* :class:`ScreenView` — the same camera in isotropic screen space: 2D is
+  ``(x · aspect, y)`` for the normalised ``(x, y)``, ``aspect`` being the
+  frame's width over its height as displayed (pixel aspect included), so the
+  frame is ``aspect`` wide and 1 high and lengths and angles are those seen on
+  screen. The paper works in screen space: strokes drawn in a camera's frame
+  are analysed, interpolated and matched there, and mapped back to the
+  normalised frame only to be shown.
 
 Both offer ``project``, ``unproject_to_plane``, ``view_direction`` (the unit
 direction of the viewing ray through a point) and ``forward`` (the normal of
@@ -195,6 +202,7 @@ class CameraView:
     _ndc_to_world: FloatArray = field(init=False, repr=False)
     _eye: FloatArray = field(init=False, repr=False)
     _forward: FloatArray = field(init=False, repr=False)
+    _aspect: float = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         m = _points(self.world_to_ndc, 4, "world_to_ndc")
@@ -213,11 +221,31 @@ class CameraView:
         object.__setattr__(self, "_ndc_to_world", np.linalg.inv(m))
         object.__setattr__(self, "_eye", c[:3, 3].copy())
         object.__setattr__(self, "_forward", -_unit(c[:3, 2].copy(), "camera Z axis"))
+        # world_to_ndc = projection @ inverse(camera_matrix): the projection's diagonal
+        # scales camera x and y to the frame, so their ratio is the frame's shape.
+        proj = m @ c
+        sx, sy = abs(float(proj[0, 0])), abs(float(proj[1, 1]))
+        if not (sx > _EPS and sy > _EPS and np.isfinite(sy / sx)):
+            raise MatchError("view: the camera projection has no frame size (zero x or y scale)")
+        object.__setattr__(self, "_aspect", sy / sx)
 
     @property
     def forward(self) -> FloatArray:
         """Unit camera forward axis (-Z of ``camera_matrix``): the cast-plane normal."""
         return self._forward.copy()
+
+    @property
+    def aspect(self) -> float:
+        """Frame width over height as displayed (world units at a depth; pixel aspect included).
+
+        Read from the projection, ``|P[1, 1] / P[0, 0]|`` with
+        ``P = world_to_ndc @ camera_matrix``.
+        """
+        return self._aspect
+
+    def screen_view(self) -> ScreenView:
+        """This camera in isotropic screen space (see the module docstring)."""
+        return ScreenView(self)
 
     @property
     def eye(self) -> FloatArray | None:
@@ -267,3 +295,61 @@ class CameraView:
         if np.any(n < _EPS):
             raise MatchError("view: view direction asked at the camera's eye")
         return np.asarray(d / n, dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class ScreenView:
+    """A camera in isotropic screen space: 2D ``(x · aspect, y)`` for frame coordinates (x, y).
+
+    Parameters
+    ----------
+    camera : CameraView
+
+    Examples
+    --------
+    >>> cam = np.eye(4); cam[:3, 3] = [0, 0, 10]
+    >>> proj = np.diag([1.0 / 1.6, 1.0 / 0.9, -0.1, 1.0])          # 16:9 orthographic
+    >>> sv = CameraView(proj @ np.linalg.inv(cam), cam, perspective=False).screen_view()
+    >>> np.round(sv.scale, 12).tolist()
+    [1.777777777778, 1.0]
+    >>> np.round(sv.project([[0.8, 0.45, 0.0], [0.0, 0.0, 0.0]]), 9).tolist()
+    [[1.333333333, 0.75], [0.888888889, 0.5]]
+    """
+
+    camera: CameraView
+
+    @property
+    def scale(self) -> FloatArray:
+        """``(aspect, 1)``: frame coordinates times this are screen coordinates."""
+        return np.array([self.camera.aspect, 1.0])
+
+    @property
+    def forward(self) -> FloatArray:
+        return self.camera.forward
+
+    @property
+    def eye(self) -> FloatArray | None:
+        return self.camera.eye
+
+    @property
+    def perspective(self) -> bool:
+        return self.camera.perspective
+
+    def to_screen(self, points2d: ArrayLike) -> FloatArray:
+        """(..., 2) normalised frame coordinates to screen coordinates."""
+        return np.asarray(_points(points2d, 2, "points2d") * self.scale, dtype=np.float64)
+
+    def to_frame(self, points2d: ArrayLike) -> FloatArray:
+        """(..., 2) screen coordinates back to normalised frame coordinates."""
+        return np.asarray(_points(points2d, 2, "points2d") / self.scale, dtype=np.float64)
+
+    def project(self, points3d: ArrayLike) -> FloatArray:
+        """(..., 3) world points to (..., 2) screen coordinates."""
+        return np.asarray(self.camera.project(points3d) * self.scale, dtype=np.float64)
+
+    def unproject_to_plane(self, points2d: ArrayLike, plane_point: ArrayLike) -> FloatArray:
+        """Cast (..., 2) screen points through the camera onto the plane through ``plane_point``."""
+        return self.camera.unproject_to_plane(self.to_frame(points2d), plane_point)
+
+    def view_direction(self, at: ArrayLike) -> FloatArray:
+        return self.camera.view_direction(at)

@@ -48,6 +48,7 @@ from ..dloa.path import PathFollowingDloa, resolve_b
 from ..dloa.polar import PolarLines, as_param, polar_integrate, resample_line
 from ..dloa.surface import Dloa, GridDloa, frames_to_t
 from ..errors import ShotError
+from ..io.stroke_json import _raw_samples
 from ..strokes.record import Plane, StrokeFile
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
 from .common import PRIMARY
@@ -462,6 +463,47 @@ class Shot:
         times = {k: t for k, t in self._key_times(body_line).items() if t is not None}
         return TwistLayer(cans, body_line).field(times)
 
+    def scaled_drawing(self, scale: ArrayLike) -> Shot:
+        """The shot with the strokes drawn in its main view scaled by ``scale`` (sx, sy).
+
+        Strokes of the primary line (base, its key, wave and can strokes) are
+        scaled; secondary lines, drawn on their own planes, are not. Sample
+        times, rest times and pressure are kept. A camera shot is analysed in
+        screen space this way (:class:`~stc_core.matching.view.ScreenView`).
+        """
+        k = np.asarray(scale, dtype=np.float64).reshape(-1)
+        if k.shape != (2,) or not np.all(np.isfinite(k)) or np.any(k <= 0.0):
+            raise ShotError(f"shot: drawing scale must be 2 positive numbers, got {k.tolist()}")
+        if np.all(k == 1.0):
+            return self
+        base: Base
+        if isinstance(self.base, StcBase):
+            base = dataclasses.replace(self.base, stroke=_scaled(self.base.stroke, k))
+        else:
+            base = KeyframedBase(
+                tuple(dataclasses.replace(x, stroke=_scaled(x.stroke, k)) for x in self.base.keys)
+            )
+        layers: list[Layer] = []
+        for layer in self.layers:
+            if layer.body_line != PRIMARY:
+                layers.append(layer)
+            elif isinstance(layer, KeyLayer):
+                keys = tuple(
+                    dataclasses.replace(x, stroke=_scaled(x.stroke, k)) for x in layer.keys
+                )
+                layers.append(dataclasses.replace(layer, keys=keys))
+            elif isinstance(layer, WaveLayer):
+                layers.append(dataclasses.replace(layer, stroke=_scaled(layer.stroke, k)))
+            elif isinstance(layer, TwistLayer):
+                cans = tuple(
+                    c if c.stroke is None else dataclasses.replace(c, stroke=_scaled(c.stroke, k))
+                    for c in layer.cans
+                )
+                layers.append(dataclasses.replace(layer, cans=cans))
+            else:
+                layers.append(layer)
+        return dataclasses.replace(self, base=base, layers=tuple(layers))
+
     # -- editing (each returns a new shot) -------------------------------------------------
     def with_base_stroke(self, stroke: Stroke) -> Shot:
         """The shot with its STC re-drawn; every layer (absolute and relative) is kept."""
@@ -639,6 +681,13 @@ class Shot:
             frame_range=sf.frame_range,
             name=sf.name,
         )
+
+
+def _scaled(stroke: Stroke, k: FloatArray) -> Stroke:
+    """The stroke with its points scaled by k (2,); times, rest times and pressure kept."""
+    # Expanded to raw samples, so that the new stroke collapses to the same dwell.
+    pts, times, pressure = _raw_samples(stroke)
+    return Stroke(pts * k, times, pressure, label=stroke.label)
 
 
 def _clamp_key_time(t: float) -> float:

@@ -81,6 +81,27 @@ def test_camera_view_matches_world_to_camera_view(
     assert view.perspective == (spec[0] == "PERSP")
 
 
+@pytest.mark.parametrize("spec", CAMERAS, ids=[f"{c[0]}-{c[1]}-{c[2]}x{c[3]}" for c in CAMERAS])
+def test_screen_view_is_isotropic_with_the_displayed_frame_aspect(
+    empty_scene: bpy.types.Scene, spec: tuple
+) -> None:
+    """Screen x is the frame x times the displayed aspect (pixel aspect included)."""
+    _, _, rx, ry, _, ax, ay, *_ = spec
+    cam = _camera(empty_scene, spec)
+    view = camera_view(empty_scene, cam, bpy.context.evaluated_depsgraph_get())
+    assert view.aspect == pytest.approx((rx * ax) / (ry * ay), rel=1e-6)
+    # Equal world steps along the camera's x and y, at one depth, are equal on screen.
+    m = np.array(cam.matrix_world.normalized())
+    centre = m[:3, 3] - 12.0 * m[:3, 2]
+    step = 0.7
+    pts = np.array([centre, centre + step * m[:3, 0], centre + step * m[:3, 1]])
+    sv = view.screen_view()
+    q = sv.project(pts)
+    dx, dy = np.linalg.norm(q[1] - q[0]), np.linalg.norm(q[2] - q[0])
+    assert dx == pytest.approx(dy, rel=1e-6)
+    np.testing.assert_allclose(np.dot(q[1] - q[0], q[2] - q[0]), 0.0, atol=1e-6 * dx * dy)
+
+
 def test_unproject_inverts_project(empty_scene: bpy.types.Scene) -> None:
     cam = _camera(empty_scene, CAMERAS[1])
     view = camera_view(empty_scene, cam, bpy.context.evaluated_depsgraph_get())
