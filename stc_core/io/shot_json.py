@@ -67,7 +67,7 @@ LAYER_KEYS: Final = {
     "twist": frozenset({"type", "body_line", "cans"}),
 }
 SKETCHED_KEY_KEYS: Final = frozenset({"stroke", "interval"})
-CAN_KEYS: Final = frozenset({"s", "t", "key", "angle", "stroke"})
+CAN_KEYS: Final = frozenset({"s", "t", "key", "u", "angle", "stroke"})
 SECONDARY_KEYS: Final = frozenset({"name", "parent", "plane", "period", "snap", "keys"})
 
 ERR_UNUSED = "is not used by the base, a layer or a secondary line"
@@ -213,15 +213,17 @@ class _ShotReader(_Reader):
 
     def can(self, value: object, where: str) -> TwistCan:
         d = self.obj(value, where, CAN_KEYS)
-        for key in ("s", "angle"):
+        # A can along the curve (u) takes no s; the others need one.
+        for key in ("angle",) if "u" in d else ("s", "angle"):
             if key not in d:
                 raise self.fail(f"{where}.{key}", "is required")
-        s = self.number(d["s"], f"{where}.s")
+        s = self.opt_number(d, "s", where)
         angle = self.number(d["angle"], f"{where}.angle")
         t = self.opt_number(d, "t", where)
+        u = self.opt_number(d, "u", where)
         key_name = self.string(d["key"], f"{where}.key") if "key" in d else None
         stroke = self.ref(d["stroke"], f"{where}.stroke", "twist").stroke if "stroke" in d else None
-        return self.build(where, lambda: TwistCan(s, angle, t, key_name, stroke))
+        return self.build(where, lambda: TwistCan(s, angle, t, key_name, stroke, u))
 
     def secondary(self, value: object, i: int) -> SecondaryLine:
         where = f"secondaries[{i}]"
@@ -394,7 +396,10 @@ class _Writer:
         else:
             cans = []
             for c in layer.cans:
-                can: dict[str, Any] = {"s": c.s, "angle": c.angle}
+                can: dict[str, Any] = {} if c.s is None else {"s": c.s}
+                can["angle"] = c.angle
+                if c.u is not None:
+                    can["u"] = c.u
                 if c.t is not None:
                     can["t"] = c.t
                 if c.key is not None:

@@ -364,7 +364,7 @@ class Shot:
             }
             for layer in self.layers:
                 if isinstance(layer, TwistLayer) and layer.body_line == line:
-                    layer.field(times)  # unknown key names, duplicate cans
+                    layer.field(times, check=True)  # unknown key names, duplicate cans
 
     def _check_snap_plane(self, sec: SecondaryLine) -> None:
         """Refuse a snapped secondary line whose plane is (nearly) parallel to its parent's."""
@@ -461,7 +461,27 @@ class Shot:
             return ZERO_TWIST
         cans = tuple(c for layer in layers for c in layer.cans)
         times = {k: t for k, t in self._key_times(body_line).items() if t is not None}
-        return TwistLayer(cans, body_line).field(times)
+        window = None
+        if body_line == PRIMARY and any(c.u is not None for c in cans):
+            base, _ = self.base_dloa()
+            if not isinstance(base, PathFollowingDloa):
+                kind = "keyframed" if isinstance(self.base, KeyframedBase) else type(base).__name__
+                raise ShotError(
+                    f"twist layer {body_line!r}: cans at 'u' need a path-following STC base "
+                    f"(this base is {kind})"
+                )
+            window = base.window
+        return TwistLayer(cans, body_line).field(times, window)
+
+    def can_u(self, point: ArrayLike) -> float:
+        """The STC parameter u of the curve point nearest to a drawn point (for cans at u)."""
+        if not isinstance(self.base, StcBase):
+            raise ShotError("shot: the base is keyframed; it has no STC to place a can on")
+        p = as_param(point, "shot: can point", ndim=1)
+        if p.shape != (2,):
+            raise ShotError(f"shot: a can point is 2 numbers, got {p.tolist()}")
+        curve = self.base.stroke.curve(self.base.parameterisation)
+        return _nearest_parameter(curve.u, curve.points, p)
 
     def scaled_drawing(self, scale: ArrayLike) -> Shot:
         """The shot with the strokes drawn in its main view scaled by ``scale`` (sx, sy).

@@ -1,8 +1,17 @@
-"""The twist layer (paper §5.3): cans (s, t, γ) interpolated into γ(s, t)."""
+"""The twist layer (paper §5.3): cans interpolated into γ(s, t).
+
+A can is placed either at a point (s, t) of the DLOA (``t`` or a key's time),
+or at a space-time position along the STC, its curve parameter ``u`` (paper
+Fig. 10): the body meets it where its window passes there, at every (s, t)
+with w(s, t) = u, so the twist travels along the body as the body travels
+along the curve. Cans along the curve give a profile γ_c(u) (Catmull-Rom
+Hermite across their u, constant beyond the first and last), read through the
+window: γ(s, t) = γ_c(w(s, t)). Both kinds add up.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import ClassVar, Final
 
@@ -18,7 +27,14 @@ from ..errors import ShotError
 from ..strokes.stroke import Stroke
 from .common import PRIMARY, _check_name, _finite
 
-ERR_CAN_PLACE = "a can needs exactly one of 't' and 'key'"
+ERR_CAN_PLACE = "a can needs exactly one of 't', 'key' and 'u'"
+ERR_CAN_U = "can u must lie in [0, 1]"
+ERR_CAN_U_S = "a can at 'u' is placed along the curve: it takes no 's'"
+ERR_CAN_NEEDS_S = "a can at 't' or 'key' needs its 's'"
+ERR_CAN_WINDOW = "cans at 'u' need a path-following STC base (its window w(s, t))"
+
+#: Window of a path-following base: (s (1, S), t (F, 1)) -> curve parameter u (F, S).
+Window = Callable[[FloatArray, FloatArray], FloatArray]
 ERR_CAN_S = "can s must lie in [0, 1]"
 ERR_CAN_DUP = "two cans at the same (s, t)"
 
@@ -31,26 +47,38 @@ ERR_CAN_ANGLE = "angle beyond the limit"
 # -- twist (§5.3) -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TwistCan:
-    """A can: twist ``angle`` (radians) at line parameter ``s`` and time ``t`` or key ``key``.
+    """A can: twist ``angle`` (radians) at ``s`` and time ``t`` or key ``key``, or at ``u``.
 
     A can placed on a key (``key`` = the key's name) follows the key's time
-    when the key is moved. ``stroke`` is the can as drawn (role ``twist``),
-    kept for display only.
+    when the key is moved. A can at ``u`` sits at that parameter of the STC
+    (module docstring) and takes no ``s``. ``stroke`` is the can as drawn
+    (role ``twist``), kept for display only.
     """
 
-    s: float
+    s: float | None
     angle: float
     t: float | None = None
     key: str | None = None
     stroke: Stroke | None = None
+    u: float | None = None
 
     def __post_init__(self) -> None:
-        if (self.t is None) == (self.key is None):
+        if sum(x is not None for x in (self.t, self.key, self.u)) != 1:
             raise ShotError(f"twist can: {ERR_CAN_PLACE}")
-        s = _finite(self.s, "twist can: s")
-        if not 0.0 <= s <= 1.0:
-            raise ShotError(f"twist can: {ERR_CAN_S}, got {s}")
-        object.__setattr__(self, "s", s)
+        if self.u is not None:
+            if self.s is not None:
+                raise ShotError(f"twist can: {ERR_CAN_U_S}")
+            u = _finite(self.u, "twist can: u")
+            if not 0.0 <= u <= 1.0:
+                raise ShotError(f"twist can: {ERR_CAN_U}, got {u}")
+            object.__setattr__(self, "u", u)
+        elif self.s is None:
+            raise ShotError(f"twist can: {ERR_CAN_NEEDS_S}")
+        else:
+            s = _finite(self.s, "twist can: s")
+            if not 0.0 <= s <= 1.0:
+                raise ShotError(f"twist can: {ERR_CAN_S}, got {s}")
+            object.__setattr__(self, "s", s)
         angle = _finite(self.angle, "twist can: angle")
         if abs(angle) > MAX_TWIST_ANGLE:  # its interpolation would overflow
             raise ShotError(f"twist can: {ERR_CAN_ANGLE} ({MAX_TWIST_ANGLE:g}), got {angle}")
@@ -60,7 +88,7 @@ class TwistCan:
             if not 0.0 <= t <= 1.0:
                 raise ShotError(f"twist can: t must lie in [0, 1], got {t}")
             object.__setattr__(self, "t", t)
-        elif not isinstance(self.key, str) or not self.key:
+        elif self.key is not None and (not isinstance(self.key, str) or not self.key):
             raise ShotError(f"twist can: key must be a key name, got {self.key!r}")
 
 
@@ -78,10 +106,24 @@ class TwistLayer:
         if not self.cans:
             raise ShotError("twist layer: needs at least one can")
 
-    def field(self, key_times: Mapping[str, float]) -> TwistField:
-        """γ(s, t) from the cans; ``key_times`` resolves cans placed on keys by name."""
+    def field(
+        self, key_times: Mapping[str, float], window: Window | None = None, *, check: bool = False
+    ) -> TwistField:
+        """γ(s, t) from the cans.
+
+        ``key_times`` resolves cans placed on keys by name; ``window`` is the
+        base's w(s, t), needed by cans at ``u`` (``check=True`` validates the
+        cans without it).
+        """
         placed: dict[float, dict[float, float]] = {}
+        along: dict[float, float] = {}
         for can in self.cans:
+            if can.u is not None:
+                if can.u in along:
+                    raise ShotError(f"twist layer {self.body_line!r}: two cans at u = {can.u}")
+                along[can.u] = can.angle
+                continue
+            assert can.s is not None
             if can.key is not None:
                 if can.key not in key_times:
                     raise ShotError(
@@ -104,7 +146,13 @@ class TwistLayer:
             )
             for t in times
         )
-        return TwistField(np.array(times, dtype=np.float64), groups)
+        curve: tuple[FloatArray, FloatArray] | None = None
+        if along:
+            if window is None and not check:
+                raise ShotError(f"twist layer {self.body_line!r}: {ERR_CAN_WINDOW}")
+            us = sorted(along)
+            curve = (np.array(us), np.array([along[u] for u in us]))
+        return TwistField(np.array(times, dtype=np.float64), groups, curve, window)
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,7 +162,9 @@ class TwistField:
     Cans of the same time give a C1 profile γ_j(s) (constant beyond the first
     and last can); profiles of different times are interpolated with the
     Hermite/Catmull-Rom spline of eq. 3 (held before the first and after the
-    last time). It passes exactly through every can. No cans: γ = 0.
+    last time). It passes exactly through every can. Cans along the curve
+    (``along``: their u and angles) add γ_c(w(s, t)) through ``window``
+    (module docstring). No cans: γ = 0.
 
     Examples
     --------
@@ -125,15 +175,23 @@ class TwistField:
 
     times: FloatArray
     groups: tuple[tuple[FloatArray, FloatArray], ...] = field(default=())
+    along: tuple[FloatArray, FloatArray] | None = None
+    window: Window | None = field(default=None, repr=False)
 
     def evaluate(self, s: ArrayLike, t: ArrayLike) -> FloatArray:
         """Grid evaluation: s (S,), t (F,) -> (F, S)."""
         ss = np.clip(as_param(s, "twist: s", ndim=1), 0.0, 1.0)
         tt = as_param(t, "twist: t", ndim=1)
-        if not self.groups:
-            return np.zeros((tt.size, ss.size))
-        profiles = np.stack([hermite_catmull_rom(sk, gk, ss) for sk, gk in self.groups])
-        return hermite_catmull_rom(self.times, profiles, tt)
+        out = np.zeros((tt.size, ss.size))
+        if self.groups:
+            profiles = np.stack([hermite_catmull_rom(sk, gk, ss) for sk, gk in self.groups])
+            out += hermite_catmull_rom(self.times, profiles, tt)
+        if self.along is not None:
+            if self.window is None:
+                raise ShotError(f"twist: {ERR_CAN_WINDOW}")
+            u = self.window(ss[None, :], tt[:, None])
+            out += hermite_catmull_rom(*self.along, u.reshape(-1)).reshape(u.shape)
+        return out
 
     def evaluate_at(self, s: ArrayLike, t: ArrayLike) -> FloatArray:
         """Pointwise γ: s and t broadcast together."""
