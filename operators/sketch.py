@@ -10,11 +10,20 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import bpy
+import numpy as np
+from bpy_extras import view3d_utils
 
 from ..addon.bridge import compat
 from ..addon.sketch import preferences
 from ..addon.sketch import session as sketch_session
 from ..stc_core.errors import StcError
+from ..stc_core.matching.view import CameraView, PlaneView
+from ..stc_core.shot.model import Shot, StcBase
+
+#: A click farther than this from the curve (as a fraction of its length) is not on it.
+CAN_CLICK_TOLERANCE = 0.05
+#: Custom property of a shot holding its cans along the curve, as [u, angle] pairs.
+CANS_U_PROP = "stc_cans_u"
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
 
@@ -421,6 +430,92 @@ class STC_OT_delete_shot(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def can_u_at(context: bpy.types.Context, shot: Any, region_xy: tuple[float, float]) -> float:
+    """The STC parameter u under a click in the 3D viewport (a can along the curve, §5.3).
+
+    The click's ray is cut with the shot's drawing plane (or, for a camera
+    shot seen through its camera, projected into the camera's frame); u is the
+    parameter of the curve point nearest to it, in the curve's own
+    parameterisation. Raises :class:`SketchError` when the click is not on the
+    curve.
+    """
+    scene = context.scene
+    region, rv3d = context.region, context.region_data
+    if region is None or rv3d is None:
+        raise sketch_session.SketchError("place a can by clicking in a 3D viewport")
+    origin = np.array(view3d_utils.region_2d_to_origin_3d(region, rv3d, region_xy))
+    ray = np.array(view3d_utils.region_2d_to_vector_3d(region, rv3d, region_xy))
+    view = sketch_session.shot_view(scene, shot)
+    if isinstance(view, PlaneView):
+        n = view.forward
+        if abs(float(ray @ n)) < 1e-9:
+            raise sketch_session.SketchError(f"{shot.name}: the view is edge-on to its sketch")
+        hit = origin + ray * float((view.origin - origin) @ n) / float(ray @ n)
+    else:
+        if rv3d.view_perspective != "CAMERA":
+            raise sketch_session.SketchError(
+                f"{shot.name}: drawn through a camera: look through it to place a can"
+            )
+        hit = origin + ray
+    point = view.project(hit[None])[0]
+    sf = sketch_session.shot_stroke_file(scene, shot)
+    stc = next((r for r in sf.strokes if r.role == "stc"), None)
+    if stc is None:
+        raise sketch_session.SketchError(f"{shot.name}: no space-time curve to place a can on")
+    placement = {"plane": sf.plane} if sf.plane is not None else {"camera": sf.camera}
+    model = Shot(StcBase(stc.stroke, parameterisation=stc.parameterisation), **placement)
+    if isinstance(view, CameraView):  # nearest as seen on screen, not in the normalised frame
+        model = model.scaled_drawing(view.screen_view().scale)
+        point = view.screen_view().to_screen(point)
+    assert isinstance(model.base, StcBase)
+    curve = model.base.stroke
+    u = model.can_u(point)
+    if np.linalg.norm(curve.curve(stc.parameterisation).evaluate(u) - point) > (
+        CAN_CLICK_TOLERANCE * curve.length
+    ):
+        raise sketch_session.SketchError(f"{shot.name}: click on the space-time curve")
+    return u
+
+
+class STC_OT_place_can(bpy.types.Operator):
+    """Place a twist can on the space-time curve where you click (paper Fig. 10)"""
+
+    bl_idname = "stc.place_can"
+    bl_label = "Place Twist Can"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    angle: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Twist", subtype="ANGLE", description="Twist about the line at the can"
+    )
+    u: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Curve Parameter", min=-1.0, max=1.0, default=-1.0, options={"HIDDEN"}
+    )
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return _shot(context) is not None
+
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        try:
+            self.u = can_u_at(context, _shot(context), (event.mouse_region_x, event.mouse_region_y))
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return self.execute(context)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _shot(context)
+        if not 0.0 <= self.u <= 1.0:
+            self.report({"ERROR"}, f"{shot.name}: click on the space-time curve to place a can")
+            return {"CANCELLED"}
+        cans = [list(c) for c in shot.get(CANS_U_PROP, [])]
+        cans = [c for c in cans if abs(c[0] - self.u) > 1e-9]  # one can per place
+        cans.append([float(self.u), float(self.angle)])
+        shot[CANS_U_PROP] = sorted(cans)
+        self.report({"INFO"}, f"{shot.name}: can at u = {self.u:.3f} ({len(cans)} on the curve)")
+        return {"FINISHED"}
+
+
 CLASSES: tuple[type, ...] = (
     STC_OT_new_shot,
     STC_OT_bones_from_selection,
@@ -434,4 +529,5 @@ CLASSES: tuple[type, ...] = (
     STC_OT_add_secondary,
     STC_OT_remove_secondary,
     STC_OT_delete_shot,
+    STC_OT_place_can,
 )

@@ -1,0 +1,66 @@
+"""Placing a twist can by clicking on the space-time curve (paper Fig. 10)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any
+
+import bpy
+import numpy as np
+import pytest
+from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.operators.sketch import CANS_U_PROP, can_u_at
+from space_time_sketch.stc_core.errors import StcError
+from test_ui_support import ctx, stc_shot
+
+
+def _through_camera(scene: bpy.types.Scene, cam: bpy.types.Object) -> Any:
+    """A context whose 3D-view region looks through *cam*, the region the size of the frame."""
+    r = scene.render
+    w, h = (
+        r.resolution_x * r.resolution_percentage // 100,
+        r.resolution_y * r.resolution_percentage // 100,
+    )
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    view = cam.matrix_world.normalized().inverted()
+    win = cam.calc_matrix_camera(
+        depsgraph, x=w, y=h, scale_x=r.pixel_aspect_x, scale_y=r.pixel_aspect_y
+    )
+    rv3d = SimpleNamespace(
+        view_matrix=view,
+        perspective_matrix=win @ view,
+        is_perspective=cam.data.type == "PERSP",
+        view_perspective="CAMERA",
+    )
+    return SimpleNamespace(
+        scene=scene, region=SimpleNamespace(width=w, height=h), region_data=rv3d
+    ), (w, h)
+
+
+@pytest.mark.parametrize("u0", [0.15, 0.5, 0.83])
+def test_a_click_on_the_curve_gives_the_can_its_curve_parameter(
+    empty_scene: bpy.types.Scene, registered: None, u0: float
+) -> None:
+    _arm, cam, shot = stc_shot(empty_scene)
+    context, (w, h) = _through_camera(empty_scene, cam)
+    stc = next(
+        r for r in sketch_session.shot_stroke_file(empty_scene, shot).strokes if r.role == "stc"
+    )
+    point = stc.stroke.curve(stc.parameterisation).evaluate(u0)
+    assert can_u_at(context, shot, (point[0] * w, point[1] * h)) == pytest.approx(u0, abs=2e-3)
+    with pytest.raises(StcError, match="click on the space-time curve"):
+        can_u_at(context, shot, (point[0] * w, point[1] * h + 0.3 * h))
+
+
+def test_the_operator_keeps_one_can_per_place(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    _arm, _cam, shot = stc_shot(empty_scene)
+    with ctx(empty_scene):
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.4, angle=0.5) == {"FINISHED"}
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.7, angle=-1.0) == {"FINISHED"}
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.4, angle=0.25) == {"FINISHED"}
+        with pytest.raises(RuntimeError, match="click on the space-time curve"):
+            bpy.ops.stc.place_can("EXEC_DEFAULT")  # no click, no can
+    cans = [list(c) for c in shot[CANS_U_PROP]]
+    np.testing.assert_allclose(cans, [[0.4, 0.25], [0.7, -1.0]], atol=1e-6)
