@@ -29,7 +29,7 @@ from .matching.rig import RestPose
 from .matching.view import CameraView, View
 from .shot.common import PRIMARY
 from .shot.keys import Keyframe, KeyLayer
-from .shot.model import EvaluatedShot, KeyframedBase, Shot, StcBase
+from .shot.model import EvaluatedShot, KeyframedBase, Lift, Shot, StcBase
 from .shot.twist import ZERO_TWIST, TwistLayer
 from .shot.wave import WaveLayer
 from .strokes.record import StrokeFile, StrokeRecord
@@ -134,12 +134,15 @@ def prepare_shot(shot: Shot, body_length: float, mode: str = "auto") -> Shot:
     return shot
 
 
-def evaluate_shot(shot: Shot) -> EvaluatedShot:
-    """Every body line's DLOA and twist. A shot with no refinement is its base DLOA as is."""
+def evaluate_shot(shot: Shot, lift: Lift | None = None) -> EvaluatedShot:
+    """Every body line's DLOA and twist. A shot with no refinement is its base DLOA as is.
+
+    ``lift`` is :meth:`.Shot.evaluate`'s (main-view lines to 3D, for snapping).
+    """
     if not shot.layers and not shot.secondaries:
         dloa, cls = shot.base_dloa()
         return EvaluatedShot({PRIMARY: dloa}, {PRIMARY: ZERO_TWIST}, {PRIMARY: shot.plane}, cls)
-    return shot.evaluate()
+    return shot.evaluate(lift)
 
 
 def keyed_bones(rest: RestPose, line: BodyLine, result: MatchResult) -> tuple[str, ...]:
@@ -251,7 +254,13 @@ def solve_shot(
     prepared = prepare_shot(shot, length, settings.mode)
     # Over-sketched keys are met exactly on the frame nearest their time.
     prepared = prepared.with_keys_on_frames(frame_grid(settings, 1)[1])
-    evaluated = evaluate_shot(prepared)
+    root = line.plane_point(rest)
+    main_view = view
+    if prepared.camera is not None:
+        # The main line, drawn through a camera, lies on the plane through the body's
+        # root facing it (where the matcher puts it): secondary lines snap to it there.
+        prepared.check_camera_snapping(main_view.forward)
+    evaluated = evaluate_shot(prepared, lambda lines: main_view.unproject_to_plane(lines, root))
     primary = match_line(evaluated, PRIMARY, rest, body_line, view, settings)
     # Shown in the frame it was drawn in.
     out = [dataclasses.replace(primary, dloa_points=primary.dloa_points / scale)]

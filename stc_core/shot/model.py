@@ -35,7 +35,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -63,11 +63,13 @@ __all__ = [
     "EvaluatedShot",
     "KeyframedBase",
     "LayeredDloa",
+    "Lift",
     "Shot",
     "ShotError",
     "SnappedDloa",
     "StcBase",
     "snap_roots",
+    "snap_roots_3d",
 ]
 
 MODES: Final = ("auto", "path", "bounce", "roll")
@@ -209,7 +211,14 @@ def snap_roots(
     >>> r.tolist(), ok.tolist()
     ([[0.0, 0.5]], [True])
     """
-    X = parent_plane.to_world(parent_lines)  # (F, S, 3)
+    return snap_roots_3d(parent_plane.to_world(parent_lines), plane, free_roots)
+
+
+def snap_roots_3d(
+    parent_points: FloatArray, plane: Plane, free_roots: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`snap_roots` for a parent line already in 3D, ``parent_points`` (F, S, 3)."""
+    X = np.asarray(parent_points, dtype=np.float64)
     o = np.asarray(plane.origin)
     n = np.asarray(plane.normal)
     d = (X - o) @ n  # signed distances (F, S)
@@ -243,26 +252,28 @@ def _plane_coords(plane: Plane, points: FloatArray) -> FloatArray:
     return np.asarray(np.linalg.solve(gram, rhs.T).T, dtype=np.float64)
 
 
+#: Lines of a view (..., 2) -> the 3D points (..., 3) they stand for.
+Lift = Callable[[FloatArray], FloatArray]
+
+
 class SnappedDloa(GridDloa):
     """A secondary line translated each frame so its root lies on its parent line (3D)."""
 
-    def __init__(
-        self, inner: GridDloa, parent: GridDloa, parent_plane: Plane, plane: Plane
-    ) -> None:
+    def __init__(self, inner: GridDloa, parent: GridDloa, lift: Lift, plane: Plane) -> None:
         self.inner = inner
         self.parent = parent
-        self.parent_plane = parent_plane
+        self.lift = lift
         self.plane = plane
         self.s_grid = inner.s_grid
 
     def roots(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Snapped roots (F, 2) in this line's plane coordinates and the snapped mask (F,)."""
         own = self.inner.lines(t)
-        return snap_roots(self.parent.lines(t), self.parent_plane, self.plane, own[:, 0])
+        return snap_roots_3d(self.lift(self.parent.lines(t)), self.plane, own[:, 0])
 
     def lines(self, t: FloatArray) -> FloatArray:
         own = self.inner.lines(t)
-        roots, _ = snap_roots(self.parent.lines(t), self.parent_plane, self.plane, own[:, 0])
+        roots, _ = snap_roots_3d(self.lift(self.parent.lines(t)), self.plane, own[:, 0])
         return np.asarray(own - own[:, :1] + roots[:, None, :], dtype=np.float64)
 
 
@@ -339,11 +350,7 @@ class Shot:
                     f"secondary line {sec.name!r}: parent {sec.parent!r} must be 'primary' "
                     "or an earlier secondary line"
                 )
-            if sec.snap and self.plane is None:
-                raise ShotError(
-                    f"secondary line {sec.name!r}: snapping needs the shot's 3D plane, not a camera"
-                )
-            if sec.snap:
+            if sec.snap and (self.plane is not None or sec.parent != PRIMARY):
                 self._check_snap_plane(sec)
             names.append(sec.name)
         for i, layer in enumerate(self.layers):
@@ -366,14 +373,20 @@ class Shot:
                 if isinstance(layer, TwistLayer) and layer.body_line == line:
                     layer.field(times, check=True)  # unknown key names, duplicate cans
 
-    def _check_snap_plane(self, sec: SecondaryLine) -> None:
-        """Refuse a snapped secondary line whose plane is (nearly) parallel to its parent's."""
-        if sec.parent == PRIMARY:
-            parent_plane = self.plane
-        else:
-            parent_plane = next(s.plane for s in self.secondaries if s.name == sec.parent)
-        assert parent_plane is not None  # snapping on a camera shot is refused above
-        cos = abs(float(np.dot(parent_plane.normal, sec.plane.normal)))
+    def _check_snap_plane(self, sec: SecondaryLine, normal: ArrayLike | None = None) -> None:
+        """Refuse a snapped secondary line whose plane is (nearly) parallel to its parent's.
+
+        ``normal`` is the parent's plane normal for a camera shot's main line
+        (the camera's forward axis, known only with the camera).
+        """
+        if normal is None:
+            if sec.parent == PRIMARY:
+                assert self.plane is not None
+                normal = self.plane.normal
+            else:
+                normal = next(s.plane for s in self.secondaries if s.name == sec.parent).normal
+        n = np.asarray(normal, dtype=np.float64)
+        cos = abs(float(np.dot(n / np.linalg.norm(n), sec.plane.normal)))
         angle = float(np.degrees(np.arccos(min(cos, 1.0))))
         if angle < MIN_SNAP_PLANE_ANGLE:
             raise ShotError(
@@ -425,10 +438,22 @@ class Shot:
             return self.base.synthesise()
         return self.base.synthesise(self.n_segments + 1)
 
-    def evaluate(self) -> EvaluatedShot:
-        """Final DLOA and twist of every body line (unplaced keys placed first)."""
+    def check_camera_snapping(self, forward: ArrayLike) -> None:
+        """Refuse snapped secondary lines of a camera shot parallel to the camera's view plane."""
+        for sec in self.secondaries:
+            if sec.snap and sec.parent == PRIMARY:
+                self._check_snap_plane(sec, forward)
+
+    def evaluate(self, lift: Lift | None = None) -> EvaluatedShot:
+        """Final DLOA and twist of every body line (unplaced keys placed first).
+
+        ``lift`` turns main-view lines (..., 2) into 3D points (..., 3): a
+        camera shot needs it to snap secondary lines to its main line (the
+        body's depth comes from the rig, see :func:`stc_core.solve.solve_shot`);
+        a plane shot lifts with its plane.
+        """
         if not self.is_placed:
-            return self.placed().evaluate()
+            return self.placed().evaluate(lift)
         base, cls = self.base_dloa()
         dloas: dict[str, GridDloa] = {
             PRIMARY: LayeredDloa(base, self._shape_layers(PRIMARY), self.n_segments)
@@ -440,8 +465,17 @@ class Shot:
             )
             if sec.snap:
                 parent_plane = planes[sec.parent]
-                assert parent_plane is not None  # checked in __post_init__
-                dloas[sec.name] = SnappedDloa(inner, dloas[sec.parent], parent_plane, sec.plane)
+                if parent_plane is not None:
+                    up: Lift = parent_plane.to_world
+                elif lift is not None:
+                    up = lift
+                else:
+                    raise ShotError(
+                        f"secondary line {sec.name!r}: snapping to a line drawn through camera "
+                        f"{self.camera!r} needs the body's depth: solve the shot on a rig "
+                        "(or turn snapping off)"
+                    )
+                dloas[sec.name] = SnappedDloa(inner, dloas[sec.parent], up, sec.plane)
             else:
                 dloas[sec.name] = inner
             planes[sec.name] = sec.plane

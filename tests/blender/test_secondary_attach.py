@@ -6,12 +6,15 @@ wing line snaps to the main line must not move the wing's root a second time.
 
 from __future__ import annotations
 
+import dataclasses
+
 import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
 from rigs import BoneSpec, build_rig
 from space_time_sketch.addon.batch.bake import bake, solve
+from space_time_sketch.addon.bridge.view_io import camera_view
 from space_time_sketch.stc_core.shot.keys import Keyframe
 from space_time_sketch.stc_core.shot.model import Shot, StcBase
 from space_time_sketch.stc_core.shot.secondary import SecondaryLine
@@ -104,3 +107,44 @@ def test_unparented_wing_still_snaps_to_the_main_line(empty_scene: bpy.types.Sce
         root = SIDE.to_world(wing_sol.dloa_points[i, 0])
         head = ob.matrix_world @ ob.pose.bones["wing.L"].head
         assert (head - Vector(root)).length < TOL
+
+
+def test_camera_shots_snap_secondary_lines_too(empty_scene: bpy.types.Scene) -> None:
+    """Drawn through a camera, the main line is lifted to the body's depth, then cut."""
+    data = bpy.data.cameras.new("Cam")
+    data.type = "ORTHO"
+    data.ortho_scale = 6.0
+    cam = bpy.data.objects.new("Cam", data)
+    empty_scene.collection.objects.link(cam)
+    cam.location = (1.0, -20.0, 1.0)
+    cam.rotation_euler = (np.pi / 2, 0.0, 0.0)  # looking along +Y
+    r = empty_scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = 1920, 1080, 100
+    bpy.context.view_layer.update()
+    ob = _winged_rig(empty_scene, parented=False)
+    shot = _shot()
+    # The same path in the camera's normalised frame (frame 6 wide, 3.375 high, centred at x=1).
+    w, h = 6.0, 6.0 * 1080 / 1920
+    x = np.linspace(-0.5, 3.0, 161)
+    world = np.stack([x, 1.0 + 0.4 * np.sin(2.0 * x)], axis=-1)
+    framed = Stroke((world - [1.0, 1.0]) / [w, h] + 0.5, times=x)
+    shot = dataclasses.replace(shot, base=StcBase(framed, "path"), plane=None, camera="Cam")
+    line = ("spine.000", f"spine.{N_SPINE - 1:03d}")
+    main, _wing = solve(shot, ob, line)
+    view = camera_view(empty_scene, cam, bpy.context.evaluated_depsgraph_get())
+    root = np.array(ob.pose.bones["spine.000"].bone.head_local)
+    bake(shot, ob, line)
+    cut = 0
+    for i, _ in enumerate(_frames(empty_scene)):
+        lifted = view.unproject_to_plane(main.dloa_points[i], root)
+        head = np.array(ob.matrix_world @ ob.pose.bones["wing.L"].head)
+        assert abs(head[0] - WING_X) < TOL  # on the wing's plane
+        if not lifted[:, 0].min() < WING_X < lifted[:, 0].max():
+            continue  # the wing's plane misses the body on this frame
+        cut += 1
+        seg = lifted[1:] - lifted[:-1]
+        x = np.clip(
+            np.einsum("ij,ij->i", head - lifted[:-1], seg) / np.einsum("ij,ij->i", seg, seg), 0, 1
+        )
+        assert np.linalg.norm(lifted[:-1] + x[:, None] * seg - head, axis=1).min() < TOL
+    assert cut >= 5

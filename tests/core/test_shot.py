@@ -324,9 +324,40 @@ def test_a_can_on_an_ambiguous_key_name_is_refused():
         )
 
 
-def test_snapping_needs_a_plane_not_a_camera():
-    with pytest.raises(ShotError, match="plane"):
-        Shot(StcBase(_stc(), "path"), camera="Cam", secondaries=(_sec(),))
+def test_snapping_in_a_camera_shot_needs_the_body_depth():
+    shot = Shot(StcBase(_stc(), "path"), camera="Cam", secondaries=(_sec(),))
+    with pytest.raises(ShotError, match=r"'wing'.*camera 'Cam' needs the body's depth"):
+        shot.evaluate()
+
+
+DEPTH = np.array([0.0, 2.0, 0.0])
+
+
+def test_snapping_in_a_camera_shot_lifts_the_main_line_with_the_given_depth():
+    """Lifted onto a plane facing the camera (here y = 2), the main line is cut by the wing's."""
+    shot = Shot(_spanning_base(), camera="Cam", secondaries=(_sec(),))
+    lift = FRONT.to_world  # an orthographic camera looking along +Y, the body at y = 0
+    ev = shot.evaluate(lambda lines: lift(lines) + DEPTH)
+    plane = _sec().plane
+    t = np.linspace(0.0, 1.0, 21)
+    roots, snapped = ev.dloas["wing"].roots(t)
+    assert snapped.all()
+    root3d = plane.to_world(roots)
+    assert_allclose((root3d - plane.origin) @ np.asarray(plane.normal), 0.0, atol=1e-12)
+    main = ev.dloas["primary"].evaluate(np.linspace(0.0, 1.0, 65), t)
+    for f in range(t.size):
+        lifted = lift(main[f]) + DEPTH
+        assert _point_polyline_distance(root3d[f], lifted) < 1e-9
+
+
+def test_a_camera_shot_refuses_a_snapped_plane_facing_the_camera():
+    facing = Plane((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.05, 1.0))
+    shot = Shot(
+        _spanning_base(), camera="Cam", secondaries=(SecondaryLine("wing", _wing_keys(), facing),)
+    )
+    with pytest.raises(ShotError, match=r"'wing'.*from the plane of 'primary'"):
+        shot.check_camera_snapping([0.0, 1.0, 0.0])
+    shot.check_camera_snapping([1.0, 0.0, 0.0])
 
 
 def test_bad_base_parameters_are_refused():
