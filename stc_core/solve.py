@@ -29,7 +29,7 @@ from .matching.rig import RestPose
 from .matching.view import CameraView, View
 from .shot.common import PRIMARY
 from .shot.keys import Keyframe, KeyLayer
-from .shot.model import EvaluatedShot, KeyframedBase, Lift, Shot, StcBase
+from .shot.model import EvaluatedShot, KeyframedBase, Lift, Shot, StcBase, scaled_stroke
 from .shot.twist import ZERO_TWIST, TwistLayer
 from .shot.wave import WaveLayer
 from .strokes.record import StrokeFile, StrokeRecord
@@ -237,11 +237,8 @@ def solve_shot(
     the spine's motion twice.
     """
     # A camera's normalised frame is not isotropic: work in its screen space.
-    scale = np.ones(2)
-    if isinstance(view, CameraView):
-        screen = view.screen_view()
-        view, scale = screen, screen.scale
-        shot = shot.scaled_drawing(scale)
+    view, scale = screen_space(view)
+    shot = shot.scaled_drawing(scale)
     line = body_line_path(rest, *body_line)
     length = projected_body_length(rest, line, view)
     # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
@@ -275,6 +272,27 @@ def solve_shot(
             out.append(sol)
             moved |= {rest.index(n) for n in sol.bone_names}
     return out
+
+
+def screen_space(view: View) -> tuple[View, FloatArray]:
+    """The view strokes are analysed in, and the scale (sx, sy) from drawing coordinates to it.
+
+    A camera's normalised frame becomes its isotropic screen space
+    (:meth:`.CameraView.screen_view`); other views are isotropic already.
+    """
+    if isinstance(view, CameraView):
+        screen = view.screen_view()
+        return screen, screen.scale
+    return view, np.ones(2)
+
+
+def scaled_stroke_file(sf: StrokeFile, scale: FloatArray) -> StrokeFile:
+    """The stroke file with every stroke's points scaled by (sx, sy) (see :func:`screen_space`)."""
+    k = np.asarray(scale, dtype=np.float64)
+    if np.all(k == 1.0):
+        return sf
+    records = tuple(dataclasses.replace(r, stroke=scaled_stroke(r.stroke, k)) for r in sf.strokes)
+    return dataclasses.replace(sf, strokes=records)
 
 
 def carried_by_hierarchy(rest: RestPose, bone: int, moved: set[int]) -> bool:

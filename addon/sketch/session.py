@@ -16,6 +16,7 @@ Operators call these functions and turn :class:`SketchError` (and any other
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -907,20 +908,42 @@ def solve_shot(
             sol = pipeline.solve_stroke_file(sf, rest, bones, view, settings)
         else:
             line = body_line_path(rest, *bones)
-            length = pipeline.projected_body_length(rest, line, view)
+            # Camera strokes are analysed in the camera's isotropic screen space.
+            screen, scale = pipeline.screen_space(view)
+            length = pipeline.projected_body_length(rest, line, screen)
             s_grid = pipeline.frame_grid(settings, line.n_bones)[2]
             model = build_shot_model(
-                sf, length, settings, params, [s.line for s in secondaries], s_grid
+                pipeline.scaled_stroke_file(sf, scale),
+                length,
+                settings,
+                params,
+                [s.line for s in secondaries],
+                s_grid,
             )
             ev = model.evaluate()
             evaluated = evaluated or ev
-            sol = pipeline.match_line(ev, "primary", rest, bones, view, settings)
+            sol = pipeline.match_line(ev, "primary", rest, bones, screen, settings)
+            sol = dataclasses.replace(sol, dloa_points=sol.dloa_points / scale)
         solved.append(Solved(b.armature, sol, view))
     for target in secondaries:
         rest = check_body_line(target.armature, *target.bones)
         assert evaluated is not None  # secondaries make the shot layered
+        # A line hanging off bones already posed is carried there by the hierarchy.
+        moved = {
+            rest.index(n)
+            for done in solved
+            if done.armature == target.armature
+            for n in done.solution.bone_names
+        }
+        top = body_line_path(rest, *target.bones).top_bone
         sol = pipeline.match_line(
-            evaluated, target.line.name, rest, target.bones, target.view, settings
+            evaluated,
+            target.line.name,
+            rest,
+            target.bones,
+            target.view,
+            settings,
+            not pipeline.carried_by_hierarchy(rest, top, moved),
         )
         solved.append(Solved(target.armature, sol, target.view))
     return solved, sf
@@ -928,7 +951,7 @@ def solve_shot(
 
 def key_frame_from_curve(scene: bpy.types.Scene, shot: Any, stroke: Stroke) -> int:
     """The frame of a key line drawn over the STC: the time of the nearest curve point (§5.1)."""
-    from ...stc_core.shot.model import Shot, StcBase
+    from ...stc_core.shot.model import Shot, StcBase, scaled_stroke
 
     sf = shot_stroke_file(scene, shot)
     stcs = [r for r in sf.strokes if r.role == "stc"]
@@ -936,14 +959,14 @@ def key_frame_from_curve(scene: bpy.types.Scene, shot: Any, stroke: Stroke) -> i
         raise SketchError(f"{shot.name}: no space-time curve to time the key line from")
     b = shot.bindings[0]
     rest = check_body_line(b.armature, b.from_bone, b.to_bone)
-    view = shot_view(scene, shot)
+    screen, scale = pipeline.screen_space(shot_view(scene, shot))
     length = pipeline.projected_body_length(
-        rest, body_line_path(rest, b.from_bone, b.to_bone), view
+        rest, body_line_path(rest, b.from_bone, b.to_bone), screen
     )
     mode = shot.mode if shot.mode in ("auto", "path", "bounce", "roll") else "auto"
     placement = {"plane": sf.plane} if sf.plane is not None else {"camera": sf.camera}
     model = Shot(StcBase(stcs[0].stroke, mode, body_length=length), **placement)
-    t_star = model.key_time(stroke)
+    t_star = model.scaled_drawing(scale).key_time(scaled_stroke(stroke, scale))
     return round(shot.frame_start + t_star * (shot.frame_end - shot.frame_start))
 
 

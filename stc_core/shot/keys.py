@@ -13,8 +13,9 @@ per frame, segment angles Θ (F, n), lengths L (F, n) and root X0 (F, 2).
   lo_k = max(t_k - span, t_{k-1}, 0), hi_k = min(t_k + span, t_{k+1}, 1), so
   between two close keys the weights sum to one and the base drops out.
   Each key is *anchored* on the lines below it at t_k (:meth:`KeyLayer.anchor`):
-  a key drawn from the other end is reversed (the orientation whose points,
-  after the best translation, lie nearer to the lines below), and it is turned
+  a key drawn from the other end is reversed (when reversed, its points, after
+  the best translation, fit the lines below clearly better: half the sum of
+  squared distances, :data:`REVERSE_RATIO`), and it is turned
   by the whole turns that bring it closest to them at t_k. Across its interval
   those turns follow the lines below continuously (tracked on a fixed time
   grid, so the result does not depend on which frames are evaluated), so the
@@ -72,6 +73,9 @@ from .common import PRIMARY, _check_extent, _check_name, _finite
 
 DEFAULT_SPAN: Final = 0.25
 """Half-width of an automatic key influence interval, in normalised time."""
+REVERSE_RATIO: Final = 0.5
+"""A key is reversed only if reversed it fits the lines below this much better (not when
+it stands across them, where both ends are as far)."""
 ANCHOR_SAMPLES: Final = 257
 """Fixed time samples over a key's interval on which the turns of the lines below are tracked."""
 
@@ -236,7 +240,7 @@ class KeyLayer:
             k = int(np.searchsorted(grid, tk))
             at_key = polar_integrate(p.theta[k], p.lengths[k], p.root[k])
             pts = resample_line(key.stroke.points, n_segments + 1)
-            if _misfit(pts[::-1], at_key) < _misfit(pts, at_key):
+            if _misfit(pts[::-1], at_key) < REVERSE_RATIO * _misfit(pts, at_key):
                 pts = pts[::-1]  # drawn head to tail
             theta, lengths, root = polar_decompose(pts)
             kp = PolarLines(theta=theta[None], lengths=lengths[None], root=root[None])

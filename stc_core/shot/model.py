@@ -68,6 +68,7 @@ __all__ = [
     "ShotError",
     "SnappedDloa",
     "StcBase",
+    "scaled_stroke",
     "snap_roots",
     "snap_roots_3d",
 ]
@@ -532,10 +533,13 @@ class Shot:
             return self
         base: Base
         if isinstance(self.base, StcBase):
-            base = dataclasses.replace(self.base, stroke=_scaled(self.base.stroke, k))
+            base = dataclasses.replace(self.base, stroke=scaled_stroke(self.base.stroke, k))
         else:
             base = KeyframedBase(
-                tuple(dataclasses.replace(x, stroke=_scaled(x.stroke, k)) for x in self.base.keys)
+                tuple(
+                    dataclasses.replace(x, stroke=scaled_stroke(x.stroke, k))
+                    for x in self.base.keys
+                )
             )
         layers: list[Layer] = []
         for layer in self.layers:
@@ -543,14 +547,16 @@ class Shot:
                 layers.append(layer)
             elif isinstance(layer, KeyLayer):
                 keys = tuple(
-                    dataclasses.replace(x, stroke=_scaled(x.stroke, k)) for x in layer.keys
+                    dataclasses.replace(x, stroke=scaled_stroke(x.stroke, k)) for x in layer.keys
                 )
                 layers.append(dataclasses.replace(layer, keys=keys))
             elif isinstance(layer, WaveLayer):
-                layers.append(dataclasses.replace(layer, stroke=_scaled(layer.stroke, k)))
+                layers.append(dataclasses.replace(layer, stroke=scaled_stroke(layer.stroke, k)))
             elif isinstance(layer, TwistLayer):
                 cans = tuple(
-                    c if c.stroke is None else dataclasses.replace(c, stroke=_scaled(c.stroke, k))
+                    c
+                    if c.stroke is None
+                    else dataclasses.replace(c, stroke=scaled_stroke(c.stroke, k))
                     for c in layer.cans
                 )
                 layers.append(dataclasses.replace(layer, cans=cans))
@@ -737,7 +743,7 @@ class Shot:
         )
 
 
-def _scaled(stroke: Stroke, k: FloatArray) -> Stroke:
+def scaled_stroke(stroke: Stroke, k: FloatArray) -> Stroke:
     """The stroke with its points scaled by k (2,); times, rest times and pressure kept."""
     # Expanded to raw samples, so that the new stroke collapses to the same dwell.
     pts, times, pressure = _raw_samples(stroke)

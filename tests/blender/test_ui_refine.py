@@ -78,8 +78,16 @@ def test_over_sketched_key_changes_only_its_interval(
     # Outside the key's influence interval the motion is the base's, exactly.
     np.testing.assert_allclose(layered[outside], base[outside], atol=1e-6)
     # At the key frame the line takes the sketched shape (up to placement of its root).
+    # The key is drawn upwards while the line points down at that frame: drawn from the
+    # other end, it is reversed so the body does not flip end for end (§5.1).
     at = layered[frame - shot.frame_start]
-    key = resample_line(pts, at.shape[0])
+    assert (
+        at[0, 1] > at[-1, 1]
+        and base[frame - shot.frame_start][0, 1] > base[frame - shot.frame_start][-1, 1]
+    )
+    # Resampled by arc length on screen (the frame's x times its aspect), as it is analysed.
+    screen = np.array([sketch_session.shot_view(scene, shot).aspect, 1.0])
+    key = resample_line(pts[::-1] * screen, at.shape[0]) / screen
     np.testing.assert_allclose(at - at[0], key - key[0], atol=2e-3)
     # Moving the key in the timing list moves the change.
     shot.strokes[1].frame = 15
