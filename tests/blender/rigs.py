@@ -191,3 +191,27 @@ def make_rig(scene: bpy.types.Scene, which: str) -> bpy.types.Object:
     if which in OWN_RIGS:
         return OWN_RIGS[which](scene)
     return rigify_metarig(scene, which)
+
+
+def front_ortho_camera(
+    scene: bpy.types.Scene,
+    ortho_scale: float,
+    location: tuple[float, float, float],
+    resolution: tuple[int, int] = (1920, 1080),
+    pixel_aspect_x: float = 1.0,
+) -> bpy.types.Object:
+    """An orthographic scene camera named "Cam" looking along +Y (up +Z), like the front view."""
+    data = bpy.data.cameras.new("Cam")
+    data.type = "ORTHO"
+    data.ortho_scale = ortho_scale
+    ob = bpy.data.objects.new("Cam", data)
+    scene.collection.objects.link(ob)
+    ob.location = location
+    ob.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    r = scene.render
+    r.resolution_x, r.resolution_y = resolution
+    r.resolution_percentage = 100
+    r.pixel_aspect_x, r.pixel_aspect_y = pixel_aspect_x, 1.0
+    scene.camera = ob
+    bpy.context.view_layer.update()
+    return ob

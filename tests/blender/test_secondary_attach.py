@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
-from rigs import BoneSpec, build_rig
+from rigs import BoneSpec, build_rig, front_ortho_camera
 from space_time_sketch.addon.batch.bake import bake, solve
 from space_time_sketch.addon.bridge.view_io import camera_view
 from space_time_sketch.stc_core.shot.keys import Keyframe
@@ -111,16 +111,7 @@ def test_unparented_wing_still_snaps_to_the_main_line(empty_scene: bpy.types.Sce
 
 def test_camera_shots_snap_secondary_lines_too(empty_scene: bpy.types.Scene) -> None:
     """Drawn through a camera, the main line is lifted to the body's depth, then cut."""
-    data = bpy.data.cameras.new("Cam")
-    data.type = "ORTHO"
-    data.ortho_scale = 6.0
-    cam = bpy.data.objects.new("Cam", data)
-    empty_scene.collection.objects.link(cam)
-    cam.location = (1.0, -20.0, 1.0)
-    cam.rotation_euler = (np.pi / 2, 0.0, 0.0)  # looking along +Y
-    r = empty_scene.render
-    r.resolution_x, r.resolution_y, r.resolution_percentage = 1920, 1080, 100
-    bpy.context.view_layer.update()
+    cam = front_ortho_camera(empty_scene, 6.0, (1.0, -20.0, 1.0))
     ob = _winged_rig(empty_scene, parented=False)
     shot = _shot()
     # The same path in the camera's normalised frame (frame 6 wide, 3.375 high, centred at x=1).
