@@ -22,8 +22,6 @@ from ..stc_core.shot.model import Shot, StcBase
 
 #: A click farther than this from the curve (as a fraction of its length) is not on it.
 CAN_CLICK_TOLERANCE = 0.05
-#: Custom property of a shot holding its cans along the curve, as [u, angle] pairs.
-CANS_U_PROP = "stc_cans_u"
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
 
@@ -508,10 +506,14 @@ class STC_OT_place_can(bpy.types.Operator):
         if not 0.0 <= self.u <= 1.0:
             self.report({"ERROR"}, f"{shot.name}: click on the space-time curve to place a can")
             return {"CANCELLED"}
-        cans = [list(c) for c in shot.get(CANS_U_PROP, [])]
-        cans = [c for c in cans if abs(c[0] - self.u) > 1e-9]  # one can per place
+        key = sketch_session.CANS_U_PROP
+        before = [list(c) for c in shot.get(key, [])]
+        cans = [c for c in before if abs(c[0] - self.u) > 1e-9]  # one can per place
         cans.append([float(self.u), float(self.angle)])
-        shot[CANS_U_PROP] = sorted(cans)
+        shot[key] = sorted(cans)
+        if not sketch_session.resolve_shot(context.scene, shot, self.report):
+            shot[key] = before  # the solve said why; nothing changes
+            return {"CANCELLED"}
         self.report({"INFO"}, f"{shot.name}: can at u = {self.u:.3f} ({len(cans)} on the curve)")
         return {"FINISHED"}
 

@@ -30,6 +30,7 @@ from ...stc_core._typing import FloatArray
 from ...stc_core.errors import StcError
 from ...stc_core.matching.body_line import body_line_path
 from ...stc_core.matching.rig import RestPose
+from ...stc_core.shot.twist import TwistCan, TwistLayer
 from ...stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
 from ...stc_core.strokes.stroke import Stroke
 from ..bridge import compat, gpencil_io, keys, rig_io, view_io
@@ -67,6 +68,8 @@ PICKABLE_ROLES = ("stc", "key", "wave", "twist", "secondary")
 TIMED_ROLES = frozenset({"key", "secondary", "twist"})
 #: Twist of a new can (radians); edited in the panel afterwards.
 DEFAULT_CAN_ANGLE = 0.785398
+#: Custom property of a shot: its cans along the curve (§5.3, Fig. 10), [u, angle] pairs.
+CANS_U_PROP = "stc_cans_u"
 
 
 # -- suspending update callbacks --------------------------------------------------
@@ -897,7 +900,9 @@ def solve_shot(
     secondaries = secondary_lines(scene, shot, extra, strokes)
     view = shot_view(scene, shot)
     settings = _settings(shot)
-    layered = needs_layers(sf, shot.mode, len(secondaries))
+    # Cans placed on the curve by clicking (``stc.place_can``): [u, angle] pairs.
+    cans_u = tuple(TwistCan(None, float(a), u=float(u)) for u, a in shot.get(CANS_U_PROP, ()))
+    layered = needs_layers(sf, shot.mode, len(secondaries)) or bool(cans_u)
     params = _layer_params(shot)
     solved: list[Solved] = []
     evaluated = None
@@ -920,6 +925,8 @@ def solve_shot(
                 [s.line for s in secondaries],
                 s_grid,
             )
+            if cans_u:
+                model = dataclasses.replace(model, layers=(*model.layers, TwistLayer(cans_u)))
             ev = model.evaluate()
             evaluated = evaluated or ev
             sol = pipeline.match_line(ev, "primary", rest, bones, screen, settings)

@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 from space_time_sketch.addon.sketch import session as sketch_session
-from space_time_sketch.operators.sketch import CANS_U_PROP, can_u_at
+from space_time_sketch.operators.sketch import can_u_at
 from space_time_sketch.stc_core.errors import StcError
 from test_ui_support import ctx, stc_shot
 
@@ -62,5 +62,19 @@ def test_the_operator_keeps_one_can_per_place(
         assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.4, angle=0.25) == {"FINISHED"}
         with pytest.raises(RuntimeError, match="click on the space-time curve"):
             bpy.ops.stc.place_can("EXEC_DEFAULT")  # no click, no can
-    cans = [list(c) for c in shot[CANS_U_PROP]]
+    cans = [list(c) for c in shot[sketch_session.CANS_U_PROP]]
     np.testing.assert_allclose(cans, [[0.4, 0.25], [0.7, -1.0]], atol=1e-6)
+
+
+def test_cans_placed_on_the_curve_twist_the_body_along_its_length(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    """Two cans at different places of the curve: γ differs along the body (Fig. 10)."""
+    _arm, _cam, shot = stc_shot(empty_scene)
+    assert not np.any(sketch_session.cached(empty_scene, shot).solutions[0].twist)
+    with ctx(empty_scene):
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.45, angle=0.0) == {"FINISHED"}
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.55, angle=1.5) == {"FINISHED"}
+    twist = sketch_session.cached(empty_scene, shot).solutions[0].twist  # (frames, s)
+    assert np.ptp(twist, axis=1).max() == pytest.approx(1.5, abs=1e-6)
+    assert twist.min() == pytest.approx(0.0, abs=1e-9) and twist.max() == pytest.approx(1.5)
