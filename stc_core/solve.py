@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ._typing import FloatArray
-from .dloa.classify import Classification
+from .dloa.classify import AUTO, MODE_SPECS, MODES, Classification
 from .dloa.surface import Dloa, frames_to_t
 from .errors import DloaError, MatchError
 from .io.readers import read_stroke_file
@@ -27,14 +27,14 @@ from .matching.fk import to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
 from .matching.view import CameraView, View
+from .shot.build import build_shot, keyframe_by_keys
 from .shot.common import PRIMARY
-from .shot.keys import Keyframe, KeyLayer
-from .shot.model import EvaluatedShot, KeyframedBase, Lift, Shot, StcBase, scaled_stroke
+from .shot.keys import KeyLayer
+from .shot.model import EvaluatedShot, Lift, Shot, StcBase, scaled_stroke
 from .shot.twist import ZERO_TWIST, TwistLayer
 from .shot.wave import WaveLayer
 from .strokes.record import StrokeFile, StrokeRecord
 
-MODES = ("auto", "path", "bounce", "roll", "keys")
 #: Samples of the DLOA along s per bone of the body line (at least 65 in all).
 SAMPLES_PER_BONE = 8
 
@@ -48,7 +48,7 @@ class BakeSettings:
     """
 
     frames: tuple[int, int]
-    mode: str = "auto"
+    mode: str = AUTO
     stretch: bool = True
     volume: bool = True
 
@@ -98,38 +98,48 @@ def projected_body_length(rest: RestPose, line: BodyLine, view: View) -> float:
     return float(np.linalg.norm(ends2d[:, 1] - ends2d[:, 0], axis=-1).sum())
 
 
-def prepare_shot(shot: Shot, body_length: float, mode: str = "auto") -> Shot:
+def drawn_body_length(rest: RestPose, body_line: tuple[str, str], view: View) -> float:
+    """:func:`projected_body_length` of the body line *body_line*, refused when it is ~0.
+
+    Raises
+    ------
+    MatchError
+        The line has no length in the view (eq. 6 would divide by ~0).
+    """
+    line = body_line_path(rest, *body_line)
+    length = projected_body_length(rest, line, view)
+    # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
+    if not length > 1e-9 * float(rest.lengths[list(line.bones)].sum()):
+        # Otherwise eq. 6 divides by ~0 and the error would not say which line is at fault.
+        raise MatchError(
+            f"body line {body_line[0]}:{body_line[1]}: it has no length in the view "
+            "(its bones have zero length or point along the view direction)"
+        )
+    return length
+
+
+def prepare_shot(shot: Shot, body_length: float, mode: str = AUTO) -> Shot:
     """The shot with the body's length (eq. 6) and a mode override applied to its base.
 
-    ``mode="keys"`` turns a shot whose base is an STC into one keyframed by its
-    over-sketched keys; any other override replaces the STC's mode. Keys with
-    no time are placed on the STC (:meth:`.Shot.placed`) with the body's window.
+    A mode that does not use the STC (``keys``) turns a shot whose base is an
+    STC into one keyframed by its over-sketched keys
+    (:func:`~.shot.build.keyframe_by_keys`); any other override replaces the
+    STC's mode. Keys with no time are placed on the STC (:meth:`.Shot.placed`)
+    with the body's window.
     """
+    if mode not in MODES:
+        raise DloaError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
     base = shot.base
     if isinstance(base, StcBase):
         if base.b is None and base.body_length is None:
             base = dataclasses.replace(base, body_length=body_length)
-        if mode not in ("auto", "keys"):
+        if not MODE_SPECS[mode].from_stc:
+            # Untimed keys are placed with the body's window before the STC is dropped.
+            return keyframe_by_keys(dataclasses.replace(shot, base=base))
+        if mode != AUTO:
             base = dataclasses.replace(base, mode=mode)
-        shot = dataclasses.replace(shot, base=base).placed()
-        if mode == "keys":
-            key_layers = [
-                x for x in shot.layers if isinstance(x, KeyLayer) and x.body_line == PRIMARY
-            ]
-            timed = [
-                (float(t), k)
-                for layer in key_layers
-                for t, k in zip(layer.times, layer.keys, strict=True)
-            ]
-            if len(timed) < 2:
-                raise DloaError("mode 'keys' needs at least 2 key strokes")
-            new_base = KeyframedBase(
-                tuple(Keyframe(k.stroke, t, k.name) for t, k in sorted(timed, key=lambda x: x[0]))
-            )
-            rest_layers = tuple(x for x in shot.layers if x not in key_layers)
-            return dataclasses.replace(shot, base=new_base, layers=rest_layers)
-        return shot
-    if mode not in ("auto", "keys"):
+        return dataclasses.replace(shot, base=base).placed()
+    if MODE_SPECS[mode].from_stc and mode != AUTO:
         raise DloaError(f"mode {mode!r} needs a space-time curve; this shot has only key lines")
     return shot
 
@@ -190,7 +200,7 @@ def match_line(
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
     cls = evaluated.classification if name == PRIMARY else None
-    kind = getattr(cls, "kind", "keys") if name == PRIMARY else "keys"
+    kind = cls.kind if cls is not None else "keys"
     return Solution(
         line_name=name,
         kind=kind,
@@ -240,14 +250,7 @@ def solve_shot(
     view, scale = screen_space(view)
     shot = shot.scaled_drawing(scale)
     line = body_line_path(rest, *body_line)
-    length = projected_body_length(rest, line, view)
-    # Drawing units differ from the rig's (camera frames span 0..1): only refuse ~0.
-    if not length > 1e-9 * float(rest.lengths[list(line.bones)].sum()):
-        # Otherwise eq. 6 divides by ~0 and the error would not say which line is at fault.
-        raise MatchError(
-            f"body line {body_line[0]}:{body_line[1]}: it has no length in the view "
-            "(its bones have zero length or point along the view direction)"
-        )
+    length = drawn_body_length(rest, body_line, view)
     prepared = prepare_shot(shot, length, settings.mode)
     # Over-sketched keys are met exactly on the frame nearest their time.
     prepared = prepared.with_keys_on_frames(frame_grid(settings, 1)[1])
@@ -321,7 +324,7 @@ def solve_stroke_file(
     settings: BakeSettings,
 ) -> Solution:
     """Solve a plain stroke file (its STC or keys, key and wave strokes as layers)."""
-    return solve_shot(Shot.from_stroke_file(sf), rest, body_line, view, settings)[0]
+    return solve_shot(build_shot(sf), rest, body_line, view, settings)[0]
 
 
 def merge_solutions(
@@ -351,7 +354,7 @@ def load_shot(path: str | Path) -> Shot:
     p = Path(path)
     if p.suffix.lower() == ".json":
         return read_shot_file(p)
-    return Shot.from_stroke_file(read_stroke_file(p))
+    return build_shot(read_stroke_file(p))
 
 
 def display_strokes(shot: Shot, source: str = "<shot>") -> StrokeFile:

@@ -8,7 +8,7 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon.sketch import session as sketch_session
+from space_time_sketch.addon.sketch import cache, inputs, solving
 from space_time_sketch.operators.sketch import can_u_at
 from space_time_sketch.stc_core.errors import StcError
 from test_ui_support import ctx, stc_shot
@@ -43,9 +43,7 @@ def test_a_click_on_the_curve_gives_the_can_its_curve_parameter(
 ) -> None:
     _arm, cam, shot = stc_shot(empty_scene)
     context, (w, h) = _through_camera(empty_scene, cam)
-    stc = next(
-        r for r in sketch_session.shot_stroke_file(empty_scene, shot).strokes if r.role == "stc"
-    )
+    stc = next(r for r in inputs.shot_stroke_file(empty_scene, shot).strokes if r.role == "stc")
     point = stc.stroke.curve(stc.parameterisation).evaluate(u0)
     assert can_u_at(context, shot, (point[0] * w, point[1] * h)) == pytest.approx(u0, abs=2e-3)
     with pytest.raises(StcError, match="click on the space-time curve"):
@@ -62,7 +60,7 @@ def test_the_operator_keeps_one_can_per_place(
         assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.4, angle=0.25) == {"FINISHED"}
         with pytest.raises(RuntimeError, match="click on the space-time curve"):
             bpy.ops.stc.place_can("EXEC_DEFAULT")  # no click, no can
-    cans = [list(c) for c in shot[sketch_session.CANS_U_PROP]]
+    cans = [list(c) for c in shot[solving.CANS_U_PROP]]
     np.testing.assert_allclose(cans, [[0.4, 0.25], [0.7, -1.0]], atol=1e-6)
 
 
@@ -71,10 +69,10 @@ def test_cans_placed_on_the_curve_twist_the_body_along_its_length(
 ) -> None:
     """Two cans at different places of the curve: γ differs along the body (Fig. 10)."""
     _arm, _cam, shot = stc_shot(empty_scene)
-    assert not np.any(sketch_session.cached(empty_scene, shot).solutions[0].twist)
+    assert not np.any(cache.cached(empty_scene, shot).solutions[0].twist)
     with ctx(empty_scene):
         assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.45, angle=0.0) == {"FINISHED"}
         assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.55, angle=1.5) == {"FINISHED"}
-    twist = sketch_session.cached(empty_scene, shot).solutions[0].twist  # (frames, s)
+    twist = cache.cached(empty_scene, shot).solutions[0].twist  # (frames, s)
     assert np.ptp(twist, axis=1).max() == pytest.approx(1.5, abs=1e-6)
     assert twist.min() == pytest.approx(0.0, abs=1e-9) and twist.max() == pytest.approx(1.5)

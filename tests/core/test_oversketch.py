@@ -14,6 +14,7 @@ from space_time_sketch.stc_core.errors import StrokeFileError
 from space_time_sketch.stc_core.io.stroke_json import loads_stroke_json
 from space_time_sketch.stc_core.matching.rig import make_chain_rest_pose
 from space_time_sketch.stc_core.matching.view import PlaneView
+from space_time_sketch.stc_core.shot.build import build_shot
 from space_time_sketch.stc_core.shot.keys import KeyLayer
 from space_time_sketch.stc_core.shot.model import Shot, StcBase
 from space_time_sketch.stc_core.solve import BakeSettings, Solution, solve_shot
@@ -68,7 +69,7 @@ def test_an_untimed_key_in_a_stroke_file_is_placed_where_it_was_drawn(u_star: fl
     x = np.linspace(0.0, 8.0, 81)
     stc = {"points": np.stack([x, 0 * x], -1).tolist(), "t": (x / 8).tolist()}
     key = {"points": [[8 * u_star - 0.3, 0.0], [8 * u_star + 0.3, 0.4]], "role": "key"}
-    shot = Shot.from_stroke_file(loads_stroke_json(_doc([stc, key]), "keys.json"))
+    shot = build_shot(loads_stroke_json(_doc([stc, key]), "keys.json"))
     placed = shot.placed()
     layer = placed.layers[0]
     assert isinstance(layer, KeyLayer)
