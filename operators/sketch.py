@@ -16,7 +16,7 @@ from bpy_extras import view3d_utils
 from ..addon.bridge import compat
 from ..addon.errors import SketchError
 from ..addon.sketch import body_lines, cache, canvas, inputs, pickup, preferences, shots, solving
-from ..addon.sketch.properties import STC_Shot
+from ..addon.sketch.properties import DEFAULT_CAN_ANGLE, STC_Shot
 from ..stc_core.errors import StcError
 from ..stc_core.matching.view import CameraView, PlaneView
 from ..stc_core.shot.model import Shot, StcBase
@@ -24,6 +24,8 @@ from ..stc_core.strokes.roles import ROLE_SPECS
 
 #: A click farther than this from the curve (as a fraction of its length) is not on it.
 CAN_CLICK_TOLERANCE = 0.05
+#: Cans closer than this in u are one can (u is stored in single precision).
+CAN_SAME_U = 1e-6
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
 
@@ -439,8 +441,11 @@ def can_u_at(context: bpy.types.Context, shot: STC_Shot, region_xy: tuple[float,
     """
     scene = context.scene
     region, rv3d = context.region, context.region_data
-    if region is None or rv3d is None:
-        raise SketchError("place a can by clicking in a 3D viewport")
+    if region is None or rv3d is None or region.type != "WINDOW":
+        # A sidebar button would hand over the sidebar's mouse position.
+        raise SketchError(
+            "place a can from the 3D viewport: Ctrl Alt T with the mouse over the curve"
+        )
     origin = np.array(view3d_utils.region_2d_to_origin_3d(region, rv3d, region_xy))
     ray = np.array(view3d_utils.region_2d_to_vector_3d(region, rv3d, region_xy))
     view = canvas.shot_view(scene, shot)
@@ -483,7 +488,10 @@ class STC_OT_place_can(bpy.types.Operator):
     bl_options: ClassVar[set[str]] = _UNDO
 
     angle: bpy.props.FloatProperty(  # type: ignore[valid-type]
-        name="Twist", subtype="ANGLE", description="Twist about the line at the can"
+        name="Twist",
+        subtype="ANGLE",
+        default=DEFAULT_CAN_ANGLE,
+        description="Twist about the line at the can",
     )
     u: bpy.props.FloatProperty(  # type: ignore[valid-type]
         name="Curve Parameter", min=-1.0, max=1.0, default=-1.0, options={"HIDDEN"}
@@ -508,15 +516,48 @@ class STC_OT_place_can(bpy.types.Operator):
         if not 0.0 <= self.u <= 1.0:
             self.report({"ERROR"}, f"{shot.name}: click on the space-time curve to place a can")
             return {"CANCELLED"}
-        key = solving.CANS_U_PROP
-        before = [list(c) for c in shot.get(key, [])]
-        cans = [c for c in before if abs(c[0] - self.u) > 1e-9]  # one can per place
-        cans.append([float(self.u), float(self.angle)])
-        shot[key] = sorted(cans)
+        before = [(c.u, c.angle) for c in shot.cans]
+        # One can per place: a click on an existing can sets its twist.
+        cans = sorted(
+            [c for c in before if abs(c[0] - self.u) > CAN_SAME_U] + [(self.u, self.angle)]
+        )
+        _set_cans(shot, cans)
         if not solving.resolve_shot(context.scene, shot, self.report):
-            shot[key] = before  # the solve said why; nothing changes
+            _set_cans(shot, before)  # the solve said why; nothing changes
             return {"CANCELLED"}
         self.report({"INFO"}, f"{shot.name}: can at u = {self.u:.3f} ({len(cans)} on the curve)")
+        return {"FINISHED"}
+
+
+def _set_cans(shot: STC_Shot, cans: list[tuple[float, float]]) -> None:
+    """Replace the shot's cans on the curve by (u, angle) pairs, without re-solving."""
+    with solving.suspended():
+        shot.cans.clear()
+        for u, angle in cans:
+            can = shot.cans.add()
+            can.u, can.angle = u, angle
+        shot.can_index = min(shot.can_index, len(shot.cans) - 1)
+
+
+class STC_OT_remove_can(bpy.types.Operator):
+    """Remove the selected twist can from the space-time curve"""
+
+    bl_idname = "stc.remove_can"
+    bl_label = "Remove Twist Can"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and 0 <= shot.can_index < len(shot.cans)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _polled_shot(context)
+        with solving.suspended():
+            shot.cans.remove(shot.can_index)
+            shot.can_index = min(shot.can_index, len(shot.cans) - 1)
+        if shot.strokes:
+            solving.resolve_shot(context.scene, shot, self.report)
         return {"FINISHED"}
 
 
@@ -534,4 +575,5 @@ CLASSES: tuple[type, ...] = (
     STC_OT_remove_secondary,
     STC_OT_delete_shot,
     STC_OT_place_can,
+    STC_OT_remove_can,
 )

@@ -5,7 +5,13 @@ from __future__ import annotations
 import bpy
 
 from ..addon.sketch import shots
-from ..addon.sketch.properties import STC_Binding, STC_SecondaryLine, STC_Shot, STC_StrokeRef
+from ..addon.sketch.properties import (
+    STC_Binding,
+    STC_Can,
+    STC_SecondaryLine,
+    STC_Shot,
+    STC_StrokeRef,
+)
 from ..stc_core.strokes.roles import TIMED_ROLES
 
 ROLE_ICONS = {
@@ -108,6 +114,27 @@ class STC_UL_secondaries(bpy.types.UIList):
         )
 
 
+class STC_UL_cans(bpy.types.UIList):
+    """A shot's twist cans on the space-time curve: where each sits, and its editable twist."""
+
+    bl_idname = "STC_UL_cans"
+
+    def draw_item(
+        self,
+        context: bpy.types.Context,
+        layout: bpy.types.UILayout,
+        data: object,
+        item: STC_Can,
+        icon: int,
+        active_data: object,
+        active_propname: str,
+        index: int = 0,
+    ) -> None:
+        row = layout.row(align=True)
+        row.label(text=f"u = {item.u:.3f}", icon=ROLE_ICONS["twist"])
+        row.prop(item, "angle", text="")
+
+
 class STC_PT_main(bpy.types.Panel):
     bl_label = "Space-Time Sketch"
     bl_idname = "STC_PT_main"
@@ -186,6 +213,11 @@ class STC_PT_shot(bpy.types.Panel):
         if shot.view == "CAMERA":
             col.prop(shot, "camera")
 
+        layout.label(text="Twist cans on the curve (Ctrl Alt T over the curve)")
+        row = layout.row()
+        row.template_list("STC_UL_cans", "", shot, "cans", shot, "can_index", rows=2)
+        row.operator("stc.remove_can", icon="REMOVE", text="")
+
         layout.label(text="Driven body lines")
         row = layout.row()
         row.template_list("STC_UL_bindings", "", shot, "bindings", shot, "binding_index", rows=2)
@@ -222,6 +254,7 @@ CLASSES: tuple[type, ...] = (
     STC_UL_strokes,
     STC_UL_bindings,
     STC_UL_secondaries,
+    STC_UL_cans,
     STC_PT_main,
     STC_PT_shot,
 )

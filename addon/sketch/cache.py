@@ -82,6 +82,7 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
         )
         for s in shot.secondaries
     )
+    cans = tuple((round(c.u, 9), round(c.angle, 9)) for c in shot.cans)
     return (
         shot.mode,
         shot.stretch,
@@ -96,6 +97,7 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
         refs,
         binds,
         secs,
+        cans,
     )
 
 

@@ -4,7 +4,11 @@
 Ctrl Alt S         Use Last Stroke as the space-time curve
 Ctrl Alt K         Use Last Stroke as a key line (current frame)
 Ctrl Alt B         Bake (re-solve the shot, rewrite its keys)
+Ctrl Alt T         Place a twist can on the curve under the mouse
 =================  ==========================================
+
+The can is placed from the viewport, not from a panel button: an operator run
+from the sidebar gets the sidebar's mouse position, not the curve's.
 
 Entries live in the add-on key configuration and are removed on unregister.
 """
@@ -23,6 +27,7 @@ KEYMAP_ITEMS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("stc.use_last_stroke", "S", {"role": "stc"}),
     ("stc.use_last_stroke", "K", {"role": "key"}),
     ("stc.bake", "B", {}),
+    ("stc.place_can", "T", {}),
 )
 
 _items: list[tuple[Any, Any]] = []

@@ -77,6 +77,7 @@ def _shot_of(owner: Any) -> STC_Shot:
     path = owner.path_from_id()
     # e.g. 'stc.shots[0].strokes[2].frame' -> 'stc.shots[0]'
     head = path.split(".strokes[")[0].split(".bindings[")[0].split(".secondaries[")[0]
+    head = head.split(".cans[")[0]
     shot: STC_Shot = owner.id_data.path_resolve(head)
     return shot
 
@@ -205,6 +206,29 @@ class STC_SecondaryLine(bpy.types.PropertyGroup):
         snap: bool  # type: ignore[no-redef]
 
 
+class STC_Can(bpy.types.PropertyGroup):
+    """A twist can placed on the space-time curve (§5.3, Fig. 10): its parameter u and twist."""
+
+    u: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Curve Parameter",
+        description="Where on the space-time curve the can sits (0 = start, 1 = end)",
+        min=0.0,
+        max=1.0,
+        update=_changed,
+    )
+    angle: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Twist",
+        description="Twist about the line where the body passes the can",
+        subtype="ANGLE",
+        default=DEFAULT_CAN_ANGLE,
+        update=_changed,
+    )
+
+    if TYPE_CHECKING:
+        u: float  # type: ignore[no-redef]
+        angle: float  # type: ignore[no-redef]
+
+
 class STC_Shot(bpy.types.PropertyGroup):
     """A sketched shot: strokes, view, timing, options and the body lines it drives."""
 
@@ -252,6 +276,8 @@ class STC_Shot(bpy.types.PropertyGroup):
     secondary_index: bpy.props.IntProperty(name="Active Secondary Line")  # type: ignore[valid-type]
     bindings: bpy.props.CollectionProperty(type=STC_Binding)  # type: ignore[valid-type]
     binding_index: bpy.props.IntProperty(name="Active Binding")  # type: ignore[valid-type]
+    cans: bpy.props.CollectionProperty(type=STC_Can)  # type: ignore[valid-type]
+    can_index: bpy.props.IntProperty(name="Active Can")  # type: ignore[valid-type]
     kind: bpy.props.StringProperty(  # type: ignore[valid-type]
         name="Kind", description="What the last solve made of the strokes"
     )
@@ -280,6 +306,8 @@ class STC_Shot(bpy.types.PropertyGroup):
         secondary_index: int  # type: ignore[no-redef]
         bindings: Collection[STC_Binding]  # type: ignore[no-redef]
         binding_index: int  # type: ignore[no-redef]
+        cans: Collection[STC_Can]  # type: ignore[no-redef]
+        can_index: int  # type: ignore[no-redef]
         kind: str  # type: ignore[no-redef]
         status: str  # type: ignore[no-redef]
 
@@ -347,6 +375,7 @@ CLASSES: tuple[type, ...] = (
     STC_StrokeRef,
     STC_Binding,
     STC_SecondaryLine,
+    STC_Can,
     STC_Shot,
     STC_SceneSettings,
 )

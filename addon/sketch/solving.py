@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from collections.abc import Callable, Iterator
 
 import bpy
@@ -37,7 +38,6 @@ from .inputs import NewStroke, secondary_lines, shot_stroke_file, stroke_params
 from .properties import STC_Shot
 
 __all__ = [
-    "CANS_U_PROP",
     "bake_settings",
     "binding_id",
     "clear_keys",
@@ -52,9 +52,6 @@ __all__ = [
 
 Report = Callable[[set[str], str], object]
 """An operator's ``self.report``."""
-
-#: Custom property of a shot: its cans along the curve (§5.3, Fig. 10), [u, angle] pairs.
-CANS_U_PROP = "stc_cans_u"
 
 # -- suspending update callbacks --------------------------------------------------
 _suspend_depth = 0
@@ -97,12 +94,13 @@ def solve_sketch(
     """Solve every body line of *shot* (see :func:`.inputs.shot_stroke_file` for *extra*).
 
     For each binding the shot is built for that body line's drawn length
-    (eq. 6; twist cans are placed on that line, cans placed on the curve by
-    ``stc.place_can`` join them), then prepared, evaluated and matched as
+    (eq. 6; twist cans are placed on that line, the shot's cans on the curve,
+    ``shot.cans``, join them), then prepared, evaluated and matched as
     :func:`stc_core.solve.solve_shot` does: a camera shot in the camera's
     isotropic screen space, its ``dloa_points`` mapped back to the frame.
     Secondary lines are matched on their own planes, to their own armatures,
-    against the first binding's evaluated shot; a line's root is placed only
+    against the first binding's evaluated shot; on a camera shot they snap to
+    the main line lifted to that binding's depth. A line's root is placed only
     when the hierarchy does not carry it (:func:`stc_core.solve.carried_by_hierarchy`).
     Nothing is written. Raises :class:`StcError` subclasses.
     """
@@ -117,7 +115,8 @@ def solve_sketch(
     drawn = solve.scaled_stroke_file(sf, scale)
     settings = bake_settings(shot)
     params = stroke_params(shot)
-    cans_u = tuple(TwistCan(None, float(a), u=float(u)) for u, a in shot.get(CANS_U_PROP, ()))
+    # Cans placed on the curve (``stc.place_can``), listed in the panel.
+    cans_u = tuple(TwistCan(None, c.angle, u=c.u) for c in shot.cans)
     solved: list[Solved] = []
     first: EvaluatedShot | None = None
     for b in shot.bindings:
@@ -125,7 +124,7 @@ def solve_sketch(
         assert b.armature is not None  # checked above
         bones = (b.from_bone, b.to_bone)
         length = solve.drawn_body_length(rest, bones, screen)
-        n_bones = body_line_path(rest, *bones).n_bones
+        path = body_line_path(rest, *bones)
         built = build_shot(
             drawn,
             mode=shot.mode,
@@ -133,11 +132,18 @@ def solve_sketch(
             params=params,
             secondaries=[t.line for t in targets],
             twist_strokes=True,
-            s_grid=solve.frame_grid(settings, n_bones)[2],
+            s_grid=solve.frame_grid(settings, path.n_bones)[2],
         )
         if cans_u:
             built = dataclasses.replace(built, layers=(*built.layers, TwistLayer(cans_u)))
-        evaluated = solve.evaluate_shot(solve.prepare_shot(built, length, shot.mode))
+        prepared = solve.prepare_shot(built, length, shot.mode)
+        root = path.plane_point(rest)
+        if prepared.camera is not None:
+            # Secondary lines snap to the main line on the plane through the body's
+            # root facing the camera, where the matcher puts it.
+            prepared.check_camera_snapping(screen.forward)
+        lift = functools.partial(screen.unproject_to_plane, plane_point=root)
+        evaluated = solve.evaluate_shot(prepared, lift)
         first = first or evaluated
         sol = solve.match_line(evaluated, PRIMARY, rest, bones, screen, settings)
         sol = dataclasses.replace(sol, dloa_points=sol.dloa_points / scale)

@@ -8,7 +8,7 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon.sketch import cache, inputs, solving
+from space_time_sketch.addon.sketch import cache, inputs, keymap, solving
 from space_time_sketch.operators.sketch import can_u_at
 from space_time_sketch.stc_core.errors import StcError
 from test_ui_support import ctx, stc_shot
@@ -33,7 +33,7 @@ def _through_camera(scene: bpy.types.Scene, cam: bpy.types.Object) -> Any:
         view_perspective="CAMERA",
     )
     return SimpleNamespace(
-        scene=scene, region=SimpleNamespace(width=w, height=h), region_data=rv3d
+        scene=scene, region=SimpleNamespace(type="WINDOW", width=w, height=h), region_data=rv3d
     ), (w, h)
 
 
@@ -60,7 +60,7 @@ def test_the_operator_keeps_one_can_per_place(
         assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.4, angle=0.25) == {"FINISHED"}
         with pytest.raises(RuntimeError, match="click on the space-time curve"):
             bpy.ops.stc.place_can("EXEC_DEFAULT")  # no click, no can
-    cans = [list(c) for c in shot[solving.CANS_U_PROP]]
+    cans = [(c.u, c.angle) for c in shot.cans]
     np.testing.assert_allclose(cans, [[0.4, 0.25], [0.7, -1.0]], atol=1e-6)
 
 
@@ -76,3 +76,69 @@ def test_cans_placed_on_the_curve_twist_the_body_along_its_length(
     twist = cache.cached(empty_scene, shot).solutions[0].twist  # (frames, s)
     assert np.ptp(twist, axis=1).max() == pytest.approx(1.5, abs=1e-6)
     assert twist.min() == pytest.approx(0.0, abs=1e-9) and twist.max() == pytest.approx(1.5)
+
+
+def _twist(scene: bpy.types.Scene, shot: Any) -> np.ndarray:
+    entry = cache.cached(scene, shot)
+    assert entry is not None, shot.status
+    return entry.solutions[0].twist  # (frames, s)
+
+
+def test_the_panel_list_edits_and_deletes_cans(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    """Editing a listed can's twist re-solves; deleting cans takes their twist away."""
+    _arm, _cam, shot = stc_shot(empty_scene)
+    with ctx(empty_scene):
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.45, angle=0.0) == {"FINISHED"}
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.55, angle=1.5) == {"FINISHED"}
+    assert _twist(empty_scene, shot).max() == pytest.approx(1.5, abs=1e-6)
+    shot.cans[1].angle = -0.75  # as the list's angle field does
+    twist = _twist(empty_scene, shot)
+    assert twist.min() == pytest.approx(-0.75, abs=1e-6) and twist.max() == pytest.approx(
+        0.0, abs=1e-9
+    )
+    with ctx(empty_scene):
+        shot.can_index = 0
+        assert bpy.ops.stc.remove_can() == {"FINISHED"}
+        assert [c.u for c in shot.cans] == [pytest.approx(0.55)]
+        # One can alone: a constant twist along the curve, hence everywhere on the body.
+        np.testing.assert_allclose(_twist(empty_scene, shot), -0.75, atol=1e-6)
+        assert bpy.ops.stc.remove_can() == {"FINISHED"}
+        assert len(shot.cans) == 0
+        assert not bpy.ops.stc.remove_can.poll()
+    assert not np.any(_twist(empty_scene, shot))
+
+
+def test_cans_are_part_of_the_cached_solve(empty_scene: bpy.types.Scene, registered: None) -> None:
+    """A can edited without a re-solve makes the cached solve stale; the refresh includes it."""
+    _arm, _cam, shot = stc_shot(empty_scene)
+    with ctx(empty_scene):
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.5, angle=0.5) == {"FINISHED"}
+    np.testing.assert_allclose(_twist(empty_scene, shot), 0.5, atol=1e-6)
+    with solving.suspended():
+        shot.cans[0].angle = 1.25
+    assert cache.cached(empty_scene, shot) is None
+    assert solving.refresh_cache(empty_scene) == 1
+    np.testing.assert_allclose(_twist(empty_scene, shot), 1.25, atol=1e-6)
+    with solving.suspended():
+        shot.cans[0].u = 0.25
+    assert cache.cached(empty_scene, shot) is None
+
+
+def test_place_can_is_started_from_the_viewport_keymap(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    """The entry is in the 3D View's main region; a panel (sidebar) region is refused."""
+    items = [(km, kmi) for km, kmi in keymap.registered_items() if kmi.idname == "stc.place_can"]
+    if bpy.context.window_manager.keyconfigs.addon is not None:
+        assert len(items) == 1
+        km, kmi = items[0]
+        assert (km.name, km.space_type, km.region_type) == ("3D View", "VIEW_3D", "WINDOW")
+        assert (kmi.type, kmi.ctrl, kmi.alt) == ("T", True, True)
+    _arm, cam, shot = stc_shot(empty_scene)
+    context, (w, h) = _through_camera(empty_scene, cam)
+    context.region.type = "UI"
+    with pytest.raises(StcError, match="from the 3D viewport"):
+        can_u_at(context, shot, (0.5 * w, 0.5 * h))
+    assert len(shot.cans) == 0

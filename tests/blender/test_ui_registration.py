@@ -41,6 +41,9 @@ EXPECTED_TYPES = {
     "STC_OT_bones_from_selection",
     "STC_OT_delete_shot",
     "STC_OT_import_strokes",
+    "STC_OT_place_can",
+    "STC_OT_remove_can",
+    "STC_UL_cans",
     "STC_PT_main",
     "STC_PT_shot",
     "STC_UL_strokes",
@@ -76,6 +79,7 @@ def test_register_adds_ui_and_unregister_removes_all(empty_scene: bpy.types.Scen
         assert overlay.is_installed()
         assert sorted(_our_keymap_items()) == [
             "stc.bake",
+            "stc.place_can",
             "stc.use_last_stroke",
             "stc.use_last_stroke",
         ]
@@ -97,7 +101,7 @@ def test_register_cycles_do_not_accumulate(empty_scene: bpy.types.Scene, cycles:
         space_time_sketch.register()
         n_handlers, n_keys = len(_our_handlers()), len(_our_keymap_items())
         space_time_sketch.unregister()
-        assert (n_handlers, n_keys) == (4, 3)
+        assert (n_handlers, n_keys) == (4, 4)
     assert not _our_types() and not _our_handlers() and not _our_keymap_items()
 
 
