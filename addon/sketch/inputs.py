@@ -157,8 +157,8 @@ def secondary_lines(
             sec.name,
             tuple(Keyframe(s, t, n) for t, s, n in keyed),
             plane,
-            # Snapping needs the main line's 3D plane; camera shots float free.
-            snap=bool(sec.snap and shot.view == "PLANE"),
+            # A camera shot's main line is lifted to the body's depth when solved.
+            snap=bool(sec.snap),
         )
         out.append(
             SecondaryTarget(
