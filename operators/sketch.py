@@ -10,13 +10,22 @@ from __future__ import annotations
 from typing import ClassVar
 
 import bpy
+import numpy as np
+from bpy_extras import view3d_utils
 
 from ..addon.bridge import compat
 from ..addon.errors import SketchError
-from ..addon.sketch import body_lines, cache, pickup, preferences, shots, solving
-from ..addon.sketch.properties import STC_Shot
+from ..addon.sketch import body_lines, cache, canvas, inputs, pickup, preferences, shots, solving
+from ..addon.sketch.properties import DEFAULT_CAN_ANGLE, STC_Shot
 from ..stc_core.errors import StcError
+from ..stc_core.matching.view import CameraView, PlaneView
+from ..stc_core.shot.model import Shot, StcBase
 from ..stc_core.strokes.roles import ROLE_SPECS
+
+#: A click farther than this from the curve (as a fraction of its length) is not on it.
+CAN_CLICK_TOLERANCE = 0.05
+#: Cans closer than this in u are one can (u is stored in single precision).
+CAN_SAME_U = 1e-6
 
 _UNDO: set[str] = {"REGISTER", "UNDO"}
 
@@ -421,6 +430,137 @@ class STC_OT_delete_shot(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def can_u_at(context: bpy.types.Context, shot: STC_Shot, region_xy: tuple[float, float]) -> float:
+    """The STC parameter u under a click in the 3D viewport (a can along the curve, §5.3).
+
+    The click's ray is cut with the shot's drawing plane (or, for a camera
+    shot seen through its camera, projected into the camera's frame); u is the
+    parameter of the curve point nearest to it, in the curve's own
+    parameterisation. Raises :class:`SketchError` when the click is not on the
+    curve.
+    """
+    scene = context.scene
+    region, rv3d = context.region, context.region_data
+    if region is None or rv3d is None or region.type != "WINDOW":
+        # A sidebar button would hand over the sidebar's mouse position.
+        raise SketchError(
+            "place a can from the 3D viewport: Ctrl Alt T with the mouse over the curve"
+        )
+    origin = np.array(view3d_utils.region_2d_to_origin_3d(region, rv3d, region_xy))
+    ray = np.array(view3d_utils.region_2d_to_vector_3d(region, rv3d, region_xy))
+    view = canvas.shot_view(scene, shot)
+    if isinstance(view, PlaneView):
+        n = view.forward
+        if abs(float(ray @ n)) < 1e-9:
+            raise SketchError(f"{shot.name}: the view is edge-on to its sketch")
+        hit = origin + ray * float((view.origin - origin) @ n) / float(ray @ n)
+    else:
+        if rv3d.view_perspective != "CAMERA":
+            raise SketchError(
+                f"{shot.name}: drawn through a camera: look through it to place a can"
+            )
+        hit = origin + ray
+    point = view.project(hit[None])[0]
+    sf = inputs.shot_stroke_file(scene, shot)
+    stc = next((r for r in sf.strokes if r.role == "stc"), None)
+    if stc is None:
+        raise SketchError(f"{shot.name}: no space-time curve to place a can on")
+    placement = {"plane": sf.plane} if sf.plane is not None else {"camera": sf.camera}
+    model = Shot(StcBase(stc.stroke, parameterisation=stc.parameterisation), **placement)
+    if isinstance(view, CameraView):  # nearest as seen on screen, not in the normalised frame
+        model = model.scaled_drawing(view.screen_view().scale)
+        point = view.screen_view().to_screen(point)
+    assert isinstance(model.base, StcBase)
+    curve = model.base.stroke
+    u = model.can_u(point)
+    if np.linalg.norm(curve.curve(stc.parameterisation).evaluate(u) - point) > (
+        CAN_CLICK_TOLERANCE * curve.length
+    ):
+        raise SketchError(f"{shot.name}: click on the space-time curve")
+    return u
+
+
+class STC_OT_place_can(bpy.types.Operator):
+    """Place a twist can on the space-time curve where you click (paper Fig. 10)"""
+
+    bl_idname = "stc.place_can"
+    bl_label = "Place Twist Can"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    angle: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Twist",
+        subtype="ANGLE",
+        default=DEFAULT_CAN_ANGLE,
+        description="Twist about the line at the can",
+    )
+    u: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Curve Parameter", min=-1.0, max=1.0, default=-1.0, options={"HIDDEN"}
+    )
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return _shot(context) is not None
+
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        try:
+            self.u = can_u_at(
+                context, _polled_shot(context), (event.mouse_region_x, event.mouse_region_y)
+            )
+        except StcError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return self.execute(context)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _polled_shot(context)
+        if not 0.0 <= self.u <= 1.0:
+            self.report({"ERROR"}, f"{shot.name}: click on the space-time curve to place a can")
+            return {"CANCELLED"}
+        before = [(c.u, c.angle) for c in shot.cans]
+        # One can per place: a click on an existing can sets its twist.
+        cans = sorted(
+            [c for c in before if abs(c[0] - self.u) > CAN_SAME_U] + [(self.u, self.angle)]
+        )
+        _set_cans(shot, cans)
+        if not solving.resolve_shot(context.scene, shot, self.report):
+            _set_cans(shot, before)  # the solve said why; nothing changes
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{shot.name}: can at u = {self.u:.3f} ({len(cans)} on the curve)")
+        return {"FINISHED"}
+
+
+def _set_cans(shot: STC_Shot, cans: list[tuple[float, float]]) -> None:
+    """Replace the shot's cans on the curve by (u, angle) pairs, without re-solving."""
+    with solving.suspended():
+        shot.cans.clear()
+        for u, angle in cans:
+            can = shot.cans.add()
+            can.u, can.angle = u, angle
+        shot.can_index = min(shot.can_index, len(shot.cans) - 1)
+
+
+class STC_OT_remove_can(bpy.types.Operator):
+    """Remove the selected twist can from the space-time curve"""
+
+    bl_idname = "stc.remove_can"
+    bl_label = "Remove Twist Can"
+    bl_options: ClassVar[set[str]] = _UNDO
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        shot = _shot(context)
+        return shot is not None and 0 <= shot.can_index < len(shot.cans)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        shot = _polled_shot(context)
+        with solving.suspended():
+            shot.cans.remove(shot.can_index)
+            shot.can_index = min(shot.can_index, len(shot.cans) - 1)
+        if shot.strokes:
+            solving.resolve_shot(context.scene, shot, self.report)
+        return {"FINISHED"}
+
+
 CLASSES: tuple[type, ...] = (
     STC_OT_new_shot,
     STC_OT_bones_from_selection,
@@ -434,4 +574,6 @@ CLASSES: tuple[type, ...] = (
     STC_OT_add_secondary,
     STC_OT_remove_secondary,
     STC_OT_delete_shot,
+    STC_OT_place_can,
+    STC_OT_remove_can,
 )

@@ -26,11 +26,11 @@ from .matching.body_line import BodyLine, body_line_path
 from .matching.fk import to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
-from .matching.view import View
+from .matching.view import CameraView, View
 from .shot.build import build_shot, keyframe_by_keys
 from .shot.common import PRIMARY
 from .shot.keys import KeyLayer
-from .shot.model import EvaluatedShot, Shot, StcBase
+from .shot.model import EvaluatedShot, Lift, Shot, StcBase, scaled_stroke
 from .shot.twist import ZERO_TWIST, TwistLayer
 from .shot.wave import WaveLayer
 from .strokes.record import StrokeFile, StrokeRecord
@@ -124,30 +124,35 @@ def prepare_shot(shot: Shot, body_length: float, mode: str = AUTO) -> Shot:
     A mode that does not use the STC (``keys``) turns a shot whose base is an
     STC into one keyframed by its over-sketched keys
     (:func:`~.shot.build.keyframe_by_keys`); any other override replaces the
-    STC's mode.
+    STC's mode. Keys with no time are placed on the STC (:meth:`.Shot.placed`)
+    with the body's window.
     """
     if mode not in MODES:
         raise DloaError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
     base = shot.base
     if isinstance(base, StcBase):
-        if not MODE_SPECS[mode].from_stc:
-            return keyframe_by_keys(shot)
         if base.b is None and base.body_length is None:
             base = dataclasses.replace(base, body_length=body_length)
+        if not MODE_SPECS[mode].from_stc:
+            # Untimed keys are placed with the body's window before the STC is dropped.
+            return keyframe_by_keys(dataclasses.replace(shot, base=base))
         if mode != AUTO:
             base = dataclasses.replace(base, mode=mode)
-        return dataclasses.replace(shot, base=base)
+        return dataclasses.replace(shot, base=base).placed()
     if MODE_SPECS[mode].from_stc and mode != AUTO:
         raise DloaError(f"mode {mode!r} needs a space-time curve; this shot has only key lines")
     return shot
 
 
-def evaluate_shot(shot: Shot) -> EvaluatedShot:
-    """Every body line's DLOA and twist. A shot with no refinement is its base DLOA as is."""
+def evaluate_shot(shot: Shot, lift: Lift | None = None) -> EvaluatedShot:
+    """Every body line's DLOA and twist. A shot with no refinement is its base DLOA as is.
+
+    ``lift`` is :meth:`.Shot.evaluate`'s (main-view lines to 3D, for snapping).
+    """
     if not shot.layers and not shot.secondaries:
         dloa, cls = shot.base_dloa()
         return EvaluatedShot({PRIMARY: dloa}, {PRIMARY: ZERO_TWIST}, {PRIMARY: shot.plane}, cls)
-    return shot.evaluate()
+    return shot.evaluate(lift)
 
 
 #: A pose scale within this of 1 is the rest scale: a length change of one part in a
@@ -195,8 +200,13 @@ def match_line(
     body_line: tuple[str, str],
     view: View,
     settings: BakeSettings,
+    place_root: bool = True,
 ) -> Solution:
-    """Match one body line of a rig to line *name* of an evaluated shot, every frame."""
+    """Match one body line of a rig to line *name* of an evaluated shot, every frame.
+
+    ``place_root`` moves the line's top bone onto the DLOA through its pose
+    location; it is off for a line the hierarchy already carries.
+    """
     if name not in evaluated.dloas:
         raise DloaError(f"the shot has no line {name!r} (it has {sorted(evaluated.dloas)})")
     line = body_line_path(rest, *body_line)
@@ -211,7 +221,7 @@ def match_line(
         points,
         s_grid,
         twist,
-        MatchOptions(stretch=settings.stretch, volume=settings.volume),
+        MatchOptions(stretch=settings.stretch, volume=settings.volume, place_root=place_root),
     )
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
@@ -247,20 +257,89 @@ def solve_shot(
 ) -> list[Solution]:
     """Solve a shot for one rig: the primary line on *body_line*, then bound secondaries.
 
+    A shot drawn in a camera's frame is analysed, interpolated and matched in
+    the camera's isotropic screen space (:meth:`.CameraView.screen_view`): its
+    strokes are scaled by the frame's aspect first, so lengths, angles, the
+    window width b (eq. 6) and the classifier's turn thresholds are those seen
+    on screen. The primary solution's ``dloa_points`` are mapped back to the
+    normalised frame; its ``dloa`` stays in screen space.
+
     Secondary lines are matched on their own planes (``secondary_views``, by
     line name) to the bones ``shot.bindings`` gives them; a secondary line
-    without a binding or a view is left out.
+    without a binding or a view is left out. The root of a secondary line is
+    placed on its (snapped) DLOA only when the hierarchy does not already carry
+    it (:func:`carried_by_hierarchy`): a wing parented to the spine follows the
+    spine as Blender evaluates the pose, and moving its root too would count
+    the spine's motion twice.
     """
+    # A camera's normalised frame is not isotropic: work in its screen space.
+    view, scale = screen_space(view)
+    shot = shot.scaled_drawing(scale)
+    line = body_line_path(rest, *body_line)
     length = drawn_body_length(rest, body_line, view)
     prepared = prepare_shot(shot, length, settings.mode)
-    evaluated = evaluate_shot(prepared)
-    out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]
+    # Over-sketched keys are met exactly on the frame nearest their time.
+    prepared = prepared.with_keys_on_frames(frame_grid(settings, 1)[1])
+    root = line.plane_point(rest)
+    main_view = view
+    if prepared.camera is not None:
+        # The main line, drawn through a camera, lies on the plane through the body's
+        # root facing it (where the matcher puts it): secondary lines snap to it there.
+        prepared.check_camera_snapping(main_view.forward)
+    evaluated = evaluate_shot(prepared, lambda lines: main_view.unproject_to_plane(lines, root))
+    primary = match_line(evaluated, PRIMARY, rest, body_line, view, settings)
+    # Shown in the frame it was drawn in.
+    out = [dataclasses.replace(primary, dloa_points=primary.dloa_points / scale)]
+    moved = {rest.index(n) for n in out[0].bone_names}
     for sec in prepared.secondaries:
         bones = prepared.bindings.get(sec.name)
         sec_view = (secondary_views or {}).get(sec.name)
         if bones is not None and sec_view is not None:
-            out.append(match_line(evaluated, sec.name, rest, bones, sec_view, settings))
+            top = body_line_path(rest, *bones).top_bone
+            place = not carried_by_hierarchy(rest, top, moved)
+            sol = match_line(evaluated, sec.name, rest, bones, sec_view, settings, place)
+            out.append(sol)
+            moved |= {rest.index(n) for n in sol.bone_names}
     return out
+
+
+def screen_space(view: View) -> tuple[View, FloatArray]:
+    """The view strokes are analysed in, and the scale (sx, sy) from drawing coordinates to it.
+
+    A camera's normalised frame becomes its isotropic screen space
+    (:meth:`.CameraView.screen_view`); other views are isotropic already.
+    """
+    if isinstance(view, CameraView):
+        screen = view.screen_view()
+        return screen, screen.scale
+    return view, np.ones(2)
+
+
+def scaled_stroke_file(sf: StrokeFile, scale: FloatArray) -> StrokeFile:
+    """The stroke file with every stroke's points scaled by (sx, sy) (see :func:`screen_space`)."""
+    k = np.asarray(scale, dtype=np.float64)
+    if np.all(k == 1.0):
+        return sf
+    records = tuple(dataclasses.replace(r, stroke=scaled_stroke(r.stroke, k)) for r in sf.strokes)
+    return dataclasses.replace(sf, strokes=records)
+
+
+def carried_by_hierarchy(rest: RestPose, bone: int, moved: set[int]) -> bool:
+    """Whether an ancestor of *bone* is among the *moved* bones (posed by other lines).
+
+    Examples
+    --------
+    >>> from .matching.rig import make_chain_rest_pose
+    >>> rp = make_chain_rest_pose([[0, 0, 0], [0, 0, 1], [0, 0, 2]])
+    >>> carried_by_hierarchy(rp, 1, {0}), carried_by_hierarchy(rp, 0, {1})
+    (True, False)
+    """
+    p = int(rest.parents[bone])
+    while p >= 0:
+        if p in moved:
+            return True
+        p = int(rest.parents[p])
+    return False
 
 
 def solve_stroke_file(

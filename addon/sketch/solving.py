@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from collections.abc import Callable, Iterator
 
 import bpy
@@ -24,7 +25,8 @@ from ...stc_core.errors import StcError
 from ...stc_core.matching.body_line import body_line_path
 from ...stc_core.shot.build import build_shot
 from ...stc_core.shot.common import PRIMARY
-from ...stc_core.shot.model import EvaluatedShot
+from ...stc_core.shot.model import EvaluatedShot, scaled_stroke
+from ...stc_core.shot.twist import TwistCan, TwistLayer
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
 from ..bridge import keys
@@ -92,11 +94,15 @@ def solve_sketch(
     """Solve every body line of *shot* (see :func:`.inputs.shot_stroke_file` for *extra*).
 
     For each binding the shot is built for that body line's drawn length
-    (eq. 6; twist cans are placed on that line), then prepared, evaluated and
-    matched as :func:`stc_core.solve.solve_shot` does. Secondary lines are
-    matched on their own planes, to their own armatures, against the first
-    binding's evaluated shot. Nothing is written. Raises :class:`StcError`
-    subclasses.
+    (eq. 6; twist cans are placed on that line, the shot's cans on the curve,
+    ``shot.cans``, join them), then prepared, evaluated and matched as
+    :func:`stc_core.solve.solve_shot` does: a camera shot in the camera's
+    isotropic screen space, its ``dloa_points`` mapped back to the frame.
+    Secondary lines are matched on their own planes, to their own armatures,
+    against the first binding's evaluated shot; on a camera shot they snap to
+    the main line lifted to that binding's depth. A line's root is placed only
+    when the hierarchy does not carry it (:func:`stc_core.solve.carried_by_hierarchy`).
+    Nothing is written. Raises :class:`StcError` subclasses.
     """
     if not shot.bindings:
         raise SketchError(f"{shot.name}: no body line: add a binding")
@@ -104,34 +110,60 @@ def solve_sketch(
     sf = shot_stroke_file(scene, shot, extra, strokes)
     targets = secondary_lines(scene, shot, extra, strokes)
     view = shot_view(scene, shot)
+    # Camera strokes are analysed in the camera's isotropic screen space.
+    screen, scale = solve.screen_space(view)
+    drawn = solve.scaled_stroke_file(sf, scale)
     settings = bake_settings(shot)
     params = stroke_params(shot)
+    # Cans placed on the curve (``stc.place_can``), listed in the panel.
+    cans_u = tuple(TwistCan(None, c.angle, u=c.u) for c in shot.cans)
     solved: list[Solved] = []
     first: EvaluatedShot | None = None
     for b in shot.bindings:
         rest = check_body_line(b.armature, b.from_bone, b.to_bone)
         assert b.armature is not None  # checked above
         bones = (b.from_bone, b.to_bone)
-        length = solve.drawn_body_length(rest, bones, view)
-        n_bones = body_line_path(rest, *bones).n_bones
+        length = solve.drawn_body_length(rest, bones, screen)
+        path = body_line_path(rest, *bones)
         built = build_shot(
-            sf,
+            drawn,
             mode=shot.mode,
             body_length=length,
             params=params,
             secondaries=[t.line for t in targets],
             twist_strokes=True,
-            s_grid=solve.frame_grid(settings, n_bones)[2],
+            s_grid=solve.frame_grid(settings, path.n_bones)[2],
         )
-        evaluated = solve.evaluate_shot(solve.prepare_shot(built, length, shot.mode))
+        if cans_u:
+            built = dataclasses.replace(built, layers=(*built.layers, TwistLayer(cans_u)))
+        prepared = solve.prepare_shot(built, length, shot.mode)
+        root = path.plane_point(rest)
+        if prepared.camera is not None:
+            # Secondary lines snap to the main line on the plane through the body's
+            # root facing the camera, where the matcher puts it.
+            prepared.check_camera_snapping(screen.forward)
+        lift = functools.partial(screen.unproject_to_plane, plane_point=root)
+        evaluated = solve.evaluate_shot(prepared, lift)
         first = first or evaluated
-        sol = solve.match_line(evaluated, PRIMARY, rest, bones, view, settings)
+        sol = solve.match_line(evaluated, PRIMARY, rest, bones, screen, settings)
+        sol = dataclasses.replace(sol, dloa_points=sol.dloa_points / scale)
         solved.append(Solved(b.armature, sol, view))
     assert first is not None  # there is at least one binding
     for target in targets:
         rest = check_body_line(target.armature, *target.bones)
         assert target.armature is not None  # checked above
-        sol = solve.match_line(first, target.line.name, rest, target.bones, target.view, settings)
+        # A line hanging off bones already posed is carried there by the hierarchy.
+        moved = {
+            rest.index(n)
+            for done in solved
+            if done.armature == target.armature
+            for n in done.solution.bone_names
+        }
+        top = body_line_path(rest, *target.bones).top_bone
+        place = not solve.carried_by_hierarchy(rest, top, moved)
+        sol = solve.match_line(
+            first, target.line.name, rest, target.bones, target.view, settings, place
+        )
         solved.append(Solved(target.armature, sol, target.view))
     return solved, sf
 
@@ -144,12 +176,15 @@ def key_frame_from_curve(scene: bpy.types.Scene, shot: STC_Shot, stroke: Stroke)
         raise SketchError(f"{shot.name}: no space-time curve to time the key line from")
     b = shot.bindings[0]
     rest = check_body_line(b.armature, b.from_bone, b.to_bone)
-    view = shot_view(scene, shot)
-    length = solve.projected_body_length(rest, body_line_path(rest, b.from_bone, b.to_bone), view)
+    # Timed in the camera's isotropic screen space, as the shot is solved.
+    screen, scale = solve.screen_space(shot_view(scene, shot))
+    line = body_line_path(rest, b.from_bone, b.to_bone)
+    length = solve.projected_body_length(rest, line, screen)
     # Only the curve times the key, so a mode that ignores it (keys) classifies it.
     mode = shot.mode if MODE_SPECS[shot.mode].from_stc else AUTO
-    curve_only = dataclasses.replace(sf, strokes=stcs)
-    t_star = build_shot(curve_only, mode=mode, body_length=length).key_time(stroke)
+    curve_only = solve.scaled_stroke_file(dataclasses.replace(sf, strokes=stcs), scale)
+    model = build_shot(curve_only, mode=mode, body_length=length)
+    t_star = model.key_time(scaled_stroke(stroke, scale))
     return round(shot.frame_start + t_star * (shot.frame_end - shot.frame_start))
 
 

@@ -6,7 +6,8 @@ Stroke files, the Python API and the sketching UI all make their shot here:
   in a mode that does not use it (``keys``, see :data:`~.dloa.classify.MODE_SPECS`),
   the key lines are a keyframed base (§4.1);
 - key lines over an STC are over-sketched keys (§5.1), their times clamped
-  into (0, 1);
+  into (0, 1); a key with no time gets t* from the nearest STC point when the
+  shot is evaluated (:meth:`~.model.Shot.placed`);
 - wave strokes are wave layers (§5.2) with the stroke's :class:`StrokeParams`;
 - twist strokes (with ``twist_strokes=True``) are cans (§5.3) at the line
   parameter s nearest to where the can was drawn, at its time; a plain stroke
@@ -123,8 +124,11 @@ def build_shot(
             name=r.name,
         )
         if keys:
+            # A key with no time is placed where it was drawn over the STC (Shot.placed).
             sk = tuple(
-                SketchedKey(k.stroke, _clamp_key_time(float(k.time or 0.0)), None, k.name)
+                SketchedKey(
+                    k.stroke, None if k.time is None else _clamp_key_time(k.time), None, k.name
+                )
                 for k in keys
             )
             layers.append(KeyLayer(sk))
@@ -182,11 +186,19 @@ def keyframe_by_keys(shot: Shot) -> Shot:
     """
     if not isinstance(shot.base, StcBase):
         return shot
+    shot = shot.placed()
     key_layers = [x for x in shot.layers if isinstance(x, KeyLayer) and x.body_line == PRIMARY]
-    keys = sorted((k for layer in key_layers for k in layer.keys), key=lambda k: k.time)
-    if len(keys) < 2:
+    timed = sorted(
+        (
+            (float(t), k)
+            for layer in key_layers
+            for t, k in zip(layer.times, layer.keys, strict=True)
+        ),
+        key=lambda x: x[0],
+    )
+    if len(timed) < 2:
         raise DloaError("mode 'keys' needs at least 2 key strokes")
-    base = KeyframedBase(tuple(Keyframe(k.stroke, k.time, k.name) for k in keys))
+    base = KeyframedBase(tuple(Keyframe(k.stroke, t, k.name) for t, k in timed))
     rest = tuple(x for x in shot.layers if x not in key_layers)
     return dataclasses.replace(shot, base=base, layers=rest)
 

@@ -33,8 +33,9 @@ clamped into [:data:`KEY_TIME_MARGIN`, 1 - margin] since keys live in (0, 1).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -44,33 +45,41 @@ from numpy.typing import ArrayLike
 from .._typing import FloatArray
 from ..dloa.classify import AUTO, STC_MODES, Classification, synthesise
 from ..dloa.path import PathFollowingDloa, resolve_b
-from ..dloa.polar import PolarLines, polar_integrate, resample_line
+from ..dloa.polar import PolarLines, as_param, polar_integrate, resample_line
 from ..dloa.surface import Dloa, GridDloa, frames_to_t
 from ..errors import ShotError
+from ..io.stroke_json import _raw_samples
 from ..strokes.record import Plane
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
 from .common import PRIMARY
-from .keys import Keyframe, KeyLayer, SketchedKey, keyframed_dloa
+from .keys import KeyAnchors, Keyframe, KeyLayer, SketchedKey, keyframed_dloa
 from .layer import LAYER_KINDS, Layer, ShapeLayer
 from .secondary import SecondaryLine
 from .twist import ZERO_TWIST, TwistField, TwistLayer
+from .wave import WaveLayer
 
 __all__ = [
     "MODES",
     "EvaluatedShot",
     "KeyframedBase",
     "LayeredDloa",
+    "Lift",
     "Shot",
     "ShotError",
     "SnappedDloa",
     "StcBase",
+    "scaled_stroke",
     "snap_roots",
+    "snap_roots_3d",
 ]
 
 MODES: Final = STC_MODES
 DEFAULT_SEGMENTS: Final = 64
 TIME_SEARCH_SAMPLES: Final = 1001
 KEY_TIME_MARGIN: Final = 1e-3
+#: Smallest angle (degrees) between a snapped secondary plane and its parent's plane:
+#: nearer to parallel, the planes' intersection with the parent line is ill-defined.
+MIN_SNAP_PLANE_ANGLE: Final = 10.0
 
 
 # -- bases --------------------------------------------------------------------------------
@@ -134,14 +143,29 @@ class LayeredDloa(GridDloa):
         self.layers = layers
         self.n_segments = int(n_segments)
         self.s_grid = np.linspace(0.0, 1.0, self.n_segments + 1)
+        # Each key layer is anchored once on the layers below it (bottom-up).
+        self.anchors: list[KeyAnchors | None] = []
+        for i, layer in enumerate(layers):
+            if isinstance(layer, KeyLayer):
+                below = functools.partial(self._psi, upto=i)
+                self.anchors.append(layer.anchor(below, self.n_segments))
+            else:
+                self.anchors.append(None)
+
+    def _psi(self, t: FloatArray, upto: int) -> PolarLines:
+        tt = np.clip(t, 0.0, 1.0)
+        p = self.base.polar(tt, self.n_segments)
+        for layer, anchors in zip(self.layers[:upto], self.anchors, strict=False):
+            if isinstance(layer, KeyLayer):
+                assert anchors is not None
+                p = layer.apply(p, tt, anchors)
+            else:
+                p = layer.apply(p, tt)
+        return p
 
     def psi(self, t: FloatArray) -> PolarLines:
         """Polar form after every layer, at times t (F,) (clamped to [0, 1])."""
-        tt = np.clip(t, 0.0, 1.0)
-        p = self.base.polar(tt, self.n_segments)
-        for layer in self.layers:
-            p = layer.apply(p, tt)
-        return p
+        return self._psi(t, len(self.layers))
 
     def polar(self, t: ArrayLike, n_segments: int) -> PolarLines:
         if n_segments == self.n_segments and not isinstance(n_segments, bool):
@@ -188,7 +212,14 @@ def snap_roots(
     >>> r.tolist(), ok.tolist()
     ([[0.0, 0.5]], [True])
     """
-    X = parent_plane.to_world(parent_lines)  # (F, S, 3)
+    return snap_roots_3d(parent_plane.to_world(parent_lines), plane, free_roots)
+
+
+def snap_roots_3d(
+    parent_points: FloatArray, plane: Plane, free_roots: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`snap_roots` for a parent line already in 3D, ``parent_points`` (F, S, 3)."""
+    X = np.asarray(parent_points, dtype=np.float64)
     o = np.asarray(plane.origin)
     n = np.asarray(plane.normal)
     d = (X - o) @ n  # signed distances (F, S)
@@ -222,26 +253,28 @@ def _plane_coords(plane: Plane, points: FloatArray) -> FloatArray:
     return np.asarray(np.linalg.solve(gram, rhs.T).T, dtype=np.float64)
 
 
+#: Lines of a view (..., 2) -> the 3D points (..., 3) they stand for.
+Lift = Callable[[FloatArray], FloatArray]
+
+
 class SnappedDloa(GridDloa):
     """A secondary line translated each frame so its root lies on its parent line (3D)."""
 
-    def __init__(
-        self, inner: GridDloa, parent: GridDloa, parent_plane: Plane, plane: Plane
-    ) -> None:
+    def __init__(self, inner: GridDloa, parent: GridDloa, lift: Lift, plane: Plane) -> None:
         self.inner = inner
         self.parent = parent
-        self.parent_plane = parent_plane
+        self.lift = lift
         self.plane = plane
         self.s_grid = inner.s_grid
 
     def roots(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Snapped roots (F, 2) in this line's plane coordinates and the snapped mask (F,)."""
         own = self.inner.lines(t)
-        return snap_roots(self.parent.lines(t), self.parent_plane, self.plane, own[:, 0])
+        return snap_roots_3d(self.lift(self.parent.lines(t)), self.plane, own[:, 0])
 
     def lines(self, t: FloatArray) -> FloatArray:
         own = self.inner.lines(t)
-        roots, _ = snap_roots(self.parent.lines(t), self.parent_plane, self.plane, own[:, 0])
+        roots, _ = snap_roots_3d(self.lift(self.parent.lines(t)), self.plane, own[:, 0])
         return np.asarray(own - own[:, :1] + roots[:, None, :], dtype=np.float64)
 
 
@@ -318,10 +351,8 @@ class Shot:
                     f"secondary line {sec.name!r}: parent {sec.parent!r} must be 'primary' "
                     "or an earlier secondary line"
                 )
-            if sec.snap and self.plane is None:
-                raise ShotError(
-                    f"secondary line {sec.name!r}: snapping needs the shot's 3D plane, not a camera"
-                )
+            if sec.snap and (self.plane is not None or sec.parent != PRIMARY):
+                self._check_snap_plane(sec)
             names.append(sec.name)
         for i, layer in enumerate(self.layers):
             if not isinstance(layer, tuple(LAYER_KINDS.values())):
@@ -334,10 +365,36 @@ class Shot:
             if not all(isinstance(b, str) and b for b in bones):
                 raise ShotError(f"shot: binding {line!r} must be (from_bone, to_bone) names")
         for line in names:
-            times = self._key_times(line)
+            # Unplaced keys get distinct stand-in times: only names are checked here.
+            times = {
+                k: -1.0 - i if t is None else t
+                for i, (k, t) in enumerate(self._key_times(line).items())
+            }
             for layer in self.layers:
                 if isinstance(layer, TwistLayer) and layer.body_line == line:
-                    layer.field(times)  # unknown key names, duplicate cans
+                    layer.field(times, check=True)  # unknown key names, duplicate cans
+
+    def _check_snap_plane(self, sec: SecondaryLine, normal: ArrayLike | None = None) -> None:
+        """Refuse a snapped secondary line whose plane is (nearly) parallel to its parent's.
+
+        ``normal`` is the parent's plane normal for a camera shot's main line
+        (the camera's forward axis, known only with the camera).
+        """
+        if normal is None:
+            if sec.parent == PRIMARY:
+                assert self.plane is not None
+                normal = self.plane.normal
+            else:
+                normal = next(s.plane for s in self.secondaries if s.name == sec.parent).normal
+        n = np.asarray(normal, dtype=np.float64)
+        cos = abs(float(np.dot(n / np.linalg.norm(n), sec.plane.normal)))
+        angle = float(np.degrees(np.arccos(min(cos, 1.0))))
+        if angle < MIN_SNAP_PLANE_ANGLE:
+            raise ShotError(
+                f"secondary line {sec.name!r}: its plane is {angle:.1f}° from the plane of "
+                f"{sec.parent!r} (snapping needs at least {MIN_SNAP_PLANE_ANGLE:g}°): it cannot "
+                "cut the parent line; draw it from another view or turn snapping off"
+            )
 
     # -- queries ---------------------------------------------------------------------
     @property
@@ -345,7 +402,7 @@ class Shot:
         """Names of the body lines: ``"primary"`` then the secondary lines in order."""
         return (PRIMARY, *(s.name for s in self.secondaries))
 
-    def _key_times(self, body_line: str) -> dict[str, float]:
+    def _key_times(self, body_line: str) -> dict[str, float | None]:
         """Named keys of a body line (base, secondary, over-sketched) -> time, for cans.
 
         A name given to two keys of the line is left out, so a can on it is refused.
@@ -382,8 +439,22 @@ class Shot:
             return self.base.synthesise()
         return self.base.synthesise(self.n_segments + 1)
 
-    def evaluate(self) -> EvaluatedShot:
-        """Final DLOA and twist of every body line."""
+    def check_camera_snapping(self, forward: ArrayLike) -> None:
+        """Refuse snapped secondary lines of a camera shot parallel to the camera's view plane."""
+        for sec in self.secondaries:
+            if sec.snap and sec.parent == PRIMARY:
+                self._check_snap_plane(sec, forward)
+
+    def evaluate(self, lift: Lift | None = None) -> EvaluatedShot:
+        """Final DLOA and twist of every body line (unplaced keys placed first).
+
+        ``lift`` turns main-view lines (..., 2) into 3D points (..., 3): a
+        camera shot needs it to snap secondary lines to its main line (the
+        body's depth comes from the rig, see :func:`stc_core.solve.solve_shot`);
+        a plane shot lifts with its plane.
+        """
+        if not self.is_placed:
+            return self.placed().evaluate(lift)
         base, cls = self.base_dloa()
         dloas: dict[str, GridDloa] = {
             PRIMARY: LayeredDloa(base, self._shape_layers(PRIMARY), self.n_segments)
@@ -395,8 +466,17 @@ class Shot:
             )
             if sec.snap:
                 parent_plane = planes[sec.parent]
-                assert parent_plane is not None  # checked in __post_init__
-                dloas[sec.name] = SnappedDloa(inner, dloas[sec.parent], parent_plane, sec.plane)
+                if parent_plane is not None:
+                    up: Lift = parent_plane.to_world
+                elif lift is not None:
+                    up = lift
+                else:
+                    raise ShotError(
+                        f"secondary line {sec.name!r}: snapping to a line drawn through camera "
+                        f"{self.camera!r} needs the body's depth: solve the shot on a rig "
+                        "(or turn snapping off)"
+                    )
+                dloas[sec.name] = SnappedDloa(inner, dloas[sec.parent], up, sec.plane)
             else:
                 dloas[sec.name] = inner
             planes[sec.name] = sec.plane
@@ -415,7 +495,74 @@ class Shot:
         if not layers:
             return ZERO_TWIST
         cans = tuple(c for layer in layers for c in layer.cans)
-        return TwistLayer(cans, body_line).field(self._key_times(body_line))
+        times = {k: t for k, t in self._key_times(body_line).items() if t is not None}
+        window = None
+        if body_line == PRIMARY and any(c.u is not None for c in cans):
+            base, _ = self.base_dloa()
+            if not isinstance(base, PathFollowingDloa):
+                kind = "keyframed" if isinstance(self.base, KeyframedBase) else type(base).__name__
+                raise ShotError(
+                    f"twist layer {body_line!r}: cans at 'u' need a path-following STC base "
+                    f"(this base is {kind})"
+                )
+            window = base.window
+        return TwistLayer(cans, body_line).field(times, window)
+
+    def can_u(self, point: ArrayLike) -> float:
+        """The STC parameter u of the curve point nearest to a drawn point (for cans at u)."""
+        if not isinstance(self.base, StcBase):
+            raise ShotError("shot: the base is keyframed; it has no STC to place a can on")
+        p = as_param(point, "shot: can point", ndim=1)
+        if p.shape != (2,):
+            raise ShotError(f"shot: a can point is 2 numbers, got {p.tolist()}")
+        curve = self.base.stroke.curve(self.base.parameterisation)
+        return _nearest_parameter(curve.u, curve.points, p)
+
+    def scaled_drawing(self, scale: ArrayLike) -> Shot:
+        """The shot with the strokes drawn in its main view scaled by ``scale`` (sx, sy).
+
+        Strokes of the primary line (base, its key, wave and can strokes) are
+        scaled; secondary lines, drawn on their own planes, are not. Sample
+        times, rest times and pressure are kept. A camera shot is analysed in
+        screen space this way (:class:`~stc_core.matching.view.ScreenView`).
+        """
+        k = np.asarray(scale, dtype=np.float64).reshape(-1)
+        if k.shape != (2,) or not np.all(np.isfinite(k)) or np.any(k <= 0.0):
+            raise ShotError(f"shot: drawing scale must be 2 positive numbers, got {k.tolist()}")
+        if np.all(k == 1.0):
+            return self
+        base: Base
+        if isinstance(self.base, StcBase):
+            base = dataclasses.replace(self.base, stroke=scaled_stroke(self.base.stroke, k))
+        else:
+            base = KeyframedBase(
+                tuple(
+                    dataclasses.replace(x, stroke=scaled_stroke(x.stroke, k))
+                    for x in self.base.keys
+                )
+            )
+        layers: list[Layer] = []
+        for layer in self.layers:
+            if layer.body_line != PRIMARY:
+                layers.append(layer)
+            elif isinstance(layer, KeyLayer):
+                keys = tuple(
+                    dataclasses.replace(x, stroke=scaled_stroke(x.stroke, k)) for x in layer.keys
+                )
+                layers.append(dataclasses.replace(layer, keys=keys))
+            elif isinstance(layer, WaveLayer):
+                layers.append(dataclasses.replace(layer, stroke=scaled_stroke(layer.stroke, k)))
+            elif isinstance(layer, TwistLayer):
+                cans = tuple(
+                    c
+                    if c.stroke is None
+                    else dataclasses.replace(c, stroke=scaled_stroke(c.stroke, k))
+                    for c in layer.cans
+                )
+                layers.append(dataclasses.replace(layer, cans=cans))
+            else:
+                layers.append(layer)
+        return dataclasses.replace(self, base=base, layers=tuple(layers))
 
     # -- editing (each returns a new shot) -------------------------------------------------
     def with_base_stroke(self, stroke: Stroke) -> Shot:
@@ -442,6 +589,67 @@ class Shot:
         centre = base.evaluate(np.array([0.5]), t)[:, 0]
         return _clamp_key_time(float(t[np.argmin(np.linalg.norm(centre - target, axis=-1))]))
 
+    @property
+    def is_placed(self) -> bool:
+        """Whether every over-sketched key has a time."""
+        return all(x.placed for x in self.layers if isinstance(x, KeyLayer))
+
+    def placed(self) -> Shot:
+        """The shot with every key that has no time placed at its :meth:`key_time`.
+
+        Each key layer is put back in time order; two keys landing on the same
+        time are refused, naming the layer and the time.
+        """
+        if self.is_placed:
+            return self
+        layers = list(self.layers)
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, KeyLayer) or layer.placed:
+                continue
+            keys = sorted(
+                (
+                    k
+                    if k.time is not None
+                    else SketchedKey(k.stroke, self.key_time(k.stroke), None, k.name)
+                    for k in layer.keys
+                ),
+                key=lambda k: float(k.time or 0.0),
+            )
+            for a, b in itertools.pairwise(keys):
+                if a.time == b.time:
+                    raise ShotError(
+                        f"key layer {layer.body_line!r}: two keys land at t = {a.time} "
+                        "(give one of them a 'time')"
+                    )
+            layers[i] = KeyLayer(tuple(keys), layer.body_line, layer.span)
+        return dataclasses.replace(self, layers=tuple(layers))
+
+    def with_keys_on_frames(self, t_frames: ArrayLike) -> Shot:
+        """The shot with every over-sketched key moved to the nearest of the times ``t_frames``.
+
+        So a key is met exactly on a frame (its blend weight is 1 only at t_k).
+        A key stays where it is when the move would leave (0, 1) or its
+        explicit interval, or change the order of its layer's keys.
+        """
+        grid = np.sort(as_param(t_frames, "shot: frame times", ndim=1))
+        shot = self.placed()
+        layers = list(shot.layers)
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, KeyLayer) or not layer.keys:
+                continue
+            tk = layer.times
+            near = grid[np.argmin(np.abs(grid[None, :] - tk[:, None]), axis=1)]
+            iv = layer.intervals()
+            ok = (near > 0.0) & (near < 1.0) & (near > iv[:, 0]) & (near < iv[:, 1])
+            new = np.where(ok, near, tk)
+            if np.any(np.diff(new) <= 0.0):
+                new = tk
+            keys = tuple(
+                dataclasses.replace(k, time=float(t)) for k, t in zip(layer.keys, new, strict=True)
+            )
+            layers[i] = KeyLayer(keys, layer.body_line, layer.span)
+        return dataclasses.replace(shot, layers=tuple(layers))
+
     def insert_key(
         self,
         stroke: Stroke,
@@ -460,7 +668,7 @@ class Shot:
             raise ShotError(f"insert key: unknown body line {body_line!r}")
         t = self.key_time(stroke) if time is None else time
         key = SketchedKey(stroke, t, None, name)
-        found = self.key_layer(body_line)
+        found = self.placed().key_layer(body_line)
         layers = list(self.layers)
         if found is None:
             layers.insert(0, KeyLayer((key,), body_line))
@@ -481,6 +689,13 @@ class Shot:
         layers = list(self.layers)
         layers[i] = layer.with_key_moved(index, time)
         return dataclasses.replace(self, layers=tuple(layers))
+
+
+def scaled_stroke(stroke: Stroke, k: FloatArray) -> Stroke:
+    """The stroke with its points scaled by k (2,); times, rest times and pressure kept."""
+    # Expanded to raw samples, so that the new stroke collapses to the same dwell.
+    pts, times, pressure = _raw_samples(stroke)
+    return Stroke(pts * k, times, pressure, label=stroke.label)
 
 
 def _clamp_key_time(t: float) -> float:
