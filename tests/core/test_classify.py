@@ -30,6 +30,7 @@ from test_dloa_strokes import (
     make,
     omniglot_strokes,
     s_curve,
+    slope_jump,
     trochoid_loop,
 )
 
@@ -194,6 +195,32 @@ def _abs_turning_deg(p: np.ndarray, n: int = 21) -> float:
     return float(np.degrees(np.abs(np.angle(np.exp(1j * np.diff(a)))).sum()))
 
 
+def assert_c1_in_flight(d: BouncingDloa, ta: float, tb: float, length: float, label: str) -> None:
+    """No kink at mid-flight: the slope jump is below 1e-6 of the flight's speed scale.
+
+    Steps are a fraction of the flight's duration, so a brief flight (large x'') is
+    checked as tightly as a long one.
+    """
+    tm, h = 0.5 * (ta + tb), 1e-4 * (tb - ta)
+    x = d.evaluate(SG, [tm, tm + h])
+    speed = max(float(np.max(np.abs(x[1] - x[0]))) / h, length / (tb - ta))
+    jump = slope_jump(d, SG, tm, h)
+    assert jump < 1e-6 * speed, (label, ta, tb, jump, speed)
+
+
+def test_c1_check_sees_a_kink_at_takeoff() -> None:
+    """The check above fails where the bounce is only C0: at a takeoff."""
+    s = make(cycloid_bounce(2))
+    d, _ = synthesise(s, body_length=0.1 * s.length)
+    assert isinstance(d, BouncingDloa)
+    hop = d.hops[1]
+    with pytest.raises(AssertionError):
+        assert_c1_in_flight(
+            d, hop.t_takeoff - (hop.t_landing - hop.t_takeoff), hop.t_landing, s.length, ""
+        )
+    assert_c1_in_flight(d, hop.t_takeoff, hop.t_landing, s.length, "")
+
+
 def test_smooth_omniglot_strokes_are_not_bounces_and_all_synthesise() -> None:
     """Smooth: no self-intersection and total absolute turning below 150°."""
     kinds: dict[str, int] = {}
@@ -209,10 +236,7 @@ def test_smooth_omniglot_strokes_are_not_bounces_and_all_synthesise() -> None:
         if isinstance(d, BouncingDloa):  # C1 in t inside every flight
             for hop in d.hops:
                 n_flights += 1
-                tm, h = 0.5 * (hop.t_takeoff + hop.t_landing), 1e-6
-                x = d.evaluate(SG, [tm - h, tm, tm + h])
-                left, right = (x[1] - x[0]) / h, (x[2] - x[1]) / h
-                assert np.max(np.abs(right - left)) < 1e-3 * max(np.max(np.abs(right)), s.length)
+                assert_c1_in_flight(d, hop.t_takeoff, hop.t_landing, s.length, s.label)
     assert n_smooth > 100
     assert n_flights > 100
     assert set(kinds) == {"path", "bounce", "roll"}  # real strokes give all three

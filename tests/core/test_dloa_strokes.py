@@ -164,3 +164,19 @@ def test_omniglot_reader_reads_every_file() -> None:
         assert strokes
         assert all(s.ndim == 2 and s.shape[1] == 3 for s in strokes)
     assert sum(1 for _ in omniglot_strokes()) > 1000
+
+
+def slope_jump(dloa: object, s: np.ndarray, t: float, h: float) -> float:
+    """Largest jump of ∂x/∂t at time t over the points s, with the curvature term removed.
+
+    The one-sided slopes of a C1 function differ by J(h) = h·x''(t) + O(h³), which is not
+    small where x'' is large (a brief flight); a kink gives J(h) ≈ k for every h. So
+    2·J(h) - J(2h) is O(h³) on a C1 function and k at a kink: a check on it depends on
+    neither the curvature nor the last bits of the arithmetic.
+    """
+
+    def jump(step: float) -> np.ndarray:
+        x = dloa.evaluate(s, [t - step, t, t + step])  # type: ignore[attr-defined]
+        return np.asarray((x[2] - x[1]) / step - (x[1] - x[0]) / step)
+
+    return float(np.max(np.abs(2.0 * jump(h) - jump(2.0 * h))))
