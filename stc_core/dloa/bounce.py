@@ -3,12 +3,20 @@
 The stroke is cut at its contacts: its two ends and the singular points in
 between. Each stretch between two contacts is one hop.
 
-Key lines. At every contact a warping window (eq. 5, width β along the arc)
-picks two key LOAs from the stroke: the *landing* line ``c(u_c - β s)`` (the
-end of the incoming arc) and the *takeoff* line ``c(u_c + β s)`` (the start of
-the outgoing one). Both have s = 0 on the contact, so s = 0 is the bottom tip
-of the line. β = min(b, half the shortest hop), b being the body length as a
-fraction of the stroke's arc length (eq. 6).
+Key lines. At every contact a warping window (eq. 5, width β) picks two key
+LOAs from the stroke in its own parameterisation p, as path following and
+rolling do: the *landing* line ``c(p_c - β s)`` (the end of the incoming arc)
+and the *takeoff* line ``c(p_c + β s)`` (the start of the outgoing one). Both
+have s = 0 on the contact, so s = 0 is the bottom tip of the line.
+β = min(b, half the shortest hop in p), b being the body length as a fraction
+of the stroke (eq. 6). With the default ``uniform`` parameterisation a key
+covers a fixed number of samples, so the pen's speed around a contact shows:
+where it slowed into the ground the key is short (squash), where it left fast
+the key is long (stretch). ``arc_length`` gives keys of one length.
+
+Span. A bounce may cover only the stretch [u_start, u_end] of a stroke (the
+hops between two rolls, see :mod:`.classify`); its time t ∈ [0, 1] then runs
+over the drawing time of that stretch.
 
 Timing. Key times come from the drawing clock (sample times plus rests, see
 :func:`~.singular_points.clock`): the landing key is at the time the pen
@@ -31,7 +39,9 @@ So that the line does not jump at takeoff or landing, the parabola starts
 and ends where the tracked point *is* when the foot stands on the contact:
 x̂(s1*, t_takeoff) and x̂(s2*, t_landing) (for s* = 0 these are c(u1), c(u2)
 exactly, as in the paper). On the ground the foot (s = 0) is pinned to the
-contact. The correction Δx(t) = T(t) - x̂(s*(t), t) is added to every point
+contact. The tracked point is read on the polyline x̂(·, t) with a C1 cubic in
+s through its vertices, so that crossing a vertex puts no kink in Δx(t).
+The correction Δx(t) = T(t) - x̂(s*(t), t) is added to every point
 (eq. 7). The result is C1 in t within each flight and each ground phase and
 continuous (C0) at takeoff and landing, as a bounce should be.
 """
@@ -47,7 +57,7 @@ from numpy.typing import ArrayLike
 
 from .._typing import FloatArray
 from ..errors import DloaError
-from ..strokes.stroke import Stroke
+from ..strokes.stroke import Parameterisation, Stroke
 from .keyframed import KeyframedDloa
 from .polar import PolarLines, as_param
 from .singular_points import clock, has_clock
@@ -112,6 +122,35 @@ def tracked_point(angle_deg: float, threshold_deg: float) -> float:
     return 0.5 * min((angle_deg - threshold_deg) / (90.0 - threshold_deg), 1.0)
 
 
+def smooth_point_on_lines(lines: FloatArray, s: FloatArray) -> FloatArray:
+    """Point at s[f] of each line f (F, S, 2) on a uniform s grid, C1 in s (Catmull-Rom).
+
+    The lines are polylines; reading a moving point s*(t) on them linearly
+    would put a kink in t wherever s* crosses a vertex. The cubic goes through
+    every vertex, so at s = 0 it is the line's first point.
+
+    Examples
+    --------
+    >>> line = np.array([[[0.0, 0.0], [1.0, 0.0], [2.0, 1.0]]])
+    >>> smooth_point_on_lines(line, np.array([0.5])).round(4).tolist()
+    [[1.0, 0.0]]
+    """
+    n = lines.shape[1] - 1
+    x = np.clip(s, 0.0, 1.0) * n
+    j = np.clip(np.floor(x).astype(np.int64), 0, n - 1)
+    a = (x - j)[:, None]
+    f = np.arange(lines.shape[0])
+    p0, p1 = lines[f, j], lines[f, j + 1]
+    pm = lines[f, np.maximum(j - 1, 0)]
+    pp = lines[f, np.minimum(j + 2, n)]
+    # Catmull-Rom tangents; one-sided at the ends.
+    m0 = np.where((j > 0)[:, None], 0.5 * (p1 - pm), p1 - p0)
+    m1 = np.where((j + 1 < n)[:, None], 0.5 * (pp - p0), p1 - p0)
+    h00, h10 = 2 * a**3 - 3 * a**2 + 1, a**3 - 2 * a**2 + a
+    h01, h11 = -2 * a**3 + 3 * a**2, a**3 - a**2
+    return np.asarray(h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1, dtype=np.float64)
+
+
 def _parabola(p0: FloatArray, pm: FloatArray, p1: FloatArray, tau: FloatArray) -> FloatArray:
     """Quadratic through p0 (τ=0), pm (τ=0.5), p1 (τ=1); shapes (F, 2)."""
     t = tau[:, None]
@@ -153,10 +192,11 @@ class BouncingDloa(Dloa):
         return s_star, traj
 
     def correction(self, t: ArrayLike) -> FloatArray:
-        """Δx(t) = T(t) - x̂(s*(t), t), shape (F, 2)."""
+        """Δx(t) = T(t) - x̂(s*(t), t), shape (F, 2); x̂ read C1 in s (smooth_point_on_lines)."""
         tt = as_param(t, "t", ndim=1)
         s_star, traj = self.tracking(tt)
-        return np.asarray(traj - self.intermediate.evaluate_at(s_star, tt), dtype=np.float64)
+        tracked = smooth_point_on_lines(self.intermediate.lines(tt), s_star)
+        return np.asarray(traj - tracked, dtype=np.float64)
 
     def evaluate(self, s: ArrayLike, t: ArrayLike) -> FloatArray:
         tt = as_param(t, "t", ndim=1)
@@ -179,14 +219,18 @@ def bouncing(
     contacts_u: Sequence[float],
     *,
     b: float,
+    parameterisation: Parameterisation = "uniform",
+    span: tuple[float, float] = (0.0, 1.0),
     ground_window: float = DEFAULT_GROUND_WINDOW,
     takeoff_threshold_deg: float = DEFAULT_TAKEOFF_THRESHOLD_DEG,
     n_points: int = KEY_POINTS,
 ) -> BouncingDloa:
     """Bouncing DLOA of a stroke whose interior contacts are at arc fractions ``contacts_u``.
 
-    ``b`` is the body length as a fraction of the stroke's arc length. With no
-    interior contact the stroke is one hop from its start to its end.
+    ``b`` is the body length as a fraction of the stroke (eq. 6); key lines
+    are read in ``parameterisation``. ``span`` (arc fractions) is the stretch
+    of the stroke the hops cover, the whole stroke by default. With no
+    interior contact the span is one hop from its start to its end.
 
     Examples
     --------
@@ -197,34 +241,45 @@ def bouncing(
     (2, [0.0, 0.0])
     """
     label = stroke.label
+    lo, hi = (float(v) for v in span)
+    if not 0.0 <= lo < hi <= 1.0:
+        raise DloaError(f"{label}: bounce span must satisfy 0 <= start < end <= 1, got {span}")
     xs = np.sort(as_param(list(contacts_u), f"{label}: contacts", ndim=1))
-    if np.any((xs <= 0.0) | (xs >= 1.0)):
-        raise DloaError(f"{label}: contacts must lie strictly inside (0, 1), got {xs.tolist()}")
-    x = np.concatenate([[0.0], xs, [1.0]])
+    if np.any((xs <= lo) | (xs >= hi)):
+        raise DloaError(
+            f"{label}: contacts must lie strictly inside ({lo:g}, {hi:g}), got {xs.tolist()}"
+        )
+    x = np.concatenate([[lo], xs, [hi]])
     hop_len = np.diff(x)
     if np.any(hop_len <= 0.0):
         raise DloaError(f"{label}: contacts must be distinct, got {xs.tolist()}")
     if not 0.0 < b <= 1.0:
         raise DloaError(f"{label}: b must be in (0, 1], got {b}")
-    beta = min(float(b), 0.5 * float(hop_len.min()))
-    curve = stroke.curve("arc_length")
+    arc = stroke.parameters("arc_length")
+    curve = stroke.curve(parameterisation)
+    par = curve.u
+    px = np.interp(x, arc, par)  # contacts in the chosen parameter
+    hop_par = np.diff(px)
+    if np.any(hop_par <= 0.0):
+        raise DloaError(f"{label}: a hop has no extent in the {parameterisation!r} parameter")
+    beta = min(float(b), 0.5 * float(hop_par.min()))
     s_line = np.linspace(0.0, 1.0, n_points)
 
     # Ground windows around interior contacts: a quarter of a hop at most.
     delta = np.minimum(ground_window, 0.25 * np.minimum(hop_len[:-1], hop_len[1:]))
     key_x = np.concatenate([[x[0]], np.stack([xs - delta, xs + delta], -1).reshape(-1), [x[-1]]])
-    key_t = clock(stroke, key_x)
+    key_t = _span_clock(stroke, key_x, use_times=True)
     if not (has_clock(stroke) and np.all(np.diff(key_t) > 1e-6)):
-        key_t = clock(stroke, key_x, use_times=False)
+        key_t = _span_clock(stroke, key_x, use_times=False)
 
     lines = []
     for k in range(x.size - 1):
-        lines.append(curve.evaluate(x[k] + beta * s_line))  # takeoff of hop k
-        lines.append(curve.evaluate(x[k + 1] - beta * s_line))  # landing of hop k
-    key_times = np.concatenate([[key_t[0]], key_t[1:-1], [key_t[-1]]])
-    inter = KeyframedDloa(key_times, lines)
+        lines.append(curve.evaluate(px[k] + beta * s_line))  # takeoff of hop k
+        lines.append(curve.evaluate(px[k + 1] - beta * s_line))  # landing of hop k
+    inter = KeyframedDloa(key_t, lines)
 
-    contacts = curve.evaluate(x)
+    # Contacts and apexes on the same curve as the keys, so the feet stay on the contacts.
+    contacts = curve.evaluate(px)
     hops = []
     for k in range(x.size - 1):
         ground = contacts[k + 1] - contacts[k]
@@ -232,10 +287,10 @@ def bouncing(
         a2 = off_ground_angle(lines[2 * k + 1], ground)
         s1 = tracked_point(a1, takeoff_threshold_deg)
         s2 = tracked_point(a2, takeoff_threshold_deg)
-        ta, tb = float(key_times[2 * k]), float(key_times[2 * k + 1])
-        p0 = inter.evaluate_at(s1, ta)
-        p1 = inter.evaluate_at(s2, tb)
-        apex = curve.evaluate(0.5 * (x[k] + x[k + 1]))
+        ta, tb = float(key_t[2 * k]), float(key_t[2 * k + 1])
+        p0 = smooth_point_on_lines(inter.lines(np.array([ta])), np.array([s1]))[0]
+        p1 = smooth_point_on_lines(inter.lines(np.array([tb])), np.array([s2]))[0]
+        apex = curve.evaluate(np.interp(0.5 * (x[k] + x[k + 1]), arc, par))
         hops.append(
             Hop(
                 u_takeoff=float(x[k]),
@@ -252,3 +307,12 @@ def bouncing(
             )
         )
     return BouncingDloa(inter, hops, contacts)
+
+
+def _span_clock(stroke: Stroke, key_x: FloatArray, *, use_times: bool) -> FloatArray:
+    """Drawing clock at ``key_x`` rescaled so the span's first key is 0 and its last 1."""
+    c = clock(stroke, key_x, use_times=use_times)
+    width = float(c[-1] - c[0])
+    if width <= 0.0:
+        return np.asarray((key_x - key_x[0]) / (key_x[-1] - key_x[0]), dtype=np.float64)
+    return np.asarray((c - c[0]) / width, dtype=np.float64)

@@ -250,7 +250,8 @@ def synthesise(
         (not both; neither: :data:`~.path_following.DEFAULT_B`).
     mode : {"auto", "path", "bounce", "roll", "keys"}
     parameterisation : {"uniform", "time", "arc_length"}
-        Used by the path-following parts (path, and the loop of a roll).
+        How every kind reads its lines from the stroke: the path window, the
+        bounce key lines at the contacts, the loop of a roll.
 
     Raises
     ------
@@ -273,7 +274,9 @@ def synthesise(
     if c.kind == "path":
         dloa = PathFollowingDloa(stroke.curve(parameterisation), bb)
     elif c.kind == "bounce":
-        dloa = bouncing(stroke, [p.u for p in c.singular_points], b=bb)
+        dloa = bouncing(
+            stroke, [p.u for p in c.singular_points], b=bb, parameterisation=parameterisation
+        )
     elif c.kind == "roll":
         if not c.loops:
             raise DloaError(f"{stroke.label}: rolling needs a self-intersection loop; none found")

@@ -116,5 +116,6 @@ class KeyframedDloa(GridDloa):
 
     def polar(self, t: ArrayLike, n_segments: int) -> PolarLines:
         if n_segments == self.n_segments and not isinstance(n_segments, bool):
-            return self.psi(t)
+            p = self.psi(t)  # lengths clamped as in lines(), so both views agree
+            return PolarLines(p.theta, np.maximum(p.lengths, 0.0), p.root)
         return super().polar(t, n_segments)

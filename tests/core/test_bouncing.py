@@ -9,10 +9,14 @@ from space_time_sketch.stc_core.dloa.bounce import (
     BouncingDloa,
     bouncing,
     off_ground_angle,
+    smooth_point_on_lines,
     tracked_point,
 )
+from space_time_sketch.stc_core.dloa.classify import synthesise
 from space_time_sketch.stc_core.dloa.singular_points import detect_singular_points
 from space_time_sketch.stc_core.errors import DloaError
+from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.io.readers import read_stroke_file
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import cycloid_bounce, make
 
@@ -48,28 +52,39 @@ def test_structure_and_foot_on_contacts(k: int, variant: str, times: bool) -> No
         )
 
 
-def test_key_lines_are_windows_of_the_stroke() -> None:
-    d, s = _bounce(2)
-    c = s.curve("arc_length")
-    beta = min(0.12, 0.5 * min(h.u_landing - h.u_takeoff for h in d.hops))
+@pytest.mark.parametrize("param", ["arc_length", "uniform", "time"])
+def test_key_lines_are_windows_of_the_stroke(param: str) -> None:
+    """Keys are c_p(p_c ± β s) in the chosen parameter p, β = min(b, half the shortest hop)."""
+    s = make(cycloid_bounce(2), "clean", seed=1)
+    sp = detect_singular_points(s)
+    d = bouncing(s, [p.u for p in sp], b=0.12, parameterisation=param)  # type: ignore[arg-type]
+    c = s.curve(param)  # type: ignore[arg-type]
+    arc, par = s.parameters("arc_length"), c.u
+    pu = [(np.interp(h.u_takeoff, arc, par), np.interp(h.u_landing, arc, par)) for h in d.hops]
+    beta = min(0.12, 0.5 * min(b - a for a, b in pu))
     sl = d.intermediate.s_grid
-    for k, h in enumerate(d.hops):
+    for k, (pa, pb) in enumerate(pu):
+        assert_allclose(d.intermediate.key_points[2 * k], c.evaluate(pa + beta * sl), atol=1e-12)
         assert_allclose(
-            d.intermediate.key_points[2 * k], c.evaluate(h.u_takeoff + beta * sl), atol=1e-12
-        )
-        assert_allclose(
-            d.intermediate.key_points[2 * k + 1], c.evaluate(h.u_landing - beta * sl), atol=1e-12
+            d.intermediate.key_points[2 * k + 1], c.evaluate(pb - beta * sl), atol=1e-12
         )
 
 
 def test_tracked_point_passes_through_the_apex() -> None:
     d, s = _bounce(2)
-    c = s.curve("arc_length")
+    c = s.curve()  # the curve the keys are read on; hops are arc fractions of the samples
+    arc = s.parameters("arc_length")
     for h in d.hops:
         tm = 0.5 * (h.t_takeoff + h.t_landing)
         s_star, traj = d.tracking(np.array([tm]))
-        assert_allclose(traj[0], c.evaluate(0.5 * (h.u_takeoff + h.u_landing)), atol=1e-12)
-        assert_allclose(d.evaluate_at(s_star[0], tm), traj[0], atol=1e-9)
+        apex = c.evaluate(np.interp(0.5 * (h.u_takeoff + h.u_landing), arc, c.u))
+        assert_allclose(traj[0], apex, atol=1e-12)
+        # The tracked point of the corrected line (read C1 in s) is on T; the polyline
+        # between grid points is within a fraction of a segment of it.
+        line = d.evaluate(d.intermediate.s_grid, [tm])
+        assert_allclose(smooth_point_on_lines(line, s_star)[0], traj[0], atol=1e-9)
+        seg = float(np.hypot(*np.diff(line[0], axis=0).T).max())
+        assert np.hypot(*(d.evaluate_at(s_star[0], tm) - traj[0])) < 0.25 * seg
         assert s_star[0] == pytest.approx(0.5 * (h.s_takeoff + h.s_landing))
 
 
@@ -134,10 +149,11 @@ def test_tracked_point_from_off_ground_angle(angle: float, s_star: float) -> Non
 def test_steep_takeoff_tracks_the_middle() -> None:
     # Tall narrow hops: lines leave the ground steeply, so s* moves up the line.
     pts, t = cycloid_bounce(1, hop=0.5, height=3.0)
-    d = bouncing(Stroke(pts, times=t), [0.5], b=0.05)
+    # Arc-length keys: the angle is the hop's shape, not how fast the pen left the cusp.
+    d = bouncing(Stroke(pts, times=t), [0.5], b=0.05, parameterisation="arc_length")
     assert all(h.s_takeoff > 0.2 for h in d.hops)
     flat, tf = cycloid_bounce(1, hop=6.0, height=0.3)
-    d2 = bouncing(Stroke(flat, times=tf), [0.5], b=0.05)
+    d2 = bouncing(Stroke(flat, times=tf), [0.5], b=0.05, parameterisation="arc_length")
     assert all(h.s_takeoff == 0.0 for h in d2.hops)
 
 
@@ -163,3 +179,51 @@ def test_bad_input(contacts: list[float], b: float, match: str) -> None:
     pts, t = cycloid_bounce(1)
     with pytest.raises(DloaError, match=match):
         bouncing(Stroke(pts, times=t), contacts, b=b)
+
+
+def _key_arc_lengths(d: BouncingDloa) -> np.ndarray:
+    k = d.intermediate.key_points
+    return np.asarray(np.hypot(*np.diff(k, axis=1).transpose(2, 0, 1)).sum(axis=1))
+
+
+def _two_hops_second_drawn_twice_as_fast() -> Stroke:
+    """Two equal parabolic hops at constant pen speed; the second has half the samples."""
+
+    def hop(n: int, x0: float) -> np.ndarray:
+        # Samples at even arc length along y = 1 - x², x in [-1, 1].
+        xs = np.linspace(-1, 1, 4001)
+        p = np.stack([xs, 1 - xs**2], -1)
+        cum = np.concatenate([[0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+        at = np.linspace(0, cum[-1], n)
+        return np.stack([np.interp(at, cum, p[:, 0]) + x0, np.interp(at, cum, p[:, 1])], -1)
+
+    pts = np.concatenate([hop(401, 0.0), hop(201, 2.0)[1:]])
+    return Stroke(pts, times=np.arange(len(pts)) / 100.0)
+
+
+def test_bounce_keys_follow_the_stroke_parameterisation() -> None:
+    """Uniform parameterisation: keys cover equal sample counts, so their lengths follow the
+    pen speed (the second hop, drawn twice as fast, has keys twice as long); arc length:
+    every key has the same length."""
+    s = _two_hops_second_drawn_twice_as_fast()
+    u_contact = float(s.parameters("arc_length")[400])
+    uni = _key_arc_lengths(bouncing(s, [u_contact], b=0.1, parameterisation="uniform"))
+    arc = _key_arc_lengths(bouncing(s, [u_contact], b=0.1, parameterisation="arc_length"))
+    # Keys: takeoff/landing of hop 1, then of hop 2. At the stroke's ends the speeds are
+    # 1 and 2; at the contact the speed estimate blends them over a few sampling periods.
+    assert uni[3] / uni[0] == pytest.approx(2.0, rel=0.02)
+    assert uni[2] / uni[1] == pytest.approx(2.0, rel=0.1)
+    assert_allclose(arc, arc[0], rtol=1e-3)
+    assert_allclose(arc[0], 0.1 * s.length, rtol=0.02)
+
+
+def test_bundled_bounce_squashes_and_stretches_with_drawing_speed() -> None:
+    s = read_stroke_file(package_data_path("strokes", "bounce.json")).strokes[0].stroke
+    ratio = {}
+    for p in ("uniform", "arc_length"):
+        d, c = synthesise(s, parameterisation=p)  # type: ignore[arg-type]
+        assert isinstance(d, BouncingDloa), c.reason
+        lengths = _key_arc_lengths(d)
+        ratio[p] = lengths.max() / lengths.min()
+    assert ratio["uniform"] > 1.5
+    assert ratio["arc_length"] < 1.1
