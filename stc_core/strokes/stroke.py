@@ -14,21 +14,50 @@ the number of merged samples in :attr:`Stroke.multiplicity`. Pressure of a run
 is its mean. Sample times keep the time of the first sample of each run, so the
 stroke's duration is unchanged: the pause is the gap to the next sample, plus
 the dwell.
+
+Drawing speed and pen jitter
+----------------------------
+With the ``uniform`` parameterisation the drawing speed becomes squash and
+stretch (paper §4): a window over a fixed share of the samples is long where
+the pen was fast. Tablets and mice jitter by a pixel or two per sample, which
+taken as it is would make that length jump from frame to frame. So the curve
+c(u) the DLOAs read in the ``uniform`` and ``time`` parameterisations
+(:meth:`Stroke.curve`) does not go through the raw samples of a timed stroke:
+its positions, and with them the drawing speed, are estimated over a short
+time window — a Gaussian in time applied to the pen's
+path p(t) (linear between samples), of σ = :data:`SPEED_WINDOW` sampling
+periods (the median time between samples: jitter is per sample, so the window
+counts samples, and drawing the same stroke slower or faster gives the same
+curve). The path is point-reflected at both ends, so the first and last
+samples stay where they are and a pen moving at constant velocity is not
+changed. Changes of speed slower than a few σ are kept (a stroke drawn at 1,
+then 3 units/s stretches 3×); per-sample jitter is averaged out. Strokes
+without times have no pen path in time and are used as sampled, and so is
+the ``arc_length`` parameterisation, which has no speed to estimate.
+:attr:`Stroke.points` always holds the samples as drawn.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import gaussian_filter1d
 
 from .._typing import FloatArray, IntArray
 from ..errors import StrokeError
 
 Parameterisation = Literal["uniform", "time", "arc_length"]
 PARAMETERISATIONS: tuple[Parameterisation, ...] = ("uniform", "time", "arc_length")
+
+SPEED_WINDOW = 6.0
+"""σ, in sampling periods, of the time window over which :meth:`Stroke.curve` estimates pen
+positions and speed (module docstring): 50 ms on a 120 Hz tablet."""
+_GRID_PER_SIGMA = 16
+_MAX_GRID = 1 << 24
 
 
 ERR_SHAPE = "points must be an N×2 array"
@@ -205,7 +234,7 @@ class Stroke:
 
         ``uniform`` spaces them evenly by sample index (the paper's default:
         drawing speed becomes squash and stretch); ``time`` uses the sample
-        times; ``arc_length`` uses the cumulative chord length.
+        times; ``arc_length`` uses the cumulative chord length of the samples.
 
         Examples
         --------
@@ -223,13 +252,120 @@ class Stroke:
                 raise StrokeError(f"{self.label}: {ERR_NO_DURATION}, cannot parameterise by time")
             return np.asarray((self.times - self.times[0]) / span, dtype=np.float64)
         if kind == "arc_length":
-            cum = np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
-            return np.asarray(cum / cum[-1], dtype=np.float64)
+            return _arc_fractions(self.points)
         raise StrokeError(f"{self.label}: {ERR_UNKNOWN_PARAM} {kind!r}")
 
-    def curve(self, kind: Parameterisation = "uniform") -> StrokeCurve:
-        """The piecewise-linear curve c(u) = C B(u) for a parameterisation."""
-        return StrokeCurve(u=self.parameters(kind), points=self.points, kind=kind)
+    def curve(
+        self, kind: Parameterisation = "uniform", *, window: float | None = SPEED_WINDOW
+    ) -> StrokeCurve:
+        """The piecewise-linear curve c(u) = C B(u) for a parameterisation.
+
+        For ``uniform`` and ``time``, which carry the drawing speed, the control
+        points C are the samples' positions estimated over a time window of
+        σ = ``window`` sampling periods (module docstring; ``None``: the raw
+        samples). ``arc_length`` carries no speed and reads the samples as
+        drawn. Sample j keeps its parameter u_j of :meth:`parameters`, so
+        contacts and loops found on the samples are at the same u on the curve.
+        """
+        raw = window is None or kind == "arc_length"
+        pts = self.points if raw else self.filtered_points(window)  # type: ignore[arg-type]
+        return StrokeCurve(u=self.parameters(kind), points=pts, kind=kind)
+
+    def filtered_points(self, window: float = SPEED_WINDOW) -> FloatArray:
+        """Sample positions with jitter averaged over a Gaussian time window of ``window`` periods.
+
+        The pen's path p(t) (linear between samples) is filtered and read back
+        at the sample times; it is point-reflected at both ends, so the end
+        samples are kept and uniform motion is unchanged. Untimed strokes, and
+        windows no wider than 0, give the samples as they are.
+
+        Examples
+        --------
+        >>> s = Stroke([[0, 0], [1, 0.1], [2, -0.1], [3, 0]], times=[0, 0.01, 0.02, 0.03])
+        >>> np.round(s.filtered_points(1.0), 3).tolist()
+        [[0.0, 0.0], [1.0, 0.008], [2.0, -0.008], [3.0, 0.0]]
+        """
+        if self.times is None or not window > 0.0:
+            return self.points
+        if window == SPEED_WINDOW:
+            return self._filtered_default
+        return _time_filtered(self.times, self.dwell, self.points, float(window))
+
+    @cached_property
+    def _filtered_default(self) -> FloatArray:
+        assert self.times is not None
+        return _time_filtered(self.times, self.dwell, self.points, SPEED_WINDOW)
+
+
+def _arc_fractions(points: FloatArray) -> FloatArray:
+    """Cumulative chord length of a polyline over its total, from 0 to 1."""
+    seg = np.hypot(*np.diff(points, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if not cum[-1] > 0.0:  # filtered onto one point: fall back to the samples' spacing
+        return np.linspace(0.0, 1.0, points.shape[0])
+    return np.asarray(cum / cum[-1], dtype=np.float64)
+
+
+def _spread_equal_times(times: FloatArray, dwell: FloatArray) -> FloatArray:
+    """Times with runs of equal stamps spread evenly up to the next stamp.
+
+    Devices deliver samples in batches that share a time stamp; the pen was at
+    them one after the other, so each gets its share of the time to the next
+    batch (the last batch keeps its stamp).
+    """
+    uniq, first, counts = np.unique(times, return_index=True, return_counts=True)
+    if uniq.size == times.size:
+        return times
+    run = np.repeat(np.arange(uniq.size), counts)
+    rank = np.arange(times.size) - first[run]
+    # Time left to the next stamp after the run's rests; none after the last stamp.
+    busy = np.add.reduceat(dwell, first)
+    nxt = np.append(uniq[1:], uniq[-1])
+    share = np.maximum(nxt - uniq - busy, 0.0) / counts
+    spread = times + rank * share[run]
+    return np.asarray(np.maximum.accumulate(spread), dtype=np.float64)
+
+
+def _time_filtered(
+    times: FloatArray, dwell: FloatArray, points: FloatArray, periods: float
+) -> FloatArray:
+    """Gaussian filter in time of the pen path through (times, points); see filtered_points."""
+    times = _spread_equal_times(times, dwell)
+    moving = np.diff(times) - dwell[:-1]  # time from leaving a sample to reaching the next
+    gaps = moving[moving > 0]
+    if gaps.size == 0:
+        return points
+    sigma = periods * float(np.median(gaps))
+    # Work in units of σ from the first sample, so re-timing at another rate changes nothing.
+    times, dwell, moving = (times - times[0]) / sigma, dwell / sigma, moving / sigma
+    sigma = 1.0
+    # Pauses longer than 8σ are shortened to 8σ: the kernel is ~0 across them either way,
+    # and the grid then has at most 8 σ steps per sample, whatever the pauses.
+    arrive = np.concatenate([[0.0], np.cumsum(np.clip(moving, 0.0, 8 * sigma))])
+    rest = np.minimum(dwell, 8 * sigma)
+    times = times[0] + arrive + np.concatenate([[0.0], np.cumsum(rest[:-1])])
+    dwell = rest
+    span = float(times[-1] + dwell[-1] - times[0])
+    # Rounded, not ceiled: the same stroke re-timed must land on the same grid.
+    n = min(max(round(span * _GRID_PER_SIGMA / sigma), 1) + 1, _MAX_GRID)
+    step = span / (n - 1)
+    grid = times[0] + step * np.arange(n)
+    # The pen stays on a sample while it rests there; equal times (a jump of the pen) keep
+    # the later knot, since interp needs increasing abscissae.
+    tk = np.stack([times, times + dwell], -1).reshape(-1)
+    pk = np.repeat(points, 2, axis=0)
+    keep = np.append(np.diff(tk) > 0, True)
+    tk, pk = tk[keep], pk[keep]
+    path = np.stack([np.interp(grid, tk, pk[:, 0]), np.interp(grid, tk, pk[:, 1])], -1)
+    pad = min(int(np.ceil(4 * sigma / step)), n - 1)
+    head = 2 * path[0] - path[pad:0:-1]
+    tail = 2 * path[-1] - path[-2 : -pad - 2 : -1]
+    ext = np.concatenate([head, path, tail])
+    smooth = gaussian_filter1d(ext, sigma=sigma / step, axis=0, mode="nearest")[pad : pad + n]
+    out = np.stack([np.interp(times, grid, smooth[:, 0]), np.interp(times, grid, smooth[:, 1])], -1)
+    out[[0, -1]] = points[[0, -1]]
+    out.setflags(write=False)
+    return np.asarray(out, dtype=np.float64)
 
 
 def _opt_equal(a: FloatArray | None, b: FloatArray | None) -> bool:

@@ -12,7 +12,7 @@ from space_time_sketch.stc_core.dloa.intersections import (
     stroke_self_intersections,
 )
 from space_time_sketch.stc_core.errors import StcError
-from space_time_sketch.stc_core.strokes.stroke import Stroke
+from space_time_sketch.stc_core.strokes.stroke import Stroke, StrokeCurve
 from test_dloa_strokes import omniglot_strokes, trochoid_loop
 
 RNG = np.random.default_rng(11)
@@ -111,7 +111,8 @@ def test_trochoid_loops_and_their_parameters(loops: int) -> None:
     s = Stroke(pts, times=t)
     xs = stroke_self_intersections(s)
     assert len(xs) == loops
-    curve = s.curve("arc_length")
+    # Crossings are those of the drawn samples, at the samples' parameters.
+    curve = StrokeCurve(u=s.parameters("arc_length"), points=s.points)
     for x in xs:
         assert x.u_a < x.u_b
         assert_allclose(curve.evaluate(x.u_a), x.point, atol=1e-12)

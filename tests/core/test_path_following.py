@@ -81,8 +81,8 @@ def test_uniform_keeps_squash_and_stretch_from_drawing_speed() -> None:
     ln = _length(d.evaluate(np.linspace(0, 1, 2001), t))
     assert ln.max() / ln.min() > 1.5  # clearly varying
     # Where the pen was fast (large spacing) the line is long: compare with
-    # the arc length the window covers, computed from the samples directly.
-    seg = st.segment_lengths
+    # the arc length the window covers, computed from the curve's control points directly.
+    seg = np.hypot(*np.diff(d.curve.points, axis=0).T)
     n = st.n_points
     cum = np.concatenate([[0], np.cumsum(seg)])
     w0 = t * (1 - d.b)

@@ -228,18 +228,23 @@ def test_time_scaling_keeps_the_dloa(param: str) -> None:
     assert solved == total
 
 
-def test_uniform_dloa_ignores_times_entirely() -> None:
+def test_uniform_dloa_ignores_times_but_for_the_jitter_window() -> None:
+    """Uniform path following reads the samples by index; the times only place the jitter
+    window, which counts sampling periods: every regular timing (any rate, any start) gives
+    the same DLOA. A static key line reads the samples and ignores any re-timing."""
+
     def check(stroke_data: tuple[np.ndarray, np.ndarray], seed: int) -> bool:
         pts, t = stroke_data
         rng = np.random.default_rng(seed)
         other = np.cumsum(rng.uniform(0.0, 1.0, t.size))  # any non-decreasing re-timing
-        # Path following and a static key line read the curve c(u) only. (Bounce and
-        # roll contacts are singular points, whose evidence includes the pen slowing
-        # down: those may depend on the times, by design.)
-        for mode in ("path", "keys"):
-            _, ref = _lines(pts, None, "uniform", mode)
-            _, got = _lines(pts, other, "uniform", mode)
-            _same_lines(got, ref, pts)
+        _, ref = _lines(pts, None, "uniform", "keys")
+        _, got = _lines(pts, other, "uniform", "keys")
+        _same_lines(got, ref, pts)
+        rate, start = rng.uniform(1e-2, 1e2), rng.uniform(-10.0, 10.0)
+        regular = np.arange(t.size, dtype=np.float64)
+        _, ref = _lines(pts, regular, "uniform", "path")
+        _, got = _lines(pts, start + rate * regular, "uniform", "path")
+        _same_lines(got, ref, pts)
         return True
 
     _run_counting(check, strokes, st.integers(0, 2**16))

@@ -139,7 +139,7 @@ def test_parameterisations_are_monotone_from_0_to_1(s: Stroke) -> None:
 @given(strokes())
 def test_evaluate_at_knots_reproduces_the_samples(s: Stroke) -> None:
     for kind in PARAMETERISATIONS:
-        c = s.curve(kind)
+        c = s.curve(kind, window=None)
         keep = np.append(np.diff(c.u) > 1e-12, True)  # knots that do not coincide with the next
         scale = 1.0 + np.abs(s.points).max()
         np.testing.assert_allclose(c.evaluate(c.u[keep]), s.points[keep], rtol=0, atol=1e-9 * scale)
