@@ -1,29 +1,41 @@
 """Singular points of a hand-drawn stroke: cusps and contacts (paper §4.2, bouncing).
 
-A singular point is where the pen turns back sharply: the smoothed curve's
-tangent turns by more than ``min_turn_deg`` over a short window, its
-geometric speed dips towards zero there, and — when the stroke has sample
-times — the pen spent clearly longer than average around it (it slowed into
-the contact). Without times only the geometric tests are used.
+A singular point is where the curve turns sharply *against* its bending: the
+hops on both sides arch one way, and at the contact the direction turns the
+other way within a short arc length (a cusp turns back by 180°, two parabolic
+hops meet at a corner). It is found from the geometry alone, whatever the pen
+speed; the time the pen spent there (the dwell) is measured for the contact's
+timing (:mod:`.bounce`), as the paper uses it, not to decide.
 
 Every scale is relative to the stroke length, so detection does not change
-with scaling, rotation, irregular sampling or duplicated samples:
+with scaling, rotation, irregular sampling, duplicated samples or speed:
 
-1. resample the polyline at even arc-length steps (duplicates and sampling
-   density disappear);
+1. resample the polyline at even arc-length steps (duplicates, sampling
+   density and pen speed disappear);
 2. Gaussian-smooth the coordinates with σ = ``smoothing`` × length (hand
    jitter disappears, a cusp stays a sharp turn);
-3. turn angle between the chords [i - w, i] and [i, i + w], w = ``window`` ×
-   length, and geometric speed |q'| (1 on a straight line, ~0 at a reversal);
-4. peaks of the turn above the threshold, at least ``min_separation`` apart and
-   not within ``end_margin`` of either end; each is then placed on the raw
-   sample farthest from the midpoint of its chord ends (the tip).
+3. signed turn θ_w between the chords [i - w, i] and [i, i + w],
+   w = ``window`` × length; candidates are peaks of |θ_w| above
+   ``min_turn_deg``, at least ``min_separation`` apart and not within
+   ``end_margin`` of either end;
+4. a candidate is *sharp* when the turn is concentrated: over chords twice as
+   long the turn is at most ``sharpness`` × |θ_w| (a smooth bend turns twice
+   as much over twice the arc, a corner does not);
+5. it is a *contact* when both flanks — from 1.5 w to half the way to the next
+   comparable candidate or end, at most ``flank`` × length — bend the same way,
+   each by at least ``flank_each`` × |θ_w| and on average by ``flank_ratio`` ×
+   |θ_w|, and the corner turns against them
+   (hops arching over the ground; an L-shaped corner between straight strokes,
+   or an S-bend, is not a contact). A turn of ``reversal_deg`` or more is a
+   reversal, whose sign is not measurable: its flanks need only agree;
+6. the tip is the sample farthest from the line through the window's ends.
 
-Time evidence: ``dwell`` is the time the pen spent within a distance w/2 of the
-tip (from entering that disc to leaving it, rests recorded in
-:attr:`Stroke.dwell` included); ``slow_ratio`` is that time over the median of
-the same measure at samples spread along the stroke. Lengths here are those of the smoothed
-curve, because jitter inflates the raw length most where the pen is slow.
+Time evidence, reported for timing: ``dwell`` is the time the pen spent within
+a distance w/2 of the tip (from entering that disc to leaving it, rests
+recorded in :attr:`Stroke.dwell` included); ``slow_ratio`` is that time over
+the median of the same measure at samples spread along the stroke. Lengths
+here are those of the smoothed curve, because jitter inflates the raw length
+most where the pen is slow.
 """
 
 from __future__ import annotations
@@ -43,14 +55,18 @@ from ..strokes.stroke import Stroke
 class SingularParams:
     """Thresholds of singular-point detection; lengths are fractions of the stroke length."""
 
-    smoothing: float = 0.008
-    window: float = 0.02
-    min_turn_deg: float = 115.0
-    max_speed: float = 0.7
-    slow_ratio: float = 1.5
+    sample_smoothing: float = 1.5
+    smoothing: float = 0.004
+    window: float = 0.012
+    min_turn_deg: float = 30.0
+    sharpness: float = 1.6
+    flank: float = 0.25
+    flank_ratio: float = 0.15
+    flank_each: float = 0.03
+    reversal_deg: float = 150.0
     end_margin: float = 0.04
-    min_separation: float = 0.06
-    samples: int = 1500
+    min_separation: float = 0.05
+    samples: int = 2000
 
     def to_dict(self) -> dict[str, float]:
         return {k: float(v) for k, v in asdict(self).items()}
@@ -149,68 +165,125 @@ def detect_singular_points(
     """
     prm = params or SingularParams()
     u = arc_fractions(stroke)
-    length = stroke.length
+    # Per-sample jitter first (σ in samples): it would lengthen the arc between samples
+    # and put its wiggles into the even arc-length resampling.
+    pre = gaussian_filter1d(stroke.points, sigma=prm.sample_smoothing, axis=0, mode="nearest")
+    pre[[0, -1]] = stroke.points[[0, -1]]
+    seg = np.hypot(*np.diff(pre, axis=0).T)
+    length = float(seg.sum())
+    if not length > 0.0:
+        return ()
+    v = np.concatenate([[0.0], np.cumsum(seg)]) / length
     m = int(max(prm.samples, 16))
     x = np.linspace(0.0, 1.0, m)
-    q = np.stack([np.interp(x, u, stroke.points[:, 0]), np.interp(x, u, stroke.points[:, 1])], -1)
+    q = np.stack([np.interp(x, v, pre[:, 0]), np.interp(x, v, pre[:, 1])], -1)
     step = 1.0 / (m - 1)
     q = gaussian_filter1d(q, sigma=max(prm.smoothing / step, 0.5), axis=0, mode="nearest")
     w = max(round(prm.window / step), 1)
-    if m <= 2 * w + 2:
+    if m <= 4 * w + 2:
         return ()
-    a = q[w:-w] - q[: -2 * w]
-    b = q[2 * w :] - q[w:-w]
-    turn = np.zeros(m)
-    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    turn[w:-w] = np.abs(np.arctan2(cross, np.einsum("kd,kd->k", a, b)))
-    speed = np.ones(m)
+    turn = _signed_turn(q, w)
+    turn2 = _signed_turn(q, 2 * w)
+    heading = _heading(q, w)
     dq = np.gradient(q, axis=0)
-    speed[:] = np.hypot(dq[:, 0], dq[:, 1]) / (step * length)
+    speed = np.hypot(dq[:, 0], dq[:, 1]) / (step * length)
     smooth_length = float(np.hypot(*np.diff(q, axis=0).T).sum())
-    margin = x < prm.end_margin
-    margin |= x > 1.0 - prm.end_margin
-    turn[margin] = 0.0
+    mag = np.abs(turn)
+    mag[(x < prm.end_margin) | (x > 1.0 - prm.end_margin)] = 0.0
     peaks, _ = find_peaks(
-        turn,
+        mag,
         height=np.deg2rad(prm.min_turn_deg),
         distance=max(round(prm.min_separation / step), 1),
     )
+    # Sharp: over twice the arc the turn does not grow (a smooth bend's would double).
+    sharp = [int(k) for k in peaks if abs(turn2[k]) <= prm.sharpness * mag[k]]
+    f_max = max(round(prm.flank / step), 3 * w)
     timed = has_clock(stroke)
     radius = 0.5 * prm.window * smooth_length
-    typical = _typical_time_in_ball(stroke, u, radius) if timed and peaks.size else 0.0
+    typical = _typical_time_in_ball(stroke, u, radius) if timed and sharp else 0.0
     out: list[SingularPoint] = []
-    for pk in peaks:
-        # The geometric speed dips around a reversal; take its minimum nearby.
+    for pk in sharp:
+        # Flanks end half the way to the next comparable turn (or the stroke's end).
+        rivals = [k for k in sharp if k != pk and mag[k] >= 0.5 * mag[pk]]
+        left_end = max((k for k in rivals if k < pk), default=0)
+        right_end = min((k for k in rivals if k > pk), default=m - 1)
+        lo_f = max(pk - min(f_max, (pk - left_end) // 2), 0)
+        hi_f = min(pk + min(f_max, (right_end - pk) // 2), m - 1)
+        a, b = pk - (3 * w) // 2, pk + (3 * w) // 2  # clear of the corner's chords
+        if a <= lo_f or hi_f <= b:
+            continue
+        left = _wrap(heading[a] - heading[lo_f])
+        right = _wrap(heading[hi_f] - heading[b])
+        bend = np.sign(left + right)
+        need = prm.flank_ratio * mag[pk]
+        if (
+            min(left * bend, right * bend) < prm.flank_each * mag[pk]
+            or left * bend + right * bend < 2 * need
+        ):
+            continue  # the flanks do not both arch the same way, or hardly at all
+        # Against the arching (a near-reversal has no reliable sign of its own).
+        if np.sign(turn[pk]) == bend and mag[pk] < np.deg2rad(prm.reversal_deg):
+            continue
         lo, hi = max(pk - w, 0), min(pk + w, m - 1)
         sp = float(speed[lo : hi + 1].min())
-        if sp > prm.max_speed:
-            continue
-        # The tip: the raw sample in the window farthest from the chord ends' midpoint.
-        in_win = np.flatnonzero((u >= x[lo]) & (u <= x[hi]))
+        # The tip: the sample in the window farthest from the line through the window's
+        # ends (the corner of a V, the bottom of a cusp); read on the jitter-filtered
+        # samples so that noise cannot pick it.
+        in_win = np.flatnonzero((v >= x[lo]) & (v <= x[hi]))
         if in_win.size == 0:
-            in_win = np.array([int(np.argmin(np.abs(u - x[pk])))])
-        centre = 0.5 * (q[lo] + q[hi])
-        dist = np.hypot(*(stroke.points[in_win] - centre).T)
+            in_win = np.array([int(np.argmin(np.abs(v - x[pk])))])
+        chord = q[hi] - q[lo]
+        rel = pre[in_win] - 0.5 * (q[lo] + q[hi])
+        c_len = float(np.hypot(*chord))
+        if c_len > 1e-9 * smooth_length:
+            dist = np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0]) / c_len
+        else:
+            dist = np.hypot(*rel.T)
         j = int(in_win[np.argmax(dist)])
         dwell: float | None = None
         ratio: float | None = None
         if timed:
             dwell = _time_in_ball(stroke, j, radius)
             ratio = dwell / typical if typical > 0 else float("inf")
-            if ratio < prm.slow_ratio:
-                continue
         out.append(
             SingularPoint(
                 index=j,
                 u=float(u[j]),
                 position=(float(stroke.points[j, 0]), float(stroke.points[j, 1])),
-                turn_deg=float(np.rad2deg(turn[pk])),
+                turn_deg=float(np.rad2deg(mag[pk])),
                 speed=sp,
                 dwell=dwell,
                 slow_ratio=ratio,
             )
         )
     return tuple(out)
+
+
+def _wrap(a: FloatArray | float) -> float:
+    """Angle difference wrapped to (-π, π]."""
+    return float(np.angle(np.exp(1j * np.asarray(a))))
+
+
+def _signed_turn(q: FloatArray, w: int) -> FloatArray:
+    """Signed angle from chord [i - w, i] to chord [i, i + w] (0 within w of the ends)."""
+    m = q.shape[0]
+    out = np.zeros(m)
+    if m <= 2 * w:
+        return out
+    a = q[w:-w] - q[: -2 * w]
+    b = q[2 * w :] - q[w:-w]
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    out[w:-w] = np.arctan2(cross, np.einsum("kd,kd->k", a, b))
+    return out
+
+
+def _heading(q: FloatArray, w: int) -> FloatArray:
+    """Direction of the chord centred on each sample, w long (one-sided at the ends)."""
+    m = q.shape[0]
+    h = max(w // 2, 1)
+    i = np.arange(m)
+    d = q[np.minimum(i + h, m - 1)] - q[np.maximum(i - h, 0)]
+    return np.asarray(np.arctan2(d[:, 1], d[:, 0]), dtype=np.float64)
 
 
 def _time_in_ball(stroke: Stroke, j: int, radius: float) -> float:

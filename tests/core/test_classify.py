@@ -20,6 +20,7 @@ from space_time_sketch.stc_core.dloa.classify import (
 from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
 from space_time_sketch.stc_core.dloa.path import PathFollowingDloa
 from space_time_sketch.stc_core.dloa.roll import RollingDloa
+from space_time_sketch.stc_core.dloa.singular_points import SingularParams
 from space_time_sketch.stc_core.errors import DloaError
 from space_time_sketch.stc_core.io._common import package_data_path
 from space_time_sketch.stc_core.io.readers import read_stroke_file
@@ -105,7 +106,9 @@ def test_to_dict_is_plain_json() -> None:
     assert len(back["singular_points"]) == 2
     sp = back["singular_points"][0]
     assert set(sp) >= {"u", "position", "dwell", "turn_deg"}
-    assert back["thresholds"]["singular.min_turn_deg"] == pytest.approx(115.0)
+    assert back["thresholds"]["singular.min_turn_deg"] == pytest.approx(
+        SingularParams().min_turn_deg
+    )
     assert "loop.min_arc" in back["thresholds"]
     roll = classify(make(trochoid_loop())).to_dict()
     assert roll["loops"][0]["u"][0] < roll["loops"][0]["u"][1]

@@ -37,7 +37,7 @@ def test_cycloid_with_k_cusps_has_k_singular_points(k: int, variant: str, times:
         assert np.max(np.hypot(*(got - want).T)) < 0.1 * scale
         for p in sp:
             assert p.turn_deg >= SingularParams().min_turn_deg
-            assert p.speed <= SingularParams().max_speed
+            assert p.speed < 0.7  # a reversal: the smoothed curve nearly stops there
             assert_allclose(p.position, s.points[p.index])
             assert (p.dwell is None) == (not times)
 
@@ -58,28 +58,41 @@ def test_cusp_tip_is_located_on_the_raw_samples() -> None:
     assert [p.index for p in sp] == [200, 400]
 
 
-def _v_stroke(times_profile: str) -> Stroke:
-    """A sharp V (a contact drawn as a corner), at constant or slowing pen speed."""
+def _corner_strokes(times_profile: str) -> tuple[Stroke, Stroke]:
+    """Two circular-arc hops meeting at a corner (a contact), and a V of straight lines with
+    the same 143° turn (a corner, not a contact), at constant or slowing pen speed."""
     n = 301
     u = np.linspace(-1, 1, n)
-    pts = np.stack([u, 3.0 * np.abs(u)], -1)  # turn of 143° at the corner
     if times_profile == "constant":
         t = np.linspace(0, 1, n)
     else:  # slows to a near stop at the corner
         t = np.cumsum(np.concatenate([[0], 0.001 + 0.05 * np.exp(-((u[1:] / 0.05) ** 2))]))
-    return Stroke(pts, times=t)
+    v = np.stack([u, 3.0 * np.abs(u)], -1)
+    half = np.arctan(3.0)  # each arc leaves the ground at 71.6°: a turn of 143° between
+    r = 0.5 / np.sin(half)
+    f = np.linspace(0.0, 1.0, n // 2 + 1)
+    phi = np.pi / 2 + half - 2 * half * f
+    arc = np.stack([0.5 + r * np.cos(phi), r * (np.sin(phi) - np.cos(half))], -1)
+    hops = np.concatenate([arc, arc[1:] + np.array([1.0, 0.0])])
+    return Stroke(hops, times=t), Stroke(v, times=t)
 
 
-def test_time_evidence_decides_for_a_corner() -> None:
-    slowing = detect_singular_points(_v_stroke("slowing"))
-    assert len(slowing) == 1
-    assert slowing[0].slow_ratio is not None
-    assert slowing[0].slow_ratio >= SingularParams().slow_ratio
-    # Same geometry at constant pen speed: the pen did not slow, so no contact.
-    assert detect_singular_points(_v_stroke("constant")) == ()
-    # Without times only geometry speaks.
-    geom = _v_stroke("constant")
-    assert len(detect_singular_points(Stroke(geom.points))) == 1
+def test_contacts_come_from_geometry_whatever_the_pen_speed() -> None:
+    found = {}
+    for profile in ("constant", "slowing"):
+        hops, v = _corner_strokes(profile)
+        sp = detect_singular_points(hops)
+        assert len(sp) == 1, profile
+        assert_allclose(sp[0].position, [1.0, 0.0], atol=0.02)
+        assert sp[0].turn_deg > 110
+        found[profile] = sp[0]
+        # Straight flanks: a corner of a letter, not two hops meeting on the ground.
+        assert detect_singular_points(v) == ()
+    # The dwell is measured, for timing only: the pen lingered where it slowed.
+    assert found["slowing"].dwell > 3 * found["constant"].dwell  # type: ignore[operator]
+    # Without times only geometry speaks, and it says the same.
+    hops, _ = _corner_strokes("constant")
+    assert len(detect_singular_points(Stroke(hops.points))) == 1
 
 
 def test_a_rest_at_the_contact_is_measured_as_dwell() -> None:
@@ -127,7 +140,7 @@ def test_clock() -> None:
 
 def test_params_round_trip() -> None:
     d = SingularParams().to_dict()
-    assert set(d) >= {"smoothing", "window", "min_turn_deg", "slow_ratio", "end_margin"}
+    assert set(d) >= {"smoothing", "window", "min_turn_deg", "flank_ratio", "end_margin"}
     assert all(isinstance(v, float) for v in d.values())
     strict = SingularParams(min_turn_deg=179.9)
     assert detect_singular_points(make(cycloid_bounce(2), "noise"), strict) == ()
