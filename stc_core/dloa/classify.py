@@ -5,7 +5,9 @@
 - ``roll`` — it has a *significant* self-intersection loop: the loop's arc is
   at least ``min_arc`` of the stroke and it encloses an area of at least
   ``min_roundness`` × (loop arc length)² (a circle has 1/(4π) ≈ 0.08; the
-  thin crossings a hand makes when it retraces a cusp have ~0);
+  thin crossings a hand makes when it retraces a cusp have ~0). Every loop
+  rolls, and a stroke mixing contacts and loops (hop, roll, hop) is cut at its
+  contacts and composed in order (:func:`pieces`, :class:`ComposedDloa`);
 - ``bounce`` — otherwise, it has singular points
   (:func:`~.singular_points.detect_singular_points`);
 - ``path`` — otherwise.
@@ -18,22 +20,31 @@ A ``mode`` other than ``"auto"`` always wins; the evidence is still reported.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from itertools import pairwise
 from types import MappingProxyType
 from typing import Any, Literal, get_args
 
 import numpy as np
 
+from .._typing import FloatArray
 from ..errors import DloaError
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
-from .bounce import bouncing
+from .bounce import DEFAULT_GROUND_WINDOW, KEY_POINTS, bouncing
 from .intersections import Intersection, stroke_self_intersections
 from .keyframed import KeyframedDloa
 from .path import PathFollowingDloa, resolve_b
 from .polar import resample_line
 from .roll import rolling
-from .singular_points import SingularParams, SingularPoint, detect_singular_points
-from .surface import Dloa
+from .singular_points import (
+    SingularParams,
+    SingularPoint,
+    clock,
+    detect_singular_points,
+    has_clock,
+)
+from .surface import Dloa, GridDloa
 
 Kind = Literal["path", "bounce", "roll", "keys"]
 Mode = Literal["auto", "path", "bounce", "roll", "keys"]
@@ -216,18 +227,137 @@ def classify(
     )
 
 
+@dataclass(frozen=True)
+class Piece:
+    """A stretch [u_start, u_end] of the stroke (arc fractions) and the DLOA kind it gets.
+
+    ``bounce``: hops, with the interior ``contacts``; ``roll``: the loops from
+    ``u_roll[0]`` (first loop's start) to ``u_roll[1]`` (last loop's end).
+    """
+
+    kind: Literal["bounce", "roll"]
+    u_start: float
+    u_end: float
+    contacts: tuple[float, ...] = ()
+    u_roll: tuple[float, float] = (0.0, 0.0)
+
+
+def pieces(c: Classification) -> tuple[Piece, ...]:
+    """The stroke cut at its contacts, in order: loops roll, runs of plain hops bounce.
+
+    Between two contacts (or a contact and an end) a stretch holding loops is
+    one roll over all of them; consecutive stretches without a loop are one
+    bounce. A contact inside a loop is not a cut (the loop's own crossing).
+
+    Examples
+    --------
+    >>> th = np.linspace(0, 6 * np.pi, 600)
+    >>> c = classify(Stroke(np.stack([th - np.sin(th), 1 - np.cos(th)], -1), times=th))
+    >>> [(p.kind, len(p.contacts)) for p in pieces(c)]
+    [('bounce', 2)]
+    """
+    loops = sorted(c.loops, key=lambda lp: lp.u_a)
+    cuts = [p.u for p in c.singular_points if not any(lp.u_a < p.u < lp.u_b for lp in loops)]
+    edges = [0.0, *sorted(cuts), 1.0]
+    out: list[Piece] = []
+    for lo, hi in pairwise(edges):
+        inside = [lp for lp in loops if lo <= lp.u_a and lp.u_b <= hi]
+        if inside:
+            # A loop may close on the stroke's first or last segment: keep the order strict.
+            u1 = max(inside[0].u_a, lo + ROLL_EPS)
+            u2 = min(max(lp.u_b for lp in inside), hi - ROLL_EPS)
+            out.append(Piece("roll", lo, hi, (), (u1, u2)))
+        elif out and out[-1].kind == "bounce":
+            prev = out[-1]
+            out[-1] = Piece("bounce", prev.u_start, hi, (*prev.contacts, lo))
+        else:
+            out.append(Piece("bounce", lo, hi))
+    return tuple(out)
+
+
 def roll_parameters(c: Classification) -> tuple[float, float, float, float]:
-    """(u0, u1, u2, u3) for the first loop: the contacts around it, or the stroke's ends."""
+    """(u0, u1, u2, u3) of the first roll: the contacts around its loops, or the stroke's ends.
+
+    u1 is the start of the first loop of that stretch and u2 the end of its last
+    one, so every loop between the two contacts rolls.
+    """
     if not c.loops:
         raise DloaError("rolling needs a self-intersection loop; none was found")
-    lp = c.loops[0]
-    before = [p.u for p in c.singular_points if p.u < lp.u_a]
-    after = [p.u for p in c.singular_points if p.u > lp.u_b]
-    u0, u3 = max(before, default=0.0), min(after, default=1.0)
-    # A loop may close on the stroke's first or last segment: keep the order strict.
-    u1 = max(lp.u_a, u0 + ROLL_EPS)
-    u2 = min(lp.u_b, u3 - ROLL_EPS)
-    return (u0, u1, u2, u3)
+    first = next(p for p in pieces(c) if p.kind == "roll")
+    return (first.u_start, first.u_roll[0], first.u_roll[1], first.u_end)
+
+
+class ComposedDloa(GridDloa):
+    """DLOAs one after another in time, each on its own stretch of the stroke.
+
+    Part k runs over [t_k, t_{k+1}] (its local time 0..1); between two parts
+    that meet at a contact, a ground phase interpolates the landing line of the
+    first into the takeoff line of the next (eq. 3; both have s = 0 on the
+    contact, so the foot stays there).
+    """
+
+    def __init__(self, parts: Sequence[Dloa], bounds: FloatArray, n_points: int = 129) -> None:
+        self.parts = tuple(parts)
+        self.bounds = np.asarray(bounds, dtype=np.float64)
+        if self.bounds.size != len(self.parts) + 1 or np.any(np.diff(self.bounds) <= 0):
+            raise DloaError(f"composed DLOA: need increasing bounds, got {self.bounds.tolist()}")
+        self.s_grid = np.linspace(0.0, 1.0, n_points)
+
+    def lines(self, t: FloatArray) -> FloatArray:
+        tt = np.clip(np.asarray(t, dtype=np.float64), self.bounds[0], self.bounds[-1])
+        k = np.clip(np.searchsorted(self.bounds, tt, side="right") - 1, 0, len(self.parts) - 1)
+        out = np.empty((tt.size, self.s_grid.size, 2))
+        for i, part in enumerate(self.parts):
+            sel = np.flatnonzero(k == i)
+            if sel.size:
+                a, b = self.bounds[i], self.bounds[i + 1]
+                out[sel] = part.evaluate(self.s_grid, (tt[sel] - a) / (b - a))
+        return out
+
+
+def _ground_phase(before: Dloa, after: Dloa) -> KeyframedDloa:
+    """Landing line of ``before`` (its t = 1) into the takeoff line of ``after`` (t = 0)."""
+    s = np.linspace(0.0, 1.0, KEY_POINTS)
+    return KeyframedDloa([0.0, 1.0], [before.evaluate(s, [1.0])[0], after.evaluate(s, [0.0])[0]])
+
+
+def composed(
+    stroke: Stroke,
+    parts: Sequence[Piece],
+    *,
+    b: float,
+    parameterisation: Parameterisation,
+) -> Dloa:
+    """One DLOA per piece, composed along the stroke (a single piece is returned as is)."""
+    dloas: list[Dloa] = []
+    for piece in parts:
+        if piece.kind == "roll":
+            u = (piece.u_start, piece.u_roll[0], piece.u_roll[1], piece.u_end)
+            dloas.append(rolling(stroke, u, b=b, parameterisation=parameterisation))
+        else:
+            span = (piece.u_start, piece.u_end)
+            dloas.append(
+                bouncing(stroke, piece.contacts, b=b, parameterisation=parameterisation, span=span)
+            )
+    if len(dloas) == 1:
+        return dloas[0]
+    # Each junction is a contact: the ground phase lasts while the pen is within
+    # DEFAULT_GROUND_WINDOW of it, as at the contacts inside a bounce.
+    junction = np.array([p.u_end for p in parts[:-1]])
+    widths = np.array([p.u_end - p.u_start for p in parts])
+    delta = np.minimum(DEFAULT_GROUND_WINDOW, 0.25 * np.minimum(widths[:-1], widths[1:]))
+    marks = np.concatenate(
+        [[0.0], np.stack([junction - delta, junction + delta], -1).ravel(), [1.0]]
+    )
+    times = clock(stroke, marks)
+    if not (has_clock(stroke) and np.all(np.diff(times) > 1e-6)):
+        times = clock(stroke, marks, use_times=False)
+    seq: list[Dloa] = []
+    for i, d in enumerate(dloas):
+        if i:
+            seq.append(_ground_phase(dloas[i - 1], d))
+        seq.append(d)
+    return ComposedDloa(seq, times)
 
 
 def synthesise(
@@ -280,7 +410,7 @@ def synthesise(
     elif c.kind == "roll":
         if not c.loops:
             raise DloaError(f"{stroke.label}: rolling needs a self-intersection loop; none found")
-        dloa = rolling(stroke, roll_parameters(c), b=bb, parameterisation=parameterisation)
+        dloa = composed(stroke, pieces(c), b=bb, parameterisation=parameterisation)
     else:
         dloa = KeyframedDloa([0.0], [resample_line(stroke.points, STATIC_KEY_POINTS)])
     return dloa, c

@@ -11,9 +11,11 @@ from space_time_sketch.stc_core.dloa.bounce import BouncingDloa
 from space_time_sketch.stc_core.dloa.classify import (
     MODES,
     Classification,
+    ComposedDloa,
     LoopParams,
     classify,
     find_loops,
+    pieces,
     roll_parameters,
     synthesise,
 )
@@ -255,3 +257,57 @@ def test_bad_mode_and_parameterisation() -> None:
         synthesise(s, parameterisation="speed")  # type: ignore[arg-type]
     with pytest.raises(DloaError, match="not both"):
         synthesise(s, b=0.2, body_length=1.0)
+
+
+def _chord_turning_deg(d: object, n: int = 2001) -> float:
+    """Total rotation of the body line's chord (s = 0 to s = 1) from t = 0 to t = 1."""
+    t = np.linspace(0, 1, n)
+    x = d.evaluate(np.array([0.0, 1.0]), t)  # type: ignore[attr-defined]
+    v = x[:, 1] - x[:, 0]
+    a = np.unwrap(np.arctan2(v[:, 1], v[:, 0]))
+    return float(np.degrees(abs(a[-1] - a[0])))
+
+
+def test_every_loop_rolls() -> None:
+    """Each loop of a trochoid adds one whole turn of the body (within 30°)."""
+    turns = []
+    for loops in (1, 2, 3):
+        s = make(trochoid_loop(n=600 * loops, loops=loops))
+        d, c = synthesise(s, b=0.1)
+        assert c.kind == "roll"
+        assert len(c.loops) == loops
+        turns.append(_chord_turning_deg(d))
+    assert_allclose(np.diff(turns), 360.0, atol=30.0)
+
+
+def _hop_roll_hop() -> Stroke:
+    th = np.linspace(0, 2 * np.pi, 300)
+    hop = np.stack([th - np.sin(th), 1 - np.cos(th)], -1)
+    arch = 1.5 * np.stack(
+        [th - np.sin(th) + 1.5 * (1 - np.cos(th)) * np.sin(th), 5 * (1 - np.cos(th))], -1
+    )
+    pts = np.concatenate([hop, arch[1:] + hop[-1], hop[1:] + hop[-1] + arch[-1]])
+    return Stroke(pts, times=np.arange(len(pts)) / 100)
+
+
+def test_hop_roll_hop_is_played_in_order_along_the_stroke() -> None:
+    s = _hop_roll_hop()
+    d, c = synthesise(s, b=0.05)
+    assert [p.kind for p in pieces(c)] == ["bounce", "roll", "bounce"]
+    assert isinstance(d, ComposedDloa)
+    foot = d.evaluate(np.array([0.0]), np.array([0.0, 1.0]))[:, 0]
+    # The motion starts on the first hop's takeoff and ends on the last hop's landing.
+    assert_allclose(foot, s.points[[0, -1]], atol=1e-9 * s.length)
+    # While the pen is at each contact the foot is on it (the ground phases).
+    for p, mid in zip(c.singular_points, (1, 3), strict=True):
+        lo, hi = d.bounds[mid], d.bounds[mid + 1]
+        x = d.evaluate(np.array([0.0]), np.linspace(lo, hi, 5))[:, 0]
+        assert_allclose(x, np.tile(p.position, (5, 1)), atol=0.02 * s.length)
+    # The roll in the middle turns the body by a whole turn; the hops do not.
+    roll = d.parts[2]
+    assert isinstance(roll, RollingDloa)
+    assert _chord_turning_deg(roll) > 300.0
+    # No jump where one part hands over to the next.
+    for tb in d.bounds[1:-1]:
+        x = d.evaluate(SG, [tb - 1e-9, tb + 1e-9])
+        assert np.max(np.abs(x[1] - x[0])) < 1e-3 * s.length
