@@ -11,15 +11,18 @@ from space_time_sketch.stc_core.dloa.bounce import BouncingDloa
 from space_time_sketch.stc_core.dloa.classify import (
     MODES,
     Classification,
+    ComposedDloa,
     LoopParams,
     classify,
     find_loops,
+    pieces,
     roll_parameters,
     synthesise,
 )
 from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
 from space_time_sketch.stc_core.dloa.path import PathFollowingDloa
 from space_time_sketch.stc_core.dloa.roll import RollingDloa
+from space_time_sketch.stc_core.dloa.singular_points import SingularParams
 from space_time_sketch.stc_core.errors import DloaError
 from space_time_sketch.stc_core.io._common import package_data_path
 from space_time_sketch.stc_core.io.readers import read_stroke_file
@@ -30,6 +33,7 @@ from test_dloa_strokes import (
     make,
     omniglot_strokes,
     s_curve,
+    slope_jump,
     trochoid_loop,
 )
 
@@ -104,7 +108,9 @@ def test_to_dict_is_plain_json() -> None:
     assert len(back["singular_points"]) == 2
     sp = back["singular_points"][0]
     assert set(sp) >= {"u", "position", "dwell", "turn_deg"}
-    assert back["thresholds"]["singular.min_turn_deg"] == pytest.approx(115.0)
+    assert back["thresholds"]["singular.min_turn_deg"] == pytest.approx(
+        SingularParams().min_turn_deg
+    )
     assert "loop.min_arc" in back["thresholds"]
     roll = classify(make(trochoid_loop())).to_dict()
     assert roll["loops"][0]["u"][0] < roll["loops"][0]["u"][1]
@@ -194,6 +200,32 @@ def _abs_turning_deg(p: np.ndarray, n: int = 21) -> float:
     return float(np.degrees(np.abs(np.angle(np.exp(1j * np.diff(a)))).sum()))
 
 
+def assert_c1_in_flight(d: BouncingDloa, ta: float, tb: float, length: float, label: str) -> None:
+    """No kink at mid-flight: the slope jump is below 1e-6 of the flight's speed scale.
+
+    Steps are a fraction of the flight's duration, so a brief flight (large x'') is
+    checked as tightly as a long one.
+    """
+    tm, h = 0.5 * (ta + tb), 1e-4 * (tb - ta)
+    x = d.evaluate(SG, [tm, tm + h])
+    speed = max(float(np.max(np.abs(x[1] - x[0]))) / h, length / (tb - ta))
+    jump = slope_jump(d, SG, tm, h)
+    assert jump < 1e-6 * speed, (label, ta, tb, jump, speed)
+
+
+def test_c1_check_sees_a_kink_at_takeoff() -> None:
+    """The check above fails where the bounce is only C0: at a takeoff."""
+    s = make(cycloid_bounce(2))
+    d, _ = synthesise(s, body_length=0.1 * s.length)
+    assert isinstance(d, BouncingDloa)
+    hop = d.hops[1]
+    with pytest.raises(AssertionError):
+        assert_c1_in_flight(
+            d, hop.t_takeoff - (hop.t_landing - hop.t_takeoff), hop.t_landing, s.length, ""
+        )
+    assert_c1_in_flight(d, hop.t_takeoff, hop.t_landing, s.length, "")
+
+
 def test_smooth_omniglot_strokes_are_not_bounces_and_all_synthesise() -> None:
     """Smooth: no self-intersection and total absolute turning below 150°."""
     kinds: dict[str, int] = {}
@@ -209,10 +241,7 @@ def test_smooth_omniglot_strokes_are_not_bounces_and_all_synthesise() -> None:
         if isinstance(d, BouncingDloa):  # C1 in t inside every flight
             for hop in d.hops:
                 n_flights += 1
-                tm, h = 0.5 * (hop.t_takeoff + hop.t_landing), 1e-6
-                x = d.evaluate(SG, [tm - h, tm, tm + h])
-                left, right = (x[1] - x[0]) / h, (x[2] - x[1]) / h
-                assert np.max(np.abs(right - left)) < 1e-3 * max(np.max(np.abs(right)), s.length)
+                assert_c1_in_flight(d, hop.t_takeoff, hop.t_landing, s.length, s.label)
     assert n_smooth > 100
     assert n_flights > 100
     assert set(kinds) == {"path", "bounce", "roll"}  # real strokes give all three
@@ -228,3 +257,57 @@ def test_bad_mode_and_parameterisation() -> None:
         synthesise(s, parameterisation="speed")  # type: ignore[arg-type]
     with pytest.raises(DloaError, match="not both"):
         synthesise(s, b=0.2, body_length=1.0)
+
+
+def _chord_turning_deg(d: object, n: int = 2001) -> float:
+    """Total rotation of the body line's chord (s = 0 to s = 1) from t = 0 to t = 1."""
+    t = np.linspace(0, 1, n)
+    x = d.evaluate(np.array([0.0, 1.0]), t)  # type: ignore[attr-defined]
+    v = x[:, 1] - x[:, 0]
+    a = np.unwrap(np.arctan2(v[:, 1], v[:, 0]))
+    return float(np.degrees(abs(a[-1] - a[0])))
+
+
+def test_every_loop_rolls() -> None:
+    """Each loop of a trochoid adds one whole turn of the body (within 30°)."""
+    turns = []
+    for loops in (1, 2, 3):
+        s = make(trochoid_loop(n=600 * loops, loops=loops))
+        d, c = synthesise(s, b=0.1)
+        assert c.kind == "roll"
+        assert len(c.loops) == loops
+        turns.append(_chord_turning_deg(d))
+    assert_allclose(np.diff(turns), 360.0, atol=30.0)
+
+
+def _hop_roll_hop() -> Stroke:
+    th = np.linspace(0, 2 * np.pi, 300)
+    hop = np.stack([th - np.sin(th), 1 - np.cos(th)], -1)
+    arch = 1.5 * np.stack(
+        [th - np.sin(th) + 1.5 * (1 - np.cos(th)) * np.sin(th), 5 * (1 - np.cos(th))], -1
+    )
+    pts = np.concatenate([hop, arch[1:] + hop[-1], hop[1:] + hop[-1] + arch[-1]])
+    return Stroke(pts, times=np.arange(len(pts)) / 100)
+
+
+def test_hop_roll_hop_is_played_in_order_along_the_stroke() -> None:
+    s = _hop_roll_hop()
+    d, c = synthesise(s, b=0.05)
+    assert [p.kind for p in pieces(c)] == ["bounce", "roll", "bounce"]
+    assert isinstance(d, ComposedDloa)
+    foot = d.evaluate(np.array([0.0]), np.array([0.0, 1.0]))[:, 0]
+    # The motion starts on the first hop's takeoff and ends on the last hop's landing.
+    assert_allclose(foot, s.points[[0, -1]], atol=1e-9 * s.length)
+    # While the pen is at each contact the foot is on it (the ground phases).
+    for p, mid in zip(c.singular_points, (1, 3), strict=True):
+        lo, hi = d.bounds[mid], d.bounds[mid + 1]
+        x = d.evaluate(np.array([0.0]), np.linspace(lo, hi, 5))[:, 0]
+        assert_allclose(x, np.tile(p.position, (5, 1)), atol=0.02 * s.length)
+    # The roll in the middle turns the body by a whole turn; the hops do not.
+    roll = d.parts[2]
+    assert isinstance(roll, RollingDloa)
+    assert _chord_turning_deg(roll) > 300.0
+    # No jump where one part hands over to the next.
+    for tb in d.bounds[1:-1]:
+        x = d.evaluate(SG, [tb - 1e-9, tb + 1e-9])
+        assert np.max(np.abs(x[1] - x[0])) < 1e-3 * s.length
