@@ -139,6 +139,8 @@ def test_help_has_examples_and_the_documented_exit_codes() -> None:
         assert "examples:" in proc.stdout and "stc convert --manifest" in proc.stdout
         assert _flat(exits.EXIT_CODES_HELP) in _flat(proc.stdout)
     assert _flat(exits.EXIT_CODES_HELP) in _flat(docs)
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    assert _flat(exits.EXIT_CODES_HELP) in _flat(readme)
     for code in (0, 1, 2, 130):
         assert f"{code} " in exits.EXIT_CODES_HELP
 

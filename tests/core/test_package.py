@@ -120,3 +120,31 @@ def test_wheel_has_one_top_level_package(tmp_path: Path) -> None:
             assert f"space_time_sketch/{rel}" in names, rel
     assert not any("/tests/" in n or n.startswith("space_time_sketch/tests") for n in names)
     assert any(n.endswith("entry_points.txt") for n in names)
+
+
+def test_readme_tree_names_every_sub_package() -> None:
+    """The README's "How it is built" tree has one line per sub-package of the source."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## How it is built", 1)[1].split("\n## ", 1)[0]
+    tree = section.split("```", 2)[1]
+    listed: list[str] = []
+    parent = ""
+    for line in tree.splitlines():
+        name = (
+            line.split(" ", 1)[0]
+            if line and not line.startswith(" ")
+            else line.strip().split(" ")[0]
+        )
+        if not name.endswith("/"):
+            continue
+        if line.startswith(" "):
+            listed.append(parent + name)
+        else:
+            parent = name
+            listed.append(name)
+    packages = sorted(
+        init.parent.relative_to(ROOT).as_posix() + "/"
+        for d in ("stc_core", "addon", "operators", "panels")
+        for init in (ROOT / d).rglob("__init__.py")
+    )
+    assert sorted(listed) == packages
