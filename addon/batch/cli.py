@@ -16,7 +16,6 @@ import os
 import signal
 import sys
 from collections.abc import Sequence
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TextIO
 
@@ -47,10 +46,23 @@ EXIT_BAD_INPUT = exits.EXIT_BAD_INPUT
 
 
 def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version  # lazy: ~30 ms, --version only
+
     try:
         return version("space-time-sketch")
     except PackageNotFoundError:
         return "unknown"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``, with the version looked up only when asked for."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object, **kwargs: object) -> None:
+        sys.stdout.write(f"{parser.prog} {_version()}\n")
+        parser.exit()
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
@@ -353,7 +365,7 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
         epilog=EXAMPLES + exits.EXIT_CODES_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    ap.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    ap.add_argument("--version", action=_VersionAction)
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     p = sub.add_parser(
