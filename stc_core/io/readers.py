@@ -50,6 +50,7 @@ def read_stroke_file(
 
     Examples
     --------
+    >>> from ._common import package_data_path
     >>> sf = read_stroke_file(package_data_path("strokes", "keys.json"))
     >>> [r.time for r in sf.strokes]
     [0.0, 0.5, 1.0]

@@ -278,6 +278,8 @@ def dumps_stroke_json(sf: StrokeFile) -> str:
 
     Examples
     --------
+    >>> from ._common import package_data_path
+    >>> from .readers import read_stroke_file
     >>> sf = read_stroke_file(package_data_path("strokes", "keys.json"))
     >>> loads_stroke_json(dumps_stroke_json(sf)) == sf
     True
