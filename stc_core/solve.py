@@ -23,6 +23,13 @@ from .errors import DloaError, MatchError
 from .io.readers import read_stroke_file
 from .io.shot_json import read_shot_file
 from .matching.body_line import BodyLine, body_line_path
+from .matching.controls import ControlLine
+from .matching.evaluated import (
+    EvaluatedSolution,
+    EvaluatedSolveOptions,
+    Evaluator,
+    solve_evaluated,
+)
 from .matching.fk import to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
@@ -80,6 +87,11 @@ class Solution:
     locations: FloatArray
     line_root_world: FloatArray
     match: MatchResult = field(repr=False)
+    #: Armature-space matrices of the body line's bones as matched, (F, K, 4, 4).
+    line_pose: FloatArray | None = field(default=None, repr=False)
+    #: On a rig with controls: the picked line and how the evaluated pose was solved.
+    control_line: ControlLine | None = field(default=None, repr=False)
+    evaluated: EvaluatedSolution | None = field(default=None, repr=False)
 
 
 def frame_grid(settings: BakeSettings, n_bones: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -150,6 +162,71 @@ def keyed_bones(rest: RestPose, line: BodyLine, result: MatchResult) -> tuple[st
     return tuple(name for i, name in enumerate(rest.names) if i in on_line or bool(moved[i]))
 
 
+@dataclass(frozen=True, eq=False)
+class MovingFrames:
+    """What moves during a shot, per frame of ``BakeSettings.frames``.
+
+    ``worlds`` (F, 4, 4): the armature object's evaluated ``matrix_world``
+    (parents, constraints and animation included). ``views``: the view per
+    frame (an animated camera's projection at that frame), or None to keep the
+    view the strokes were drawn in.
+    """
+
+    worlds: FloatArray | None = None
+    views: tuple[View, ...] | None = None
+
+    def at(self, rest: RestPose, view: View, f: int) -> tuple[RestPose, View]:
+        """The rest pose (with frame *f*'s world) and the view of frame *f*."""
+        r = rest if self.worlds is None else dataclasses.replace(rest, world=self.worlds[f])
+        return r, view if self.views is None else self.views[f]
+
+
+def _concat_last(parts: Sequence[MatchResult], name: str) -> tuple[FloatArray, ...]:
+    arrays = [getattr(p, name, ()) for p in parts]
+    if not all(arrays):
+        return ()
+    return tuple(np.concatenate([a[i] for a in arrays], axis=-1) for i in range(len(arrays[0])))
+
+
+def _match_per_frame(
+    rest: RestPose,
+    line: BodyLine,
+    view: View,
+    points: FloatArray,
+    s_grid: FloatArray,
+    twist: FloatArray,
+    options: MatchOptions,
+    moving: MovingFrames,
+) -> tuple[MatchResult, FloatArray]:
+    """Match frame by frame with each frame's world and view (matching has no memory)."""
+    parts: list[MatchResult] = []
+    for f in range(points.shape[0]):
+        r, v = moving.at(rest, view, f)
+        parts.append(
+            match_body_line(r, line, v, points[f : f + 1], s_grid, twist[f : f + 1], options)
+        )
+    rot = np.concatenate([p.rotations for p in parts])
+    # Sign continuity across frames, as the matcher keeps it within one call.
+    flip = np.cumprod(np.where(np.sum(rot[1:] * rot[:-1], axis=-1) < 0.0, -1.0, 1.0), axis=0)
+    rot[1:] *= flip[..., None]
+    first = parts[0]
+    result = dataclasses.replace(
+        first,
+        rotations=rot,
+        scales=np.concatenate([p.scales for p in parts]),
+        locations=np.concatenate([p.locations for p in parts]),
+        target_lengths=np.concatenate([p.target_lengths for p in parts]),
+        lengths=np.concatenate([p.lengths for p in parts]),
+        stretch=np.concatenate([p.stretch for p in parts]),
+        theta=np.concatenate([p.theta for p in parts]),
+        degenerate=np.concatenate([p.degenerate for p in parts]),
+        # Same layout as the matcher's own (frames last), so ``line_pose`` still holds.
+        _line_pose3=_concat_last(parts, "_line_pose3"),
+        _line_heads=_concat_last(parts, "_line_heads"),
+    )
+    return result, np.concatenate([p.line_pose for p in parts])
+
+
 def match_line(
     evaluated: EvaluatedShot,
     name: str,
@@ -157,8 +234,13 @@ def match_line(
     body_line: tuple[str, str],
     view: View,
     settings: BakeSettings,
+    moving: MovingFrames | None = None,
 ) -> Solution:
-    """Match one body line of a rig to line *name* of an evaluated shot, every frame."""
+    """Match one body line of a rig to line *name* of an evaluated shot, every frame.
+
+    With *moving*, each frame is matched with that frame's armature world
+    matrix and view.
+    """
     if name not in evaluated.dloas:
         raise DloaError(f"the shot has no line {name!r} (it has {sorted(evaluated.dloas)})")
     line = body_line_path(rest, *body_line)
@@ -166,15 +248,19 @@ def match_line(
     dloa = evaluated.dloas[name]
     points = dloa.evaluate(s_grid, t)
     twist = evaluated.twist[name].evaluate(s_grid, t)
-    result = match_body_line(
-        rest,
-        line,
-        view,
-        points,
-        s_grid,
-        twist,
-        MatchOptions(stretch=settings.stretch, volume=settings.volume),
-    )
+    options = MatchOptions(stretch=settings.stretch, volume=settings.volume)
+    if moving is None or (moving.worlds is None and moving.views is None):
+        result = match_body_line(rest, line, view, points, s_grid, twist, options)
+        line_pose = result.line_pose
+    else:
+        n = frames.shape[0]
+        if (moving.worlds is not None and len(moving.worlds) != n) or (
+            moving.views is not None and len(moving.views) != n
+        ):
+            raise MatchError(f"moving frames: expected {n} frames of worlds and views")
+        result, line_pose = _match_per_frame(
+            rest, line, view, points, s_grid, twist, options, moving
+        )
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
     cls = evaluated.classification if name == PRIMARY else None
@@ -196,6 +282,7 @@ def match_line(
         locations=np.asarray(result.locations[:, idx], dtype=np.float64),
         line_root_world=line.plane_point(rest),
         match=result,
+        line_pose=line_pose,
     )
 
 
@@ -206,12 +293,15 @@ def solve_shot(
     view: View,
     settings: BakeSettings,
     secondary_views: Mapping[str, View] | None = None,
+    moving: MovingFrames | None = None,
 ) -> list[Solution]:
     """Solve a shot for one rig: the primary line on *body_line*, then bound secondaries.
 
     Secondary lines are matched on their own planes (``secondary_views``, by
     line name) to the bones ``shot.bindings`` gives them; a secondary line
-    without a binding or a view is left out.
+    without a binding or a view is left out. *moving* gives per-frame world
+    matrices of the armature and views of the primary line (a moving
+    camera); the body length (eq. 6) is measured in the view as given.
     """
     line = body_line_path(rest, *body_line)
     length = projected_body_length(rest, line, view)
@@ -224,13 +314,72 @@ def solve_shot(
         )
     prepared = prepare_shot(shot, length, settings.mode)
     evaluated = evaluate_shot(prepared)
-    out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings)]
+    out = [match_line(evaluated, PRIMARY, rest, body_line, view, settings, moving)]
+    planes_only = None if moving is None else MovingFrames(worlds=moving.worlds)
     for sec in prepared.secondaries:
         bones = prepared.bindings.get(sec.name)
         sec_view = (secondary_views or {}).get(sec.name)
         if bones is not None and sec_view is not None:
-            out.append(match_line(evaluated, sec.name, rest, bones, sec_view, settings))
+            out.append(
+                match_line(evaluated, sec.name, rest, bones, sec_view, settings, planes_only)
+            )
     return out
+
+
+def solve_controls(
+    sol: Solution,
+    rest: RestPose,
+    control_line: ControlLine,
+    evaluate: Evaluator,
+    settings: BakeSettings,
+    base: Mapping[str, tuple[FloatArray, FloatArray, FloatArray]],
+) -> Solution:
+    """Turn a solution matched on the deformation line into keys on its controls.
+
+    *sol* is the primary line matched on ``control_line.deform_line``; the
+    controls are solved so that the pose *evaluate* returns (Blender's, with
+    every constraint and driver) equals the matched one on every frame (see
+    :mod:`.matching.evaluated`). *base* gives the channels (rotation, scale,
+    location) each control had before; what the solve does not set keeps them.
+    """
+    if sol.line_pose is None:
+        raise MatchError("solve_controls: the solution has no matched line pose")
+    line = control_line.deform_line
+    place = control_line.placement is not None and sol.match.root_placed
+    lengths = rest.lengths[np.asarray(line.bones)]
+    es = solve_evaluated(
+        evaluate,
+        sol.line_pose,
+        len(control_line.controls),
+        lengths,
+        line.top,
+        EvaluatedSolveOptions(stretch=settings.stretch, place=place),
+    )
+    n_frames = sol.frames.shape[0]
+    names = list(control_line.controls)
+    placement = control_line.placement if place else None
+    if placement is not None and placement not in names:
+        names.append(placement)
+    rot = np.empty((n_frames, len(names), 4))
+    scl = np.empty((n_frames, len(names), 3))
+    loc = np.empty((n_frames, len(names), 3))
+    for j, name in enumerate(names):
+        r0, s0, l0 = base[name]
+        rot[:, j], scl[:, j], loc[:, j] = r0, s0, l0
+    r = len(control_line.controls)
+    rot[:, :r] = es.rotations
+    scl[:, :r] = es.scales
+    if placement is not None:
+        loc[:, names.index(placement)] = es.location
+    return dataclasses.replace(
+        sol,
+        bone_names=tuple(names),
+        rotations=rot,
+        scales=scl,
+        locations=loc,
+        control_line=control_line,
+        evaluated=es,
+    )
 
 
 def solve_stroke_file(

@@ -12,9 +12,26 @@ from typing import Any, Protocol
 
 import bpy
 
+from ...stc_core.matching.body_line import body_line_path
+from ...stc_core.matching.controls import (
+    RigGraph,
+    check_constraints,
+    forced_root_placement,
+    line_is_constrained,
+    resolve_control_line,
+)
+from ...stc_core.matching.rig import RestPose
 from ...stc_core.matching.view import CameraView, PlaneView
 from ...stc_core.shot.model import Shot
-from ...stc_core.solve import BakeSettings, Solution, load_shot, merge_solutions, solve_shot
+from ...stc_core.solve import (
+    BakeSettings,
+    MovingFrames,
+    Solution,
+    load_shot,
+    merge_solutions,
+    solve_controls,
+    solve_shot,
+)
 from ...stc_core.strokes.record import Plane, StrokeFile
 from ..bridge import keys, rig_io, view_io
 from ..errors import BakeError
@@ -48,6 +65,61 @@ def view_for(
     return view_io.camera_view(scene, camera, bpy.context.evaluated_depsgraph_get())
 
 
+def uses_controls(graph: RigGraph, body_line: tuple[str, str]) -> bool:
+    """Whether *body_line* is solved through the evaluated pose (controls, constraints).
+
+    A line picked on deformation bones that no constraint moves (a metarig, a
+    plain rig) is matched and keyed directly.
+    """
+    rest = graph.rest
+    ends = [rest.index(n) for n in body_line]
+    if not all(graph.deform[i] for i in ends):
+        return True
+    return line_is_constrained(graph, body_line_path(rest, *body_line).bones)
+
+
+def _moving(
+    scene: bpy.types.Scene,
+    ob: bpy.types.Object,
+    frames: tuple[int, int],
+    camera: bpy.types.Object | None,
+    camera_pinned: bool,
+) -> MovingFrames:
+    numbers = range(int(frames[0]), int(frames[1]) + 1)
+    return rig_io.moving_frames(scene, ob, numbers, None if camera_pinned else camera)
+
+
+def _solve_with_controls(
+    model: Shot,
+    ob: bpy.types.Object,
+    scene: bpy.types.Scene,
+    graph: RigGraph,
+    body_line: tuple[str, str],
+    view: PlaneView | CameraView,
+    settings: BakeSettings,
+    secondary_views: dict[str, PlaneView],
+    moving: MovingFrames,
+) -> list[Solution]:
+    rest: RestPose = graph.rest
+    ctl = resolve_control_line(graph, *body_line)
+    check_constraints(graph, ctl)
+    rest_def = forced_root_placement(rest, ctl.deform_line) if ctl.placement else rest
+    sols = solve_shot(model, rest_def, ctl.deform_ends, view, settings, secondary_views, moving)
+    primary = sols[0]
+    place = ctl.placement if primary.match.root_placed else None
+    start, end = settings.frames
+    evaluator = rig_io.PoseEvaluator(
+        scene, ob, ctl.controls, place, ctl.deform_line.names, range(start, end + 1)
+    )
+    try:
+        names = [*ctl.controls, *([place] if place else [])]
+        base = {n: evaluator.base_channels(n) for n in names}
+        solved = solve_controls(primary, rest, ctl, evaluator, settings, base)
+    finally:
+        evaluator.restore()
+    return [solved, *sols[1:]]
+
+
 def solve(
     shot: Shot | StrokeFile | str | Path,
     armature_object: bpy.types.Object,
@@ -56,12 +128,26 @@ def solve(
     camera: bpy.types.Object | None = None,
     frames: tuple[int, int] | None = None,
     scene: bpy.types.Scene | None = None,
+    camera_pinned: bool = False,
     **settings: Any,
 ) -> list[Solution]:
     """Solve without writing anything: per body line, the DLOA, its evidence and the pose.
 
     The first solution is the primary line on *body_line*; then come the
     shot's secondary lines that ``shot.bindings`` binds to bones.
+
+    Every frame is solved with that frame's evaluated matrices: the armature's
+    world matrix (parents, constraints and animation of the object included)
+    and, for strokes drawn through a camera, the camera's projection at that
+    frame, so the camera sees the line as drawn on every frame. With
+    ``camera_pinned=True`` the strokes are instead pinned to the camera as it
+    is on the shot's first frame (a line fixed in the world, which an animated
+    camera then films moving).
+
+    *body_line* may name deformation bones (a plain rig or metarig) or the
+    controls an animator keys on a generated rig (Rigify): then the
+    deformation chain they drive follows the DLOA as Blender evaluates it
+    (constraints, drivers) and the keys go to the controls.
     """
     scene = scene or bpy.context.scene
     model = as_shot(shot)
@@ -72,17 +158,38 @@ def solve(
         camera = bpy.data.objects.get(model.camera)
         if camera is None or camera.type != "CAMERA":
             raise BakeError(f"the strokes were drawn in camera {model.camera!r}, not in this file")
-    view = view_for(model, scene, camera)
-    rest = rig_io.rest_pose_from_armature(armature_object)
     if frames is None:
         frames = model.frame_range or (scene.frame_start, scene.frame_end)
+    bake_settings = BakeSettings(frames=frames, **settings)
+    frame0 = scene.frame_current
+    try:
+        # The view (eq. 6 body length) and rest pose as on the shot's first frame.
+        scene.frame_set(int(frames[0]))
+        view = view_for(model, scene, camera)
+        rest = rig_io.rest_pose_from_armature(armature_object)
+    finally:
+        scene.frame_set(frame0)
     secondary_views = {
         sec.name: view_io.plane_view(sec.plane.origin, sec.plane.u, sec.plane.v)
         for sec in model.secondaries
     }
-    return solve_shot(
-        model, rest, body_line, view, BakeSettings(frames=frames, **settings), secondary_views
-    )
+    graph = rig_io.rig_graph_from_armature(armature_object, rest)
+    for name in body_line:
+        rest.index(name)
+    moving = _moving(scene, armature_object, frames, camera, camera_pinned)
+    if uses_controls(graph, body_line):
+        return _solve_with_controls(
+            model,
+            armature_object,
+            scene,
+            graph,
+            body_line,
+            view,
+            bake_settings,
+            secondary_views,
+            moving,
+        )
+    return solve_shot(model, rest, body_line, view, bake_settings, secondary_views, moving)
 
 
 def bake(
@@ -94,6 +201,7 @@ def bake(
     frames: tuple[int, int] | None = None,
     scene: bpy.types.Scene | None = None,
     action_name: str | None = None,
+    camera_pinned: bool = False,
     **settings: Any,
 ) -> bpy.types.Action:
     """Bake a shot or stroke file onto a live armature and return the new action.
@@ -107,12 +215,18 @@ def bake(
         The rig. Its existing action is kept (fake user and a muted NLA track).
     body_line : (str, str)
         The two end bones of the body line; the path between them in the bone
-        tree is matched to the dynamic line of action.
+        tree is matched to the dynamic line of action. On a generated rig,
+        the two end controls (e.g. Rigify's ``tail.004``, ``tail.001``): the
+        deformation bones they drive follow the line as evaluated, and the
+        controls are keyed (see :func:`solve`).
     camera : bpy.types.Object, optional
         The camera for strokes drawn in a camera's frame (default: the shot's
         camera, by name).
     frames : (int, int), optional
         First and last frame (default: the shot's range, else the scene's).
+    camera_pinned : bool
+        Pin camera strokes to the camera as it is on the first frame instead of
+        following an animated camera frame by frame (see :func:`solve`).
     settings
         ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``: see
         :class:`BakeSettings`.
@@ -124,7 +238,14 @@ def bake(
     """
     model = as_shot(shot)
     sols = solve(
-        model, armature_object, body_line, camera=camera, frames=frames, scene=scene, **settings
+        model,
+        armature_object,
+        body_line,
+        camera=camera,
+        frames=frames,
+        scene=scene,
+        camera_pinned=camera_pinned,
+        **settings,
     )
     names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
     return keys.write_pose_action(

@@ -1,21 +1,37 @@
-"""Read an armature's rest pose into :class:`stc_core.rig.RestPose` (bulk reads, no bpy past here).
+"""Read an armature into the core's plain types, and evaluate its pose for the core.
 
-Everything is read with ``foreach_get`` except the parent links (pointers cannot
-be bulk-read) and the names.
+:func:`rest_pose_from_armature` reads the rest pose (bulk reads with
+``foreach_get`` except the parent links and names); :func:`rig_graph_from_armature`
+reads what drives what (deform and visibility flags, constraints with their
+evaluated influence); :class:`PoseEvaluator` sets control channels, lets the
+depsgraph evaluate every constraint and driver, and reads the deformation
+bones back, for :func:`stc_core.matching.evaluated.solve_evaluated`;
+:func:`moving_frames` reads each frame's armature world matrix and camera view.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import bpy
 import numpy as np
 from numpy.typing import NDArray
 
+from ...stc_core._typing import FloatArray
 from ...stc_core.errors import MatchError
+from ...stc_core.matching.controls import Constraint, RigGraph
 from ...stc_core.matching.rig import RestPose
+from ...stc_core.matching.view import View
+from ...stc_core.solve import MovingFrames
+from . import view_io
 
-__all__ = ["rest_pose_from_armature"]
+__all__ = [
+    "PoseEvaluator",
+    "moving_frames",
+    "rest_pose_from_armature",
+    "rig_graph_from_armature",
+]
 
 
 def _topological_order(parents: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -124,4 +140,205 @@ def rest_pose_from_armature(ob: bpy.types.Object) -> RestPose:
         inherit_scale=tuple(inherit_scale[i] for i in order),
         inherit_rotation=inherit_rot[order],
         world=world,
+    )
+
+
+def _bone_visible(bone: bpy.types.Bone) -> bool:
+    if bone.hide:
+        return False
+    colls = getattr(bone, "collections", None)
+    if colls is None or len(colls) == 0:
+        return True
+    return any(c.is_visible for c in colls)
+
+
+def _targets(ob: bpy.types.Object, con: Any) -> list[str | None]:
+    """Bones of *ob* that constraint *con* reads (None for other objects)."""
+    pairs = (
+        [(t.target, t.subtarget) for t in con.targets]
+        if con.type == "ARMATURE"
+        else [(getattr(con, "target", None), getattr(con, "subtarget", ""))]
+    )
+    out: list[str | None] = []
+    for target, sub in pairs:
+        if target is None:
+            continue
+        out.append(sub if target == ob and sub else None)
+    return out
+
+
+def rig_graph_from_armature(ob: bpy.types.Object, rest: RestPose) -> RigGraph:
+    """What drives what in armature *ob* (bones in *rest*'s order).
+
+    Constraint influences are read from the evaluated object, so drivers (an
+    FK/IK switch) are applied; a muted constraint has influence 0.
+    """
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    ev = ob.evaluated_get(depsgraph)
+    bones = ob.data.bones
+    deform = np.array([bones[n].use_deform for n in rest.names], dtype=bool)
+    visible = np.array([_bone_visible(bones[n]) for n in rest.names], dtype=bool)
+    constraints: list[Constraint] = []
+    for pb in ob.pose.bones:
+        if not pb.constraints:
+            continue
+        epb = ev.pose.bones[pb.name]
+        for con, econ in zip(pb.constraints, epb.constraints, strict=True):
+            influence = 0.0 if getattr(econ, "mute", False) else float(econ.influence)
+            for target in _targets(ob, con) or [None]:
+                constraints.append(
+                    Constraint(
+                        bone=pb.name,
+                        name=con.name,
+                        type=con.type,
+                        influence=influence,
+                        target=target,
+                        mix_mode=str(getattr(con, "mix_mode", "")),
+                        owner_space=str(getattr(con, "owner_space", "WORLD")),
+                        target_space=str(getattr(con, "target_space", "WORLD")),
+                    )
+                )
+    return RigGraph(rest, deform, visible, tuple(constraints))
+
+
+def pose_depends_on_time(ob: bpy.types.Object) -> bool:
+    """Whether *ob*'s pose may change with the frame (then each frame is evaluated at
+    its time): it has an action or NLA tracks, or a bone constraint reads another
+    object. Drivers of the armature's own custom properties are constant then."""
+    ad = ob.animation_data
+    if ad is not None and (ad.action is not None or len(ad.nla_tracks) > 0):
+        return True
+    for pb in ob.pose.bones:
+        for con in pb.constraints:
+            targets = (
+                [t.target for t in con.targets]
+                if con.type == "ARMATURE"
+                else [getattr(con, "target", None)]
+            )
+            if any(t is not None and t != ob for t in targets):
+                return True
+    return False
+
+
+class PoseEvaluator:
+    """Blender's evaluated pose as a function of control channels (see ``Evaluator``).
+
+    Each call sets the controls' ``rotation_quaternion`` and ``scale`` and the
+    placement control's ``location`` for each requested state, lets the
+    depsgraph evaluate the armature at that state's frame (constraints,
+    drivers) and reads the deformation bones' armature-space matrices. The
+    controls' own channels are put back by :meth:`restore`.
+    """
+
+    def __init__(
+        self,
+        scene: bpy.types.Scene,
+        ob: bpy.types.Object,
+        controls: Sequence[str],
+        placement: str | None,
+        deform_bones: Sequence[str],
+        frames: Sequence[int],
+    ) -> None:
+        self.scene = scene
+        self.ob = ob
+        pbs = ob.pose.bones
+        self.controls = [pbs[n] for n in controls]
+        self.placement = pbs[placement] if placement is not None else None
+        self.deform = [pbs[n] for n in deform_bones]
+        self.frames = [int(f) for f in frames]
+        self._frame0 = scene.frame_current
+        self.time_dependent = pose_depends_on_time(ob)
+        touched = [*self.controls, *([self.placement] if self.placement else [])]
+        self._saved = [
+            (
+                pb,
+                pb.rotation_mode,
+                tuple(pb.rotation_quaternion),
+                tuple(pb.scale),
+                tuple(pb.location),
+            )
+            for pb in touched
+        ]
+        for pb in self.controls:
+            if pb.rotation_mode != "QUATERNION":
+                # The keys are quaternions too (keys.write_pose_action sets this mode).
+                pb.rotation_mode = "QUATERNION"
+
+    def base_channels(self, name: str) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The rotation, scale and location bone *name* had before the solve."""
+        for pb, _mode, rot, scale, loc in self._saved:
+            if pb.name == name:
+                return np.array(rot), np.array(scale), np.array(loc)
+        raise MatchError(f"bone {name!r} is not set by this evaluator")
+
+    def __call__(
+        self,
+        frame_index: NDArray[np.int64],
+        quats: FloatArray,
+        scales: FloatArray,
+        locations: FloatArray,
+    ) -> FloatArray:
+        n = len(frame_index)
+        out = np.empty((n, len(self.deform), 4, 4))
+        view_layer = bpy.context.view_layer
+        current: int | None = None
+        for i in range(n):
+            frame = self.frames[int(frame_index[i])] if self.time_dependent else self._frame0
+            if frame != current and frame != self.scene.frame_current:
+                self.scene.frame_set(frame)
+                current = frame
+            for j, pb in enumerate(self.controls):
+                pb.rotation_quaternion = quats[i, j]
+                pb.scale = scales[i, j]
+            if self.placement is not None:
+                self.placement.location = locations[i]
+            view_layer.update()
+            for k, pb in enumerate(self.deform):
+                out[i, k] = np.array(pb.matrix, dtype=np.float64)
+        return out
+
+    def restore(self) -> None:
+        """Put the controls' channels and the scene's frame back as they were."""
+        for pb, mode, rot, scale, loc in self._saved:
+            pb.rotation_mode = "QUATERNION"
+            pb.rotation_quaternion = rot
+            pb.scale = scale
+            pb.location = loc
+            pb.rotation_mode = mode
+        self.scene.frame_set(self._frame0)
+
+
+def _all_equal(arrays: Sequence[FloatArray]) -> bool:
+    return all(np.array_equal(a, arrays[0]) for a in arrays[1:])
+
+
+def moving_frames(
+    scene: bpy.types.Scene,
+    ob: bpy.types.Object,
+    frames: Sequence[int],
+    camera: bpy.types.Object | None = None,
+) -> MovingFrames:
+    """Each frame's evaluated armature world matrix and, with *camera*, camera view.
+
+    Parts that do not move over *frames* are left None (the shot is then solved
+    with one matrix, as before).
+    """
+    frame0 = scene.frame_current
+    worlds: list[FloatArray] = []
+    views: list[View] = []
+    cams: list[FloatArray] = []
+    try:
+        for f in frames:
+            scene.frame_set(int(f))
+            worlds.append(np.array(ob.matrix_world, dtype=np.float64))
+            if camera is not None:
+                depsgraph = bpy.context.evaluated_depsgraph_get()
+                v = view_io.camera_view(scene, camera, depsgraph)
+                views.append(v)
+                cams.append(np.asarray(v.world_to_ndc))
+    finally:
+        scene.frame_set(frame0)
+    return MovingFrames(
+        worlds=None if _all_equal(worlds) else np.stack(worlds),
+        views=None if camera is None or _all_equal(cams) else tuple(views),
     )
