@@ -339,7 +339,8 @@ def solve_controls(
     *sol* is the primary line matched on ``control_line.deform_line``; the
     controls are solved so that the pose *evaluate* returns (Blender's, with
     every constraint and driver) equals the matched one on every frame (see
-    :mod:`.matching.evaluated`). *base* gives the channels (rotation, scale,
+    :mod:`.matching.evaluated`); *evaluate* takes the line's controls and
+    helpers in ``control_line`` order. *base* gives the channels (rotation, scale,
     location) each control had before; what the solve does not set keeps them.
     """
     if sol.line_pose is None:
@@ -347,16 +348,19 @@ def solve_controls(
     line = control_line.deform_line
     place = control_line.placement is not None and sol.match.root_placed
     lengths = rest.lengths[np.asarray(line.bones)]
+    controls, helpers = control_line.controls, control_line.helpers
     es = solve_evaluated(
         evaluate,
         sol.line_pose,
-        len(control_line.controls),
+        len(controls),
         lengths,
         line.top,
         EvaluatedSolveOptions(stretch=settings.stretch, place=place),
+        len(helpers),
     )
     n_frames = sol.frames.shape[0]
-    names = list(control_line.controls)
+    used = [h for h, u in zip(helpers, es.used, strict=True) if u]
+    names = [*controls, *used]
     placement = control_line.placement if place else None
     if placement is not None and placement not in names:
         names.append(placement)
@@ -366,11 +370,14 @@ def solve_controls(
     for j, name in enumerate(names):
         r0, s0, l0 = base[name]
         rot[:, j], scl[:, j], loc[:, j] = r0, s0, l0
-    r = len(control_line.controls)
+    r = len(controls)
     rot[:, :r] = es.rotations
     scl[:, :r] = es.scales
+    for h, name in enumerate(helpers):
+        if name in used:
+            loc[:, names.index(name)] += es.helper_locations[:, h]
     if placement is not None:
-        loc[:, names.index(placement)] = es.location
+        loc[:, names.index(placement)] += es.location
     return dataclasses.replace(
         sol,
         bone_names=tuple(names),

@@ -109,10 +109,16 @@ def _solve_with_controls(
     place = ctl.placement if primary.match.root_placed else None
     start, end = settings.frames
     evaluator = rig_io.PoseEvaluator(
-        scene, ob, ctl.controls, place, ctl.deform_line.names, range(start, end + 1)
+        scene,
+        ob,
+        ctl.controls,
+        place,
+        ctl.deform_line.names,
+        range(start, end + 1),
+        ctl.helpers,
     )
     try:
-        names = [*ctl.controls, *([place] if place else [])]
+        names = [*ctl.controls, *ctl.helpers, *([place] if place else [])]
         base = {n: evaluator.base_channels(n) for n in names}
         solved = solve_controls(primary, rest, ctl, evaluator, settings, base)
     finally:

@@ -157,6 +157,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
             volume=args.volume,
             force=args.force,
             previews=(Path(args.preview),) if args.preview else (),
+            camera_pinned=args.camera_pinned,
         )
         results = convert_files(
             args.inputs,
@@ -238,6 +239,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="body line: the path between these bones follows the line of action",
     )
     p.add_argument("--camera", metavar="NAME", help="camera the strokes were drawn in")
+    p.add_argument(
+        "--camera-pinned",
+        action="store_true",
+        help="pin camera strokes to the camera's first frame instead of following it",
+    )
     p.add_argument("--frames", metavar="START:END", help="frame range (default: file, then scene)")
     p.add_argument("--fps", type=float, help="frames per second of the output scene")
     p.add_argument(

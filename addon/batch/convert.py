@@ -49,6 +49,7 @@ class ConvertOptions:
     volume: bool = True
     force: bool = False
     previews: tuple[Path, ...] = ()
+    camera_pinned: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -179,8 +180,18 @@ def convert_file(
     cam_name = options.camera or model.camera
     camera = find_camera(cam_name, str(options.rig)) if cam_name else None
     frames = options.frames or model.frame_range or (scene.frame_start, scene.frame_end)
-    settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
-    sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
+    sols = solve(
+        model,
+        arm,
+        options.line,
+        camera=camera,
+        frames=frames,
+        scene=scene,
+        camera_pinned=options.camera_pinned,
+        mode=options.mode,
+        stretch=options.stretch,
+        volume=options.volume,
+    )
     sol = sols[0]
     names, frame_numbers, rotations, scales, locations = merge_solutions(sols)
 

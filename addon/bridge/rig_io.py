@@ -224,7 +224,8 @@ class PoseEvaluator:
     """Blender's evaluated pose as a function of control channels (see ``Evaluator``).
 
     Each call sets the controls' ``rotation_quaternion`` and ``scale`` and the
-    placement control's ``location`` for each requested state, lets the
+    placement control's and helpers' ``location`` (offsets from their own)
+    for each requested state, lets the
     depsgraph evaluate the armature at that state's frame (constraints,
     drivers) and reads the deformation bones' armature-space matrices. The
     controls' own channels are put back by :meth:`restore`.
@@ -238,17 +239,19 @@ class PoseEvaluator:
         placement: str | None,
         deform_bones: Sequence[str],
         frames: Sequence[int],
+        helpers: Sequence[str] = (),
     ) -> None:
         self.scene = scene
         self.ob = ob
         pbs = ob.pose.bones
         self.controls = [pbs[n] for n in controls]
         self.placement = pbs[placement] if placement is not None else None
+        self.helpers = [pbs[n] for n in helpers]
         self.deform = [pbs[n] for n in deform_bones]
         self.frames = [int(f) for f in frames]
         self._frame0 = scene.frame_current
         self.time_dependent = pose_depends_on_time(ob)
-        touched = [*self.controls, *([self.placement] if self.placement else [])]
+        touched = [*self.controls, *self.helpers, *([self.placement] if self.placement else [])]
         self._saved = [
             (
                 pb,
@@ -259,6 +262,8 @@ class PoseEvaluator:
             )
             for pb in touched
         ]
+        self._place0 = np.array(self.placement.location) if self.placement is not None else None
+        self._helper0 = [np.array(pb.location) for pb in self.helpers]
         for pb in self.controls:
             if pb.rotation_mode != "QUATERNION":
                 # The keys are quaternions too (keys.write_pose_action sets this mode).
@@ -277,8 +282,11 @@ class PoseEvaluator:
         quats: FloatArray,
         scales: FloatArray,
         locations: FloatArray,
+        helper_locations: FloatArray,
     ) -> FloatArray:
         n = len(frame_index)
+        place0 = self._place0
+        helper0 = self._helper0
         out = np.empty((n, len(self.deform), 4, 4))
         view_layer = bpy.context.view_layer
         current: int | None = None
@@ -291,7 +299,9 @@ class PoseEvaluator:
                 pb.rotation_quaternion = quats[i, j]
                 pb.scale = scales[i, j]
             if self.placement is not None:
-                self.placement.location = locations[i]
+                self.placement.location = place0 + locations[i]
+            for h, pb in enumerate(self.helpers):
+                pb.location = helper0[h] + helper_locations[i, h]
             view_layer.update()
             for k, pb in enumerate(self.deform):
                 out[i, k] = np.array(pb.matrix, dtype=np.float64)

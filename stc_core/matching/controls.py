@@ -174,12 +174,17 @@ class ControlLine:
         The chain of deformation bones that must follow the DLOA.
     placement : str or None
         The control whose location places the line's root on the DLOA.
+    helpers : tuple of str
+        Other controls that move a joint of the deformation line and hang
+        below the line's controls (tweaks); the solve keys one only where the
+        line's controls cannot reach the shape alone.
     """
 
     picked: tuple[str, str]
     controls: tuple[str, ...]
     deform_line: BodyLine
     placement: str | None
+    helpers: tuple[str, ...] = ()
 
     @property
     def deform_ends(self) -> tuple[str, str]:
@@ -295,7 +300,17 @@ def resolve_control_line(graph: RigGraph, from_bone: str, to_bone: str) -> Contr
     for i in rest.ancestors(tree.top_bone):
         if graph.is_control(i):
             placement = rest.names[i]
-    return ControlLine((from_bone, to_bone), controls, deform_line, placement)
+    below: set[int] = set()
+    outs = graph.outputs()
+    for name in controls:
+        below |= set(_downstream_distances(outs, rest.index(name)))
+    taken = {*controls, placement}
+    helpers = tuple(
+        rest.names[i]
+        for i in sorted(graph.upstream(deform_line.bones) & below)
+        if graph.is_control(i) and rest.names[i] not in taken
+    )
+    return ControlLine((from_bone, to_bone), controls, deform_line, placement, helpers)
 
 
 def check_constraints(graph: RigGraph, line: ControlLine) -> None:

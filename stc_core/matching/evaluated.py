@@ -13,13 +13,15 @@ deformation-bone matrices, and the solve iterates
 
 (a chord / Gauss-Newton step with the Jacobian J of the evaluated features at
 the rest pose, measured once by finite differences). Per frame the unknowns x
-are each control's rotation vector (local, 3) and log uniform scale (1, with
-stretch), plus the placement control's location (3); the features y are each
-deformation bone's armature-space rotation (3) and log length (1), plus the
-top bone's head (3). Every frame is solved at once: one evaluation of all
-frames per iteration. For rotations about one axis (a planar DLOA) composed
-local rotations add, so J is exact and the iteration converges in a few steps;
-out of plane it converges linearly.
+are each control's rotation (a local rotation vector, 3; steps compose on the
+right) and log uniform scale (1, with stretch), plus the placement control's
+location (3); the features y are each deformation bone's rotation error in
+its own frame (3) and log length (1), plus the top bone's head (3). Bone-local
+errors against local control steps keep J nearly constant as the whole line
+turns; the head is corrected by the placement alone. Every frame is solved at
+once: one evaluation of all frames per iteration. For rotations about one axis
+(a planar DLOA) composed local rotations add, so J is exact and the iteration
+converges in a few steps; out of plane it converges linearly.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from .._typing import FloatArray
@@ -35,11 +38,41 @@ from ..errors import MatchError
 
 #: Evaluated matrices of the deformation line for control channels:
 #: ``evaluate(frame_index (N,), quaternions (N, R, 4), scales (N, R, 3),
-#: locations (N, 3))`` -> armature-space matrices ``(N, K, 4, 4)``.
-Evaluator = Callable[[np.ndarray, FloatArray, FloatArray, FloatArray], FloatArray]
+#: placement offset (N, 3), helper offsets (N, H, 3))`` -> armature-space
+#: matrices ``(N, K, 4, 4)``. Offsets are added to the bones' own locations.
+Evaluator = Callable[
+    [NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray], FloatArray
+]
 
 #: Finite-difference step for the Jacobian (radians, log scale, fraction of length).
 _STEP = 1e-3
+#: Relative weight of helper controls in the minimum-norm step.
+_HELPER_WEIGHT = 0.05
+#: Singular values below this fraction of the largest count as rank-deficient.
+_RANK_TOL = 1e-4
+
+
+def _rank(m: FloatArray) -> int:
+    if m.size == 0:
+        return 0
+    sv = np.linalg.svd(m, compute_uv=False)
+    return int(np.sum(sv > _RANK_TOL * max(float(sv[0]), 1e-300)))
+
+
+def _select_helpers(
+    jac: FloatArray, required: NDArray[np.bool_], helper_cols: list[NDArray[np.int64]]
+) -> NDArray[np.bool_]:
+    """Each helper whose columns raise the rank of the required columns' Jacobian."""
+    cols = required.copy()
+    rank = _rank(jac[:, cols])
+    used = np.zeros(len(helper_cols), dtype=bool)
+    for h, hc in enumerate(helper_cols):
+        trial = cols.copy()
+        trial[hc] = True
+        r = _rank(jac[:, trial])
+        if r > rank:
+            cols, rank, used[h] = trial, r, True
+    return used
 
 
 @dataclass(frozen=True)
@@ -59,18 +92,21 @@ class EvaluatedSolution:
     """Control channels per frame and how well the evaluated pose matches.
 
     ``rotations`` (F, R, 4) quaternions w-first, ``scales`` (F, R, 3),
-    ``location`` (F, 3) for the placement control; ``joint_error`` is the worst
-    joint distance over body length, ``angle_error`` the worst bone direction
-    error (radians), both on the last evaluation.
+    ``location`` (F, 3) the placement control's offset, ``helper_locations``
+    (F, H, 3) the helpers' offsets; ``joint_error`` is the worst joint distance
+    over body length, ``angle_error`` the worst bone direction error (radians),
+    both on the last evaluation; ``used`` (H,) marks the helpers the solve moves.
     """
 
     rotations: FloatArray
     scales: FloatArray
     location: FloatArray
+    helper_locations: FloatArray
     joint_error: float
     angle_error: float
     iterations: int
     evaluations: int
+    used: NDArray[np.bool_]
 
 
 def _to_xyzw(q: FloatArray) -> FloatArray:
@@ -81,16 +117,20 @@ def _to_wxyz(q: FloatArray) -> FloatArray:
     return np.asarray(q[..., [3, 0, 1, 2]])
 
 
-def channels(x: FloatArray, n_rot: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Quaternions (N, R, 4), scales (N, R, 3), location (N, 3) from unknowns x (N, 4R + 3)."""
+def channels(
+    x: FloatArray, n_rot: int, n_helpers: int = 0
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Quaternions (N, R, 4), scales (N, R, 3), placement offset (N, 3) and helper
+    offsets (N, H, 3) from unknowns x (N, 4R + 3 + 3H)."""
     n = x.shape[0]
     rv = x[:, : 3 * n_rot].reshape(n, n_rot, 3)
     quat = _to_wxyz(Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(n, n_rot, 4))
     quat = np.where(quat[..., :1] < 0.0, -quat, quat)
     ls = x[:, 3 * n_rot : 4 * n_rot]
     scale = np.repeat(np.exp(ls)[..., None], 3, axis=-1)
-    loc = x[:, 4 * n_rot :]
-    return quat, scale, np.array(loc)
+    loc = np.array(x[:, 4 * n_rot : 4 * n_rot + 3])
+    helpers = np.array(x[:, 4 * n_rot + 3 :]).reshape(n, n_helpers, 3)
+    return quat, scale, loc, helpers
 
 
 def _unit_axes(m: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -110,14 +150,14 @@ def residual(
 ) -> FloatArray:
     """Feature residual y* - y per frame, shape (N, 4K + 3).
 
-    Rotation errors are armature-space rotation vectors of ``R* R^T``; lengths
+    Rotation errors are bone-local rotation vectors of ``R^T R*``; lengths
     are log ratios of the Y axes; the error of bone *top*'s head is divided by
     *scale_len*.
     """
     n, k = evaluated.shape[:2]
     re, le = _unit_axes(evaluated)
     rt, lt = _unit_axes(target)
-    err = rt @ np.swapaxes(re, -1, -2)
+    err = np.swapaxes(re, -1, -2) @ rt
     rv = Rotation.from_matrix(err.reshape(-1, 3, 3)).as_rotvec().reshape(n, k * 3)
     dl = np.log(np.maximum(lt, 1e-300) / np.maximum(le, 1e-300))
     dh = (target[:, top, :3, 3] - evaluated[:, top, :3, 3]) / scale_len
@@ -151,6 +191,7 @@ def solve_evaluated(
     rest_lengths: FloatArray,
     top: int = 0,
     options: EvaluatedSolveOptions | None = None,
+    n_helpers: int = 0,
 ) -> EvaluatedSolution:
     """Control channels whose evaluated deformation line equals *target* every frame.
 
@@ -167,6 +208,11 @@ def solve_evaluated(
     top : int
         Position on the line of the bone whose head the placement control places.
     options : EvaluatedSolveOptions, optional
+    n_helpers : int
+        Number H of helper controls (tweaks a deformation joint hangs on) that
+        may be moved (location) where the rotated controls cannot reach the
+        shape alone: a helper is used only if it raises the rank of the
+        Jacobian, and then moves only for what the others cannot reach.
 
     Raises
     ------
@@ -176,55 +222,134 @@ def solve_evaluated(
     """
     opts = options or EvaluatedSolveOptions()
     tgt = np.asarray(target, dtype=np.float64)
-    f = tgt.shape[0]
+    f, k = tgt.shape[:2]
+    r_count, h_count = n_controls, n_helpers
     body = float(np.sum(rest_lengths))
-    nx = 4 * n_controls + 3
-    active = np.ones(nx, dtype=bool)
-    if not opts.stretch:
-        active[3 * n_controls : 4 * n_controls] = False
-    if not opts.place:
-        active[4 * n_controls :] = False
-    step = np.where(np.arange(nx) >= 4 * n_controls, _STEP * body, _STEP)
+    n_place = 4 * r_count
+    nx = n_place + 3 + 3 * h_count
+    pose_dofs = np.arange(4 * r_count if opts.stretch else 3 * r_count)
+    helper_dofs = np.arange(n_place + 3, nx)
+    loc_dofs = np.arange(n_place, n_place + 3) if opts.place else np.arange(0)
+    cols = np.concatenate([pose_dofs, helper_dofs, loc_dofs])
+    step = np.where(cols >= n_place, _STEP * body, _STEP)
 
-    # Jacobian at the rest pose of the controls, on the first frame.
-    cols = np.flatnonzero(active)
+    # Jacobian at the controls' own channels, on the first frame.
     probes = np.zeros((1 + cols.size, nx))
-    probes[np.arange(1, 1 + cols.size), cols] = step[cols]
-    q, s, loc = channels(probes, n_controls)
-    mats = evaluate(np.zeros(probes.shape[0], dtype=np.int64), q, s, loc)
-    base = mats[:1]
-    dy = np.stack([residual(base, mats[i : i + 1], body, top)[0] for i in range(1, mats.shape[0])])
-    jac = (dy / step[cols][:, None]).T  # (ny, n_active)
+    probes[np.arange(1, 1 + cols.size), cols] = step
+    mats = evaluate(np.zeros(probes.shape[0], dtype=np.int64), *channels(probes, r_count, h_count))
+    evaluations = mats.shape[0]
+    dy = residual(np.repeat(mats[:1], cols.size, axis=0), mats[1:], body, top)
+    jac = (dy / step[:, None]).T  # (features, dofs)
     if not np.any(np.abs(jac) > 1e-9):
         raise MatchError("the picked controls do not move the body line's deformation bones")
-    if not opts.place:
-        jac[-3:] = 0.0
-    pinv = np.linalg.pinv(jac, rcond=1e-6)
-    evaluations = mats.shape[0]
+    # Two blocks: rotations and lengths from the controls' rotations and scales (and
+    # helpers), the top head from the placement. Rotation errors are bone-local,
+    # controls turn locally, so this block barely changes as the whole line turns.
+    n_pose = pose_dofs.size + helper_dofs.size
+    j_pose = jac[: 4 * k, :n_pose].copy()
+    # Helpers are chosen for directions and lengths, not roll (local Y of each bone).
+    swing = np.ones(4 * k, dtype=bool)
+    swing[1 : 3 * k : 3] = False
+    required = np.arange(n_pose) < pose_dofs.size
+    helper_cols = [pose_dofs.size + 3 * h + np.arange(3) for h in range(h_count)]
+    used = _select_helpers(j_pose[swing], required, helper_cols)
+    dof_w = np.where(required, 1.0, 0.0)
+    for h in np.flatnonzero(used):
+        dof_w[helper_cols[h]] = _HELPER_WEIGHT
+    pinv_pose = np.repeat(
+        (dof_w[:, None] * np.linalg.pinv(j_pose * dof_w[None, :], rcond=1e-6))[None], f, axis=0
+    )
+    pose_cols = np.concatenate([pose_dofs, helper_dofs])
+    pose_step = step[: pose_cols.size]
+    pinv_loc = np.linalg.pinv(jac[4 * k :, n_pose:], rcond=1e-6) if loc_dofs.size else None
 
     x = np.zeros((f, nx))
+    # Per-frame damping: a step that makes a frame worse is undone and halved.
+    alpha = np.ones(f)
+    best_x = x.copy()
+    best_e = np.full(f, np.inf)
+    best_d = np.full(f, np.inf)
+    best_a = np.full(f, np.inf)
+    best_r = np.zeros((f, 4 * k + 3))
+    stalled = np.zeros(f, dtype=np.int64)
     frames = np.arange(f)
     worst_d = worst_a = np.inf
     it = 0
+    n_rv = 3 * r_count
+
+    def perturbed(x0: FloatArray, j: int, h: float) -> FloatArray:
+        xp = x0.copy()
+        if j < n_rv:
+            c = j // 3
+            d = np.zeros(3)
+            d[j % 3] = h
+            rot = Rotation.from_rotvec(x0[3 * c : 3 * c + 3]) * Rotation.from_rotvec(d)
+            xp[3 * c : 3 * c + 3] = rot.as_rotvec()
+        else:
+            xp[j] += h
+        return xp
+
     for it in range(1, opts.max_iterations + 1):
-        q, s, loc = channels(x, n_controls)
-        ev = evaluate(frames, q, s, loc)
+        ev = evaluate(frames, *channels(x, r_count, h_count))
         evaluations += f
         dist, ang = joint_errors(ev, tgt, rest_lengths)
-        worst_d, worst_a = float(dist.max()) / body, float(ang.max())
-        if worst_d <= opts.joint_tol and worst_a <= opts.angle_tol:
+        e = (dist / body if opts.place else 0.0) + ang
+        better = e < best_e
+        best_x[better], best_e[better] = x[better], e[better]
+        best_d[better], best_a[better] = dist[better] / body, ang[better]
+        best_r[better] = residual(ev[better], tgt[better], body, top)
+        alpha = np.where(better, np.minimum(1.0, 2.0 * alpha), 0.5 * alpha)
+        worst_d, worst_a = float(best_d.max()), float(best_a.max())
+        done = ((best_d <= opts.joint_tol) | (not opts.place)) & (best_a <= opts.angle_tol)
+        if np.all(done):
             break
         if it == opts.max_iterations:
             break
-        r = residual(ev, tgt, body, top)
-        if not opts.place:
-            r[:, -3:] = 0.0
-        x[:, cols] += r @ pinv.T
-    q, s, loc = channels(x, n_controls)
-    if not (worst_d <= 10 * opts.joint_tol and worst_a <= 10 * opts.angle_tol):
+        # Where the fixed Jacobian stops helping (constraints that turn with the pose),
+        # measure it again at that frame's current channels.
+        stalled = np.where(better | done, 0, stalled + 1)
+        again = np.flatnonzero(stalled >= 2)
+        if again.size:
+            batch = np.concatenate(
+                [
+                    np.stack(
+                        [best_x[fi]]
+                        + [
+                            perturbed(best_x[fi], j, h)
+                            for j, h in zip(pose_cols, pose_step, strict=True)
+                        ]
+                    )
+                    for fi in again
+                ]
+            )
+            idx = np.repeat(again, 1 + pose_cols.size)
+            mats = evaluate(idx, *channels(batch, r_count, h_count)).reshape(
+                again.size, 1 + pose_cols.size, k, 4, 4
+            )
+            evaluations += batch.shape[0]
+            for n, fi in enumerate(again):
+                base_m = np.repeat(mats[n, :1], pose_cols.size, axis=0)
+                jf = (residual(base_m, mats[n, 1:], body, top)[:, : 4 * k] / pose_step[:, None]).T
+                pinv_pose[fi] = dof_w[:, None] * np.linalg.pinv(jf * dof_w[None, :], rcond=1e-6)
+            stalled[again] = 0
+            alpha[again] = 1.0
+        x = best_x.copy()
+        r = best_r * alpha[:, None]
+        dx = np.einsum("fdk,fk->fd", pinv_pose, r[:, : 4 * k])
+        cur = Rotation.from_rotvec(x[:, :n_rv].reshape(-1, 3))
+        step_rot = Rotation.from_rotvec(dx[:, :n_rv].reshape(-1, 3))
+        x[:, :n_rv] = (cur * step_rot).as_rotvec().reshape(f, -1)
+        x[:, pose_dofs[n_rv:]] += dx[:, n_rv : pose_dofs.size]
+        x[:, helper_dofs] += dx[:, pose_dofs.size :]
+        if pinv_loc is not None:
+            x[:, loc_dofs] += r[:, 4 * k :] @ pinv_loc.T
+    x = best_x
+    q, s, loc, hl = channels(x, r_count, h_count)
+    ok_d = worst_d <= 10 * opts.joint_tol or not opts.place
+    if not (ok_d and worst_a <= 10 * opts.angle_tol):
         raise MatchError(
             f"the evaluated pose does not follow the line: joints {100 * worst_d:.2f} % of "
             f"body length and directions {np.degrees(worst_a):.2f}° off after {it} iterations "
             "(the controls cannot reach this shape; pick the chain's FK controls)"
         )
-    return EvaluatedSolution(q, s, loc, worst_d, worst_a, it, evaluations)
+    return EvaluatedSolution(q, s, loc, hl, worst_d, worst_a, it, evaluations, used)
