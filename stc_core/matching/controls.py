@@ -224,19 +224,39 @@ def driven_deform_bone(graph: RigGraph, control: int) -> int | None:
     return min(cands)[2]
 
 
-def _line_suggestions(graph: RigGraph, limit: int = 8) -> str:
+def _deform_chain(graph: RigGraph, d: int) -> set[int]:
+    """Deformation bones joined to *d* through deformation parents and children."""
     rest = graph.rest
-    outs = graph.outputs()
-    pairs: list[str] = []
+    seen = {d}
+    todo = [d]
+    while todo:
+        i = todo.pop()
+        near = [int(rest.parents[i]), *rest.children[i]]
+        for j in near:
+            if j >= 0 and graph.deform[j] and j not in seen:
+                seen.add(j)
+                todo.append(j)
+    return seen
+
+
+def _line_suggestions(graph: RigGraph, near: int | None = None, limit: int = 12) -> str:
+    """Controls that drive deformation bones (of *near*'s deformation chain if given)."""
+    rest = graph.rest
+    chain = _deform_chain(graph, near) if near is not None else None
+    names: list[str] = []
     for i in range(rest.n_bones):
-        if not graph.is_control(i) or not outs[i]:
+        if not graph.is_control(i):
             continue
         d = driven_deform_bone(graph, i)
-        if d is not None and d != i:
-            pairs.append(f"{rest.names[i]} (-> {rest.names[d]})")
-        if len(pairs) >= limit:
+        if d is None or (chain is not None and d not in chain):
+            continue
+        names.append(rest.names[i])
+        if len(names) >= limit:
             break
-    return ", ".join(pairs) if pairs else "none: no control drives a deformation bone"
+    if not names:
+        return "none: no control drives a deformation bone"
+    where = f" on the chain of '{rest.names[near]}'" if near is not None else ""
+    return f"any two of {', '.join(names)}{where}"
 
 
 def resolve_control_line(graph: RigGraph, from_bone: str, to_bone: str) -> ControlLine:
@@ -270,23 +290,27 @@ def resolve_control_line(graph: RigGraph, from_bone: str, to_bone: str) -> Contr
         if d is None:
             raise MatchError(
                 f"body line {from_bone}:{to_bone}: bone '{name}' drives no deformation bone; "
-                f"controls that do: {_line_suggestions(graph)}"
+                f"chains that work: {_line_suggestions(graph)}"
             )
         ends.append(d)
     if ends[0] == ends[1] and a != b:
         raise MatchError(
             f"body line {from_bone}:{to_bone}: both controls drive the same deformation bone "
             f"'{rest.names[ends[0]]}'; pick controls further apart "
-            f"(controls that work: {_line_suggestions(graph)})"
+            f"(chains that work: {_line_suggestions(graph, ends[0])})"
         )
     try:
-        deform_line = body_line_path(rest, rest.names[ends[0]], rest.names[ends[1]])
+        deform_line: BodyLine | None = body_line_path(
+            rest, rest.names[ends[0]], rest.names[ends[1]]
+        )
     except MatchError:
+        deform_line = None
+    if deform_line is None or not all(graph.deform[i] for i in deform_line.bones):
         raise MatchError(
             f"body line {from_bone}:{to_bone}: their deformation bones "
-            f"'{rest.names[ends[0]]}' and '{rest.names[ends[1]]}' are not one chain; "
-            f"controls that work: {_line_suggestions(graph)}"
-        ) from None
+            f"'{rest.names[ends[0]]}' and '{rest.names[ends[1]]}' are not one chain of "
+            f"deformation bones; chains that work: {_line_suggestions(graph, ends[0])}"
+        )
     tree = body_line_path(rest, from_bone, to_bone)
     interior_top = tree.top not in (0, tree.n_bones - 1)
     controls = tuple(
