@@ -231,7 +231,7 @@ def test_ik_on_the_line_is_refused_and_nothing_changes(
 ) -> None:
     ob = _open(generated("human"))
     picked = ("thigh_fk.L", "shin_fk.L")
-    assert ob.pose.bones["thigh_parent.L"]["IK_FK"] == 0.0  # Rigify's default: IK
+    assert ob.pose.bones["thigh_parent.L"]["IK_FK"] == 0.0  # Rigify's default: IK (1 is FK)
     stroke = _stroke_file(tmp_path, 0.9, "up", SIDE)
     before = _pose_state(ob)
     actions = len(bpy.data.actions)
@@ -253,6 +253,7 @@ def test_ik_on_the_line_is_refused_and_nothing_changes(
     # Switched to FK, the same controls resolve and pass the check.
     ob = _open(generated("human"))
     ob.pose.bones["thigh_parent.L"]["IK_FK"] = 1.0
+    ob.update_tag()  # a custom property set from Python does not tag its drivers
     bpy.context.view_layer.update()
     rest = rig_io.rest_pose_from_armature(ob)
     graph = rig_io.rig_graph_from_armature(ob, rest)

@@ -1,0 +1,176 @@
+"""Body lines picked on controls, and control channels solved against an evaluated pose.
+
+The evaluator here is a small pure model of a Rigify-like tail: controls in a
+parent chain, each copying its parent's local rotation before its own (Copy
+Rotation, mix mode BEFORE, local space: the curl), and deformation bones that
+follow the controls. The solve must find control channels whose *evaluated*
+deformation line equals a target pose made from known channels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+from space_time_sketch.stc_core.errors import MatchError
+from space_time_sketch.stc_core.matching.controls import (
+    Constraint,
+    RigGraph,
+    check_constraints,
+    forced_root_placement,
+    line_is_constrained,
+    resolve_control_line,
+)
+from space_time_sketch.stc_core.matching.evaluated import (
+    EvaluatedSolveOptions,
+    joint_errors,
+    solve_evaluated,
+)
+from space_time_sketch.stc_core.matching.rig import rest_pose_from_bones
+
+N = 4
+LENGTH = 0.25
+
+
+def _tail_graph(ik_influence: float = 0.0) -> RigGraph:
+    """Controls ctl.0..3 along +Y, mechanism bones ORG-*, deformation bones DEF-*."""
+    names, parents, heads, tails = [], [], [], []
+    for i in range(N):
+        names.append(f"ctl.{i}")
+        parents.append(i - 1)
+        heads.append([0.0, i * LENGTH, 0.0])
+        tails.append([0.0, (i + 1) * LENGTH, 0.0])
+    for i in range(N):
+        names.append(f"ORG-{i}")
+        parents.append(i)
+        heads.append(heads[i])
+        tails.append(tails[i])
+    for i in range(N):
+        names.append(f"DEF-{i}")
+        parents.append(-1 if i == 0 else 2 * N + i - 1)
+        heads.append(heads[i])
+        tails.append(tails[i])
+    names.append("MCH-ik")
+    parents.append(-1)
+    heads.append([1.0, 0.0, 0.0])
+    tails.append([1.0, 0.2, 0.0])
+    rest = rest_pose_from_bones(names, parents, heads, tails)
+    deform = np.array([n.startswith("DEF-") for n in names])
+    visible = np.array([n.startswith("ctl.") for n in names])
+    cons = [
+        Constraint(f"ctl.{i}", "curl", "COPY_ROTATION", 1.0, f"ctl.{i - 1}") for i in range(1, N)
+    ]
+    cons += [Constraint(f"DEF-{i}", "copy", "COPY_TRANSFORMS", 1.0, f"ORG-{i}") for i in range(N)]
+    cons.append(Constraint("ORG-2", "ik blend", "COPY_TRANSFORMS", ik_influence, "MCH-ik"))
+    cons.append(Constraint("MCH-ik", "IK", "IK", 1.0, None))
+    return RigGraph(rest, deform, visible, tuple(cons))
+
+
+def test_controls_resolve_to_their_deformation_chain() -> None:
+    graph = _tail_graph()
+    line = resolve_control_line(graph, "ctl.3", "ctl.0")
+    assert line.controls == ("ctl.3", "ctl.2", "ctl.1", "ctl.0")
+    assert line.deform_line.names == ("DEF-3", "DEF-2", "DEF-1", "DEF-0")
+    assert line.placement == "ctl.0"
+    assert line_is_constrained(graph, line.deform_line.bones)
+    check_constraints(graph, line)  # the IK blend is off: nothing to refuse
+
+
+def test_ik_at_influence_refused_naming_bone_and_constraint() -> None:
+    graph = _tail_graph(ik_influence=1.0)
+    line = resolve_control_line(graph, "ctl.0", "ctl.3")
+    with pytest.raises(MatchError, match=r"ctl\.0:ctl\.3: bone 'MCH-ik' has an IK chain 'IK'"):
+        check_constraints(graph, line)
+
+
+def test_no_chain_names_bones_and_chains_that_work() -> None:
+    graph = _tail_graph()
+    with pytest.raises(MatchError, match=r"bone 'MCH-ik' drives no deformation bone") as e:
+        resolve_control_line(graph, "ctl.0", "MCH-ik")
+    assert "ctl.0" in str(e.value) and "ctl.3" in str(e.value)
+
+
+def test_forced_root_placement_only_unconnects_the_top() -> None:
+    rest = rest_pose_from_bones(
+        ["a", "b"], [-1, 0], [[0, 0, 0], [0, 0, 1]], [[0, 0, 1], [0, 0, 2]], connected=[False, True]
+    )
+    from space_time_sketch.stc_core.matching.body_line import body_line_path
+
+    line = body_line_path(rest, "b", "b")
+    out = forced_root_placement(rest, line)
+    assert out.connected.tolist() == [False, False]
+    assert forced_root_placement(out, line) is out
+
+
+# -- the evaluated solve on a pure curl model -------------------------------------
+
+
+def _curl_evaluator(
+    influence: float,
+) -> tuple[object, NDArray[np.float64]]:
+    """Evaluator of the curl model: local rotation of control i is its own basis after
+    (influence ×) its parent's evaluated local rotation; the placement moves the root."""
+    rest_len = np.full(N, LENGTH)
+
+    def evaluate(idx, quats, scales, loc, helpers):
+        n = len(idx)
+        out = np.zeros((n, N, 4, 4))
+        for s in range(n):
+            world = np.eye(3)
+            head = np.array(loc[s], dtype=float)
+            prev_local = Rotation.identity()
+            scale_acc = 1.0
+            for i in range(N):
+                own = Rotation.from_quat(np.r_[quats[s, i, 1:], quats[s, i, 0]])
+                copied = Rotation.from_rotvec(influence * prev_local.as_rotvec())
+                local = copied * own if i > 0 else own
+                prev_local = local
+                world = world @ local.as_matrix()
+                scale_acc *= float(scales[s, i, 1])
+                out[s, i, :3, :3] = world * scale_acc
+                out[s, i, :3, 3] = head
+                out[s, i, 3, 3] = 1.0
+                head = head + world[:, 1] * LENGTH * scale_acc
+        return out
+
+    return evaluate, rest_len
+
+
+@pytest.mark.parametrize("influence", [0.0, 0.5, 1.0])
+def test_solve_reaches_a_pose_made_by_known_channels(influence: float) -> None:
+    rng = np.random.default_rng(3)
+    evaluate, rest_len = _curl_evaluator(influence)
+    f = 6
+    # Planar bends about Z plus a little out of plane, some stretch, a moved root.
+    rv = np.zeros((f, N, 3))
+    rv[..., 2] = rng.uniform(-0.9, 0.9, (f, N))
+    rv[..., 0] = rng.uniform(-0.15, 0.15, (f, N))
+    q = Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(f, N, 4)[..., [3, 0, 1, 2]]
+    sc = np.repeat(np.exp(rng.uniform(-0.2, 0.2, (f, N, 1))), 3, axis=-1)
+    loc = rng.uniform(-0.3, 0.3, (f, 3))
+    target = evaluate(np.arange(f), q, sc, loc, np.zeros((f, 0, 3)))
+    sol = solve_evaluated(evaluate, target, N, rest_len, 0, EvaluatedSolveOptions())
+    got = evaluate(np.arange(f), sol.rotations, sol.scales, sol.location, np.zeros((f, 0, 3)))
+    dist, ang = joint_errors(got, target, rest_len)
+    assert float(dist.max()) <= 1e-3 * rest_len.sum()
+    assert float(np.degrees(ang.max())) <= 0.05
+    assert sol.joint_error <= 1e-3
+
+
+def test_solve_refuses_controls_that_do_not_move_the_line() -> None:
+    evaluate, rest_len = _curl_evaluator(1.0)
+    f = 2
+    target = evaluate(
+        np.arange(f),
+        np.tile([1.0, 0, 0, 0], (f, N, 1)),
+        np.ones((f, N, 3)),
+        np.zeros((f, 3)),
+        np.zeros((f, 0, 3)),
+    )
+
+    def frozen(idx, quats, scales, loc, helpers):
+        return np.repeat(target[:1], len(idx), axis=0)
+
+    with pytest.raises(MatchError, match="do not move the body line"):
+        solve_evaluated(frozen, target, N, rest_len)
