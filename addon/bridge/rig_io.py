@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ...stc_core._typing import FloatArray
 from ...stc_core.errors import MatchError
-from ...stc_core.matching.controls import Constraint, RigGraph
+from ...stc_core.matching.controls import Constraint, RigGraph, search_order
 from ...stc_core.matching.rig import RestPose
 from ...stc_core.matching.view import View
 from ...stc_core.solve import MovingFrames
@@ -28,6 +28,7 @@ from . import view_io
 
 __all__ = [
     "PoseEvaluator",
+    "bone_search_items",
     "moving_frames",
     "rest_pose_from_armature",
     "rig_graph_from_armature",
@@ -165,6 +166,21 @@ def _targets(ob: bpy.types.Object, con: Any) -> list[str | None]:
             continue
         out.append(sub if target == ob and sub else None)
     return out
+
+
+def bone_search_items(ob: bpy.types.Object | None, edit_text: str = "") -> list[str]:
+    """Bone names of armature *ob* containing *edit_text* (case-insensitive), controls first.
+
+    Shaped for a ``StringProperty(search=...)`` callback: ``lambda self, context,
+    edit_text: bone_search_items(<the armature>, edit_text)``.
+    """
+    if ob is None or getattr(ob, "type", None) != "ARMATURE":
+        return []
+    bones = ob.data.bones
+    names = [b.name for b in bones]
+    order = search_order(names, [b.use_deform for b in bones], [_bone_visible(b) for b in bones])
+    needle = edit_text.lower()
+    return [n for n in order if needle in n.lower()]
 
 
 def rig_graph_from_armature(ob: bpy.types.Object, rest: RestPose) -> RigGraph:

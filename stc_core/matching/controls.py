@@ -337,6 +337,23 @@ def resolve_control_line(graph: RigGraph, from_bone: str, to_bone: str) -> Contr
     return ControlLine((from_bone, to_bone), controls, deform_line, placement, helpers)
 
 
+def search_order(
+    names: Sequence[str], deform: Sequence[bool], visible: Sequence[bool]
+) -> list[str]:
+    """Bone names for a From/To search: controls first, then deformation bones, then the rest.
+
+    Controls are the bones an animator sees and keys (visible, not deforming);
+    within each group Blender's order is kept.
+
+    Examples
+    --------
+    >>> search_order(["MCH-a", "DEF-a", "tail"], [False, True, False], [False, False, True])
+    ['tail', 'DEF-a', 'MCH-a']
+    """
+    rank = [0 if (v and not d) else 1 if d else 2 for d, v in zip(deform, visible, strict=True)]
+    return [n for _, _, n in sorted(zip(rank, range(len(rank)), names, strict=True))]
+
+
 def check_constraints(graph: RigGraph, line: ControlLine) -> None:
     """Refuse constraints on the bones that move the line which the solve cannot honour.
 

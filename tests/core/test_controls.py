@@ -21,6 +21,7 @@ from space_time_sketch.stc_core.matching.controls import (
     forced_root_placement,
     line_is_constrained,
     resolve_control_line,
+    search_order,
 )
 from space_time_sketch.stc_core.matching.evaluated import (
     EvaluatedSolveOptions,
@@ -89,6 +90,15 @@ def test_no_chain_names_bones_and_chains_that_work() -> None:
     with pytest.raises(MatchError, match=r"bone 'MCH-ik' drives no deformation bone") as e:
         resolve_control_line(graph, "ctl.0", "MCH-ik")
     assert "ctl.0" in str(e.value) and "ctl.3" in str(e.value)
+
+
+def test_search_lists_controls_first_then_deform_then_mechanism() -> None:
+    graph = _tail_graph()
+    order = search_order(graph.rest.names, graph.deform.tolist(), graph.visible.tolist())
+    groups = [0 if n.startswith("ctl.") else 1 if n.startswith("DEF-") else 2 for n in order]
+    assert groups == sorted(groups)
+    assert sorted(order) == sorted(graph.rest.names)
+    assert order[:N] == [f"ctl.{i}" for i in range(N)]  # Blender's order kept in a group
 
 
 def test_forced_root_placement_only_unconnects_the_top() -> None:
