@@ -371,3 +371,14 @@ def test_camera_pinned_shot_follows_the_first_frame_camera(tmp_path: Path) -> No
     joint, angle = _line_errors(ob, sol, [views[0]] * len(sol.frames))
     assert joint <= JOINT_TOL, f"joints {100 * joint:.3f} % of body length off"
     assert angle <= ANGLE_TOL_DEG, f"bones {angle:.3f}° off"
+
+
+def test_from_to_search_lists_controls_first(generated: Callable[[str], Path]) -> None:
+    ob = _open(generated("cat"))
+    items = rig_io.bone_search_items(ob, "TAIL")
+    assert items and all("tail" in n.lower() for n in items)
+    first_mech = next(i for i, n in enumerate(items) if n.startswith(("DEF-", "ORG-", "MCH-")))
+    assert {"tail.001", "tail.002", "tail.003", "tail.004"} <= set(items[:first_mech])
+    assert not any(n.startswith(("ORG-", "MCH-")) for n in items[:first_mech])
+    assert items.index("DEF-tail.001") < items.index("ORG-tail.001")
+    assert rig_io.bone_search_items(None, "") == []
