@@ -13,7 +13,9 @@ matrix, then applied to the bone's channel matrix
 ``rotscale``/``loc_mat``/``post_scale`` depend on ``use_inherit_rotation`` and
 the six ``inherit_scale`` modes exactly as in Blender's source (FULL, FIX_SHEAR,
 ALIGNED, AVERAGE, NONE, NONE_LEGACY). Not modelled: constraints, IK, drivers,
-B-Bone segments, ``use_local_location = False`` and cyclic root offsets.
+B-Bone segments, ``use_local_location = False`` and cyclic root offsets;
+constrained rigs are solved against Blender's evaluated pose instead
+(:mod:`.evaluated`).
 
 Matrices are numpy arrays acting on column vectors; Blender's ``mat[i]`` is
 column ``i`` here (``m[..., :, i]``). Everything is vectorised over frames and
