@@ -237,6 +237,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
         jobs=jobs,
         key_mode=args.keys,
         output_as=args.output_as,
+        camera_pinned=args.camera_pinned,
     )
     with BlenderLog(Path(args.log) if args.log else None) as log:
         term = _Terminal(log.out, log.err, bar=not args.json)
@@ -413,6 +414,16 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
         help="body line: the path between these bones follows the line of action",
     )
     p.add_argument("--camera", metavar="NAME", help="camera the strokes were drawn in")
+    p.add_argument(
+        "--camera-pinned",
+        action="store_true",
+        help="pin camera strokes to the camera's first frame instead of following it",
+    )
+    p.add_argument(
+        "--camera-pinned",
+        action="store_true",
+        help="pin camera strokes to the camera's first frame instead of following it",
+    )
     p.add_argument("--frames", metavar="START:END", help="frame range (default: file, then scene)")
     p.add_argument("--fps", help="frames per second of the output scene")
     p.add_argument(

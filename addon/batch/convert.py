@@ -61,6 +61,7 @@ class ConvertOptions:
     previews: tuple[Path, ...] = ()
     key_mode: str = "every-frame"
     output_as: str = "action"
+    camera_pinned: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -107,6 +108,7 @@ class ConvertOptions:
             previews=tuple(Path(p) for p in d.get("previews", ())),
             key_mode=d.get("key_mode", "every-frame"),
             output_as=d.get("output_as", "action"),
+            camera_pinned=bool(d.get("camera_pinned", False)),
         )
 
 
@@ -350,8 +352,18 @@ def _convert_here(
     cam_name = options.camera or model.camera
     camera = find_camera(cam_name, str(options.rig)) if cam_name else None
     frames = options.frames or model.frame_range or (scene.frame_start, scene.frame_end)
-    settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
-    sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
+    sols = solve(
+        model,
+        arm,
+        options.line,
+        camera=camera,
+        frames=frames,
+        scene=scene,
+        camera_pinned=options.camera_pinned,
+        mode=options.mode,
+        stretch=options.stretch,
+        volume=options.volume,
+    )
     sol = sols[0]
     names = merge_solutions(sols)[0]
 

@@ -48,6 +48,7 @@ class BatchSettings:
     jobs: int = 1
     key_mode: str = "every-frame"
     output_as: str = "action"
+    camera_pinned: bool = False
 
 
 def previews_of(shot: ShotSpec, settings: BatchSettings) -> tuple[Path, ...]:
@@ -85,6 +86,7 @@ def convert_request(shot: ShotSpec, settings: BatchSettings) -> dict[str, Any]:
         "previews": [str(p) for p in previews_of(shot, settings)],
         "key_mode": settings.key_mode,
         "output_as": settings.output_as,
+        "camera_pinned": settings.camera_pinned,
     }
 
 
