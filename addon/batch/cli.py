@@ -419,11 +419,6 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
         action="store_true",
         help="pin camera strokes to the camera's first frame instead of following it",
     )
-    p.add_argument(
-        "--camera-pinned",
-        action="store_true",
-        help="pin camera strokes to the camera's first frame instead of following it",
-    )
     p.add_argument("--frames", metavar="START:END", help="frame range (default: file, then scene)")
     p.add_argument("--fps", help="frames per second of the output scene")
     p.add_argument(
