@@ -181,6 +181,25 @@ def _keep_previous(ob: bpy.types.Object, action: bpy.types.Action, slot: Any) ->
     track.mute = True
 
 
+def _empty_in_place(act: bpy.types.Action) -> None:
+    """Remove every F-Curve and channel group of *act*, keeping its layers, strips and slots.
+
+    Removing a layer does not free its key data (it stays in the saved file), so
+    replacing keys by dropping layers grows the action with every rewrite;
+    ``fcurves.remove`` frees the curves.
+    """
+    for layer in act.layers:
+        for strip in layer.strips:
+            if strip.type != "KEYFRAME":
+                continue
+            for cb in strip.channelbags:
+                fcurves = cb.fcurves
+                for fc in list(fcurves):
+                    fcurves.remove(fc)
+                for grp in list(cb.groups):
+                    cb.groups.remove(grp)
+
+
 def _check_channels(ob: bpy.types.Object, channels: Sequence[Channel]) -> None:
     if not channels:
         raise KeyWriteError(f"{ob.name}: no channels to key")
@@ -309,8 +328,7 @@ def write_pose_keys(
         slot = ad.action_slot
         if slot is None:
             slot = act.slots.new(id_type="OBJECT", name=ob.name)
-        for layer in list(act.layers):
-            act.layers.remove(layer)
+        _empty_in_place(act)
     else:
         if to_action and current is not None:
             _keep_previous(ob, current, ad.action_slot)
