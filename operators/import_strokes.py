@@ -20,7 +20,7 @@ class STC_OT_import_strokes(bpy.types.Operator, ImportHelper):
     bl_options: ClassVar[set[str]] = {"REGISTER", "UNDO"}
 
     filter_glob: bpy.props.StringProperty(  # type: ignore[valid-type]
-        default="*.json;*.inkml;*.svg", options={"HIDDEN"}
+        default="*.json;*.inkml;*.svg", options={"HIDDEN", "SKIP_SAVE"}
     )
 
     @classmethod

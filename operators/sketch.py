@@ -69,6 +69,8 @@ class STC_OT_new_shot(bpy.types.Operator):
             ("PLANE", "Plane", "Draw on a plane through the body line's root facing the view"),
         ),
         default="CAMERA",
+        # Each call says what it means: a button never inherits the last call's choice.
+        options={"SKIP_SAVE"},
     )
 
     @classmethod
@@ -170,6 +172,8 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
             *((r.name, r.label, r.prompt) for r in ROLE_SPECS.values()),
         ),
         default="NEXT",
+        # Each call says what it means: a button never inherits the last call's choice.
+        options={"SKIP_SAVE"},
     )
     timing: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="Key Timing",
@@ -182,6 +186,8 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
             ),
         ),
         default="FRAME",
+        # Each call says what it means: a button never inherits the last call's choice.
+        options={"SKIP_SAVE"},
     )
 
     @classmethod
@@ -198,7 +204,7 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
         except StcError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        if not solving.resolve_shot(scene, shot, self.report):
+        if not solving.resolve_shot(scene, shot, self.report, reuse=True):
             return {"CANCELLED"}
         what = {"stc": "space-time curve", "wave": "wave"}.get(role, f"{role} at frame {ref.frame}")
         self.report({"INFO"}, f"{shot.name}: {what}; {shot.status}")
@@ -347,6 +353,8 @@ class STC_OT_add_secondary(bpy.types.Operator):
             ("TOP", "Top", "Facing the Top view"),
         ),
         default="VIEW",
+        # Each call says what it means: a button never inherits the last call's choice.
+        options={"SKIP_SAVE"},
     )
 
     @classmethod
