@@ -24,8 +24,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...stc_core._typing import FloatArray
+from ...stc_core.errors import StcError
 from ...stc_core.strokes.record import StrokeFile
-from ...stc_core.strokes.stroke import Stroke
+from ...stc_core.strokes.stroke import Stroke, times_in_drawing_order
 from ..errors import GreasePencilError
 from . import compat, view_io
 
@@ -121,6 +122,7 @@ def read_strokes(
     only_unseen: bool = False,
     to_2d: To2D,
     skip_degenerate: bool = True,
+    errors: list[tuple[int, StcError]] | None = None,
 ) -> list[Stroke]:
     """The strokes of one layer and frame, mapped to 2D drawing coordinates.
 
@@ -140,12 +142,18 @@ def read_strokes(
     skip_degenerate : bool
         Skip strokes with fewer than 2 distinct 2D points (a click) instead of
         raising :class:`StrokeError`.
+    errors : list, optional
+        When given, a stroke that cannot be read is left out and
+        ``(curve index, error)`` appended here instead of raising, so one bad
+        stroke does not hide the others.
 
     Returns
     -------
     list of Stroke
         In drawing order; ``times`` from ``delta_time`` (None if the drawing has
-        no such attribute); labels ``"<object>/<layer>/frame <f>/stroke <i>"``.
+        no such attribute; mirrored for a reversed stroke, see
+        :func:`~stc_core.strokes.stroke.times_in_drawing_order`); labels
+        ``"<object>/<layer>/frame <f>/stroke <i>"``.
 
     Raises
     ------
@@ -192,8 +200,13 @@ def read_strokes(
         distinct = b - a >= 2 and bool(np.any(pts[1:] != pts[:-1]))
         if skip_degenerate and not distinct and np.all(np.isfinite(pts)):
             continue
-        t = None if times is None else times[a:b].astype(np.float64)
-        strokes.append(Stroke(pts, times=t, label=label))
+        t = None if times is None else times_in_drawing_order(times[a:b])[0]
+        try:
+            strokes.append(Stroke(pts, times=t, label=label))
+        except StcError as exc:
+            if errors is None:
+                raise
+            errors.append((i, exc))
     return strokes
 
 

@@ -6,7 +6,7 @@ solve) is unchanged; the cache is dropped on undo, redo and file load.
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Hashable, Mapping
 from dataclasses import dataclass
 
 import bpy
@@ -35,7 +35,13 @@ class CacheEntry:
 
     signature: tuple[Hashable, ...]
     solved: tuple[Solved, ...]
-    stc: Stroke | None
+    stroke_file: StrokeFile
+    skipped: tuple[tuple[int, str], ...] = ()
+
+    @property
+    def stc(self) -> Stroke | None:
+        """The space-time curve the shot was solved from."""
+        return next((r.stroke for r in self.stroke_file.strokes if r.role == "stc"), None)
 
     @property
     def solutions(self) -> tuple[Solution, ...]:
@@ -107,7 +113,16 @@ def cached(scene: bpy.types.Scene, shot: STC_Shot) -> CacheEntry | None:
     return entry
 
 
-def store(scene: bpy.types.Scene, shot: STC_Shot, solved: list[Solved], sf: StrokeFile) -> None:
-    """Cache a fresh solve of *shot* (*sf* is the strokes it was solved from)."""
-    stc = next((r.stroke for r in sf.strokes if r.role == "stc"), None)
-    _cache[(scene.name, shot.uid)] = CacheEntry(signature(shot), tuple(solved), stc)
+def store(
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    solved: list[Solved],
+    sf: StrokeFile,
+    skipped: Mapping[int, str] | None = None,
+) -> None:
+    """Cache a fresh solve of *shot* (*sf* is the strokes it was solved from).
+
+    *skipped*: strokes left out of it, by uid, with the reason.
+    """
+    left_out = tuple(sorted((skipped or {}).items()))
+    _cache[(scene.name, shot.uid)] = CacheEntry(signature(shot), tuple(solved), sf, left_out)

@@ -16,6 +16,7 @@ import bpy
 import numpy as np
 from numpy.typing import NDArray
 
+from ...stc_core.errors import StcError
 from ...stc_core.matching.view import View
 from ...stc_core.strokes.stroke import Stroke
 from ..bridge import compat, gpencil_io, view_io
@@ -130,9 +131,16 @@ def _curve_index(label: str) -> int:
 
 
 def read_canvas(
-    canvas: Canvas, frame: int | None, only_unseen: bool
+    canvas: Canvas,
+    frame: int | None,
+    only_unseen: bool,
+    errors: list[tuple[int, StcError]] | None = None,
 ) -> tuple[list[tuple[int, Stroke]], GPDrawing, int] | None:
-    """(curve index, stroke) pairs of the drawing at *frame*, with the drawing and its frame."""
+    """(curve index, stroke) pairs of the drawing at *frame*, with the drawing and its frame.
+
+    With *errors*, unreadable strokes are left out and listed there (see
+    :func:`gpencil_io.read_strokes`).
+    """
     layer = gp_layer(canvas)
     found = drawing_at(layer, frame)
     if found is None:
@@ -144,14 +152,18 @@ def read_canvas(
         frame=fnum,
         only_unseen=only_unseen,
         to_2d=canvas.view.project,
+        errors=errors,
     )
     return [(_curve_index(s.label), s) for s in strokes], drawing, fnum
 
 
-def _canvas_strokes(canvas: Canvas, gp_frames: set[int]) -> dict[int, Stroke]:
+def _canvas_strokes(
+    canvas: Canvas, gp_frames: set[int], skipped: dict[int, str]
+) -> dict[int, Stroke]:
     out: dict[int, Stroke] = {}
     for gp_frame in sorted(gp_frames):
-        got = read_canvas(canvas, gp_frame, only_unseen=False)
+        errors: list[tuple[int, StcError]] = []
+        got = read_canvas(canvas, gp_frame, only_unseen=False, errors=errors)
         if got is None:
             continue
         pairs, drawing, _ = got
@@ -159,17 +171,29 @@ def _canvas_strokes(canvas: Canvas, gp_frames: set[int]) -> dict[int, Stroke]:
         for i, stroke in pairs:
             if ids[i] > 0:
                 out[int(ids[i])] = stroke
+        for i, exc in errors:
+            if ids[i] > 0:
+                skipped[int(ids[i])] = str(exc).rsplit(": ", 1)[-1]
     return out
 
 
-def shot_strokes(scene: bpy.types.Scene, shot: STC_Shot) -> dict[int, Stroke]:
-    """Every stroke of the shot by uid, in its canvas's 2D coordinates (deleted ones left out)."""
+def shot_strokes(
+    scene: bpy.types.Scene, shot: STC_Shot, skipped: dict[int, str] | None = None
+) -> dict[int, Stroke]:
+    """Every stroke of the shot by uid, in its canvas's 2D coordinates (deleted ones left out).
+
+    A stroke that cannot be read (e.g. its times go back and forth) is left out
+    too, with the reason in *skipped* by uid, so it affects only itself.
+    """
+    skipped = {} if skipped is None else skipped
     out: dict[int, Stroke] = {}
     main = [r for r in shot.strokes if r.role != "secondary"]
     if main:
-        out.update(_canvas_strokes(primary_canvas(scene, shot), {r.gp_frame for r in main}))
+        canvas = primary_canvas(scene, shot)
+        out.update(_canvas_strokes(canvas, {r.gp_frame for r in main}, skipped))
     for sec in shot.secondaries:
         refs = [r for r in shot.strokes if r.role == "secondary" and r.line == sec.name]
         if refs:
-            out.update(_canvas_strokes(secondary_canvas(shot, sec), {r.gp_frame for r in refs}))
+            canvas = secondary_canvas(shot, sec)
+            out.update(_canvas_strokes(canvas, {r.gp_frame for r in refs}, skipped))
     return out

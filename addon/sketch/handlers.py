@@ -88,7 +88,7 @@ def process_new_strokes(scene: bpy.types.Scene) -> int:
             with contextlib.suppress(StcError):
                 gpencil_io.mark_seen(target[0], layer=target[1])
             continue
-        solving.resolve_shot(scene, shot)
+        solving.resolve_shot(scene, shot, reuse=True)
         taken += 1
     return taken
 

@@ -9,6 +9,7 @@ as if it were, to try it before anything changes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import bpy
@@ -18,7 +19,7 @@ from ...stc_core.shot.build import StrokeParams
 from ...stc_core.shot.keys import Keyframe
 from ...stc_core.shot.secondary import SecondaryLine
 from ...stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
-from ...stc_core.strokes.roles import TIMED_ROLES
+from ...stc_core.strokes.roles import ROLE_SPECS, TIMED_ROLES
 from ...stc_core.strokes.stroke import Parameterisation, Stroke
 from ..bridge import view_io
 from ..errors import SketchError
@@ -31,6 +32,7 @@ __all__ = [
     "SecondaryTarget",
     "secondary_lines",
     "shot_stroke_file",
+    "skipped_text",
     "stroke_params",
 ]
 
@@ -82,6 +84,17 @@ def key_time(shot: STC_Shot, frame: int) -> float:
     return (frame - start) / (end - start)
 
 
+def skipped_text(shot: STC_Shot, skipped: Mapping[int, str]) -> str:
+    """What was left out of a solve, in the animator's words: which strokes and why."""
+    parts = []
+    for ref in shot.strokes:
+        if ref.uid in skipped:
+            what = ROLE_SPECS[ref.role].label.lower() if ref.role in ROLE_SPECS else ref.role
+            at = f" at frame {ref.frame}" if ref.role in TIMED_ROLES else ""
+            parts.append(f"skipped the {what}{at} ({skipped[ref.uid]})")
+    return "; ".join(parts)
+
+
 def _stroke_of(strokes: dict[int, Stroke], shot: STC_Shot, ref: STC_StrokeRef) -> Stroke:
     stroke = strokes.get(ref.uid)
     if stroke is None:
@@ -100,18 +113,23 @@ def shot_stroke_file(
     shot: STC_Shot,
     extra: NewStroke | None = None,
     strokes: dict[int, Stroke] | None = None,
+    skipped: Mapping[int, str] | None = None,
 ) -> StrokeFile:
     """The shot's main strokes as a :class:`StrokeFile` (what ``stc_core`` solves).
 
     *extra* is a stroke not adopted yet, added as if it were (a new space-time
     curve replaces the old one). Secondary keys are not in it: see
-    :func:`secondary_lines`.
+    :func:`secondary_lines`. Strokes whose uid is in *skipped* (unreadable,
+    see :func:`.canvas.shot_strokes`) are left out.
     """
+    skipped = {} if skipped is None else skipped
     strokes = shot_strokes(scene, shot) if strokes is None else strokes
     records: list[StrokeRecord] = []
     for ref in shot.strokes:
-        if ref.role == "secondary" or (
-            extra is not None and extra.role == "stc" and ref.role == "stc"
+        if (
+            ref.role == "secondary"
+            or (extra is not None and extra.role == "stc" and ref.role == "stc")
+            or ref.uid in skipped
         ):
             continue
         time = key_time(shot, ref.frame) if ref.role in TIMED_ROLES else None
@@ -120,6 +138,9 @@ def shot_stroke_file(
         time = key_time(shot, extra.frame) if extra.role in TIMED_ROLES else None
         records.append(_record(extra.stroke, extra.role, time, NEW_STROKE))
     if not records:
+        if skipped:
+            left_out = skipped_text(shot, skipped)
+            raise SketchError(f"{shot.name}: no stroke could be read; {left_out}")
         raise SketchError(f"{shot.name}: no strokes yet: draw the space-time curve first")
     fps = scene.render.fps / scene.render.fps_base
     common = {"fps": fps, "frame_range": (shot.frame_start, shot.frame_end), "name": shot.name}
@@ -137,15 +158,20 @@ def secondary_lines(
     shot: STC_Shot,
     extra: NewStroke | None = None,
     strokes: dict[int, Stroke] | None = None,
+    skipped: Mapping[int, str] | None = None,
 ) -> list[SecondaryTarget]:
-    """The shot's secondary lines that have keys, each with the bones and view it is solved in."""
+    """The shot's secondary lines that have keys, each with the bones and view it is solved in.
+
+    Strokes whose uid is in *skipped* are left out.
+    """
+    skipped = {} if skipped is None else skipped
     strokes = shot_strokes(scene, shot) if strokes is None else strokes
     out: list[SecondaryTarget] = []
     for sec in shot.secondaries:
         keyed = [
             (key_time(shot, r.frame), _stroke_of(strokes, shot, r), record_name(r))
             for r in shot.strokes
-            if r.role == "secondary" and r.line == sec.name
+            if r.role == "secondary" and r.line == sec.name and r.uid not in skipped
         ]
         if extra is not None and extra.role == "secondary" and extra.line == sec.name:
             keyed.append((key_time(shot, extra.frame), extra.stroke, NEW_STROKE))

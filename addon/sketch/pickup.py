@@ -13,6 +13,7 @@ from ...stc_core.errors import StcError
 from ...stc_core.strokes.roles import ROLES, TIMED_ROLES
 from ..bridge import gpencil_io
 from ..errors import SketchError
+from .cache import store
 from .canvas import (
     ID_ATTRIBUTE,
     canvas_of,
@@ -74,8 +75,14 @@ def pick_up_stroke(
         canvas, line = secondary_canvas(shot, sec), sec.name
     else:
         canvas = primary_canvas(scene, shot)
-    got = read_canvas(canvas, None, only_unseen=True)
+    errors: list[tuple[int, StcError]] = []
+    got = read_canvas(canvas, None, only_unseen=True, errors=errors)
     assert canvas.sketch is not None  # read_canvas refuses a missing sketch
+    last_bad = max(errors, key=lambda e: e[0], default=None)
+    if got is not None and last_bad is not None and (not got[0] or got[0][-1][0] < last_bad[0]):
+        # The newest stroke is the one meant; an older unreadable one does not block it.
+        reason = str(last_bad[1]).rsplit(": ", 1)[-1]
+        raise SketchError(f"{canvas.label}: the last stroke cannot be used ({reason})")
     if got is None or not got[0]:
         raise SketchError(
             f"{canvas.label}: no new stroke on {canvas.sketch.name!r} at this frame: draw one first"
@@ -91,8 +98,11 @@ def pick_up_stroke(
         at = key_frame_from_curve(scene, shot, stroke)
     if role in TIMED_ROLES:
         key_time(shot, at)
+    checked = None
+    skipped: dict[int, str] = {}
     if check:
-        solve_sketch(scene, shot, extra=NewStroke(role, stroke, at, line))
+        new = NewStroke(role, stroke, at, line)
+        checked = solve_sketch(scene, shot, extra=new, skipped=skipped)
 
     st = scene.stc
     uid = st.next_uid
@@ -116,6 +126,9 @@ def pick_up_stroke(
         ref.line = line
         ref.angle = DEFAULT_CAN_ANGLE
         shot.stroke_index = len(shot.strokes) - 1
+    if checked is not None:
+        # The check solved the shot as it now is: keep it, so writing the keys needs no re-solve.
+        store(scene, shot, *checked, skipped)
     return ref
 
 

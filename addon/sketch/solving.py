@@ -32,7 +32,7 @@ from ..errors import SketchError
 from .body_lines import check_body_line
 from .cache import Solved, cached, forget, store
 from .canvas import shot_strokes, shot_view
-from .inputs import NewStroke, secondary_lines, shot_stroke_file, stroke_params
+from .inputs import NewStroke, secondary_lines, shot_stroke_file, skipped_text, stroke_params
 from .properties import STC_Shot
 
 __all__ = [
@@ -87,7 +87,10 @@ def bake_settings(shot: STC_Shot) -> solve.BakeSettings:
 
 
 def solve_sketch(
-    scene: bpy.types.Scene, shot: STC_Shot, extra: NewStroke | None = None
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    extra: NewStroke | None = None,
+    skipped: dict[int, str] | None = None,
 ) -> tuple[list[Solved], StrokeFile]:
     """Solve every body line of *shot* (see :func:`.inputs.shot_stroke_file` for *extra*).
 
@@ -96,13 +99,15 @@ def solve_sketch(
     matched as :func:`stc_core.solve.solve_shot` does. Secondary lines are
     matched on their own planes, to their own armatures, against the first
     binding's evaluated shot. Nothing is written. Raises :class:`StcError`
-    subclasses.
+    subclasses. A stroke that cannot be read is left out, its uid and the
+    reason put in *skipped*: it affects only itself.
     """
     if not shot.bindings:
         raise SketchError(f"{shot.name}: no body line: add a binding")
-    strokes = shot_strokes(scene, shot)
-    sf = shot_stroke_file(scene, shot, extra, strokes)
-    targets = secondary_lines(scene, shot, extra, strokes)
+    skipped = {} if skipped is None else skipped
+    strokes = shot_strokes(scene, shot, skipped)
+    sf = shot_stroke_file(scene, shot, extra, strokes, skipped)
+    targets = secondary_lines(scene, shot, extra, strokes, skipped)
     view = shot_view(scene, shot)
     settings = bake_settings(shot)
     params = stroke_params(shot)
@@ -153,14 +158,30 @@ def key_frame_from_curve(scene: bpy.types.Scene, shot: STC_Shot, stroke: Stroke)
     return round(shot.frame_start + t_star * (shot.frame_end - shot.frame_start))
 
 
-def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None = None) -> bool:
+def resolve_shot(
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    report: Report | None = None,
+    *,
+    reuse: bool = False,
+) -> bool:
     """Re-solve *shot* and rewrite its keys on every bound armature.
 
-    On failure nothing is written; the reason goes to ``shot.status`` and to
-    ``report({'ERROR'}, reason)`` when *report* is given. Returns success.
+    With *reuse*, a cached solve that is current (every input unchanged, e.g.
+    the check :func:`.pickup.pick_up_stroke` just made) is written instead of
+    solving again. On failure nothing is written; the reason goes to
+    ``shot.status`` and to ``report({'ERROR'}, reason)`` when *report* is
+    given. Strokes left out of the solve are named in the status, and reported
+    as a warning. Returns success.
     """
+    skipped: dict[int, str] = {}
     try:
-        solved, sf = solve_sketch(scene, shot)
+        entry = cached(scene, shot) if reuse else None
+        if entry is not None:
+            solved, sf = list(entry.solved), entry.stroke_file
+            skipped.update(entry.skipped)
+        else:
+            solved, sf = solve_sketch(scene, shot, skipped=skipped)
         by_armature: dict[str, list[solve.Solution]] = {}
         obs: dict[str, bpy.types.Object] = {}
         for item in solved:
@@ -185,12 +206,17 @@ def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None =
         if report is not None:
             report({"ERROR"}, str(exc))
         return False
-    store(scene, shot, solved, sf)
+    store(scene, shot, solved, sf, skipped)
+    left_out = skipped_text(shot, skipped)
     with suspended():
         shot.kind = solved[0].solution.kind
         shot.status = f"{shot.kind}: keyed {len(solved)} body line(s)"
+        if left_out:
+            shot.status += f"; {left_out}"
         for b in shot.bindings:
             b.status = "ok"
+    if left_out and report is not None:
+        report({"WARNING"}, f"{shot.name}: {left_out}")
     return True
 
 
@@ -214,11 +240,12 @@ def refresh_cache(scene: bpy.types.Scene) -> int:
     for shot in scene.stc.shots:
         if not shot.strokes or cached(scene, shot) is not None:
             continue
+        skipped: dict[int, str] = {}
         try:
-            solved, sf = solve_sketch(scene, shot)
+            solved, sf = solve_sketch(scene, shot, skipped=skipped)
         except StcError:
             continue
-        store(scene, shot, solved, sf)
+        store(scene, shot, solved, sf, skipped)
         n += 1
     return n
 

@@ -274,3 +274,38 @@ class StrokeCurve:
     def length(self) -> float:
         d = np.diff(self.points, axis=0)
         return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+
+def times_in_drawing_order(times: ArrayLike) -> tuple[FloatArray, bool]:
+    """Sample times for a stroke whose points may have been reversed after drawing.
+
+    Reversing a stroke's point order (Grease Pencil's *Switch Direction*) carries
+    each point's time with it, so the times decrease along the stroke. Such a
+    stroke is read as the same drawing played backwards: the times are mirrored,
+    ``t'_i = t_0 - t_i``, so the pauses and speed-ups of the drawing are kept but
+    run the other way along the path. Times that neither only rise nor only fall
+    are returned unchanged (:class:`Stroke` refuses them with its own message).
+
+    Parameters
+    ----------
+    times : array_like, shape (N,)
+        Per-point sample times in point order.
+
+    Returns
+    -------
+    times : ndarray, shape (N,)
+        Non-decreasing times when the input was monotone either way.
+    reversed : bool
+        True if the input decreased along the stroke and was mirrored.
+
+    Examples
+    --------
+    >>> t, rev = times_in_drawing_order([0.5, 0.2, 0.0])
+    >>> t.tolist(), rev
+    ([0.0, 0.3, 0.5], True)
+    """
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    d = np.diff(t)
+    if t.size >= 2 and t[-1] < t[0] and np.all(d <= 0):
+        return t[0] - t, True
+    return t, False

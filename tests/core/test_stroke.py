@@ -22,6 +22,7 @@ from space_time_sketch.stc_core.strokes.stroke import (
     ERR_UNKNOWN_PARAM,
     PARAMETERISATIONS,
     Stroke,
+    times_in_drawing_order,
 )
 
 GOOD = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]
@@ -175,3 +176,35 @@ def test_equality_compares_samples() -> None:
     assert Stroke(GOOD) == Stroke(np.array(GOOD))
     assert Stroke(GOOD) != Stroke(GOOD, times=[0, 1, 2])
     assert Stroke(GOOD) != Stroke([[0, 0], [1, 0], [1, 2]])
+
+
+# -- a stroke whose point order was reversed after drawing ---------------------------------
+@given(
+    gaps=hnp.arrays(
+        np.float64, st.integers(2, 40), elements=st.floats(0.0, 0.1, allow_subnormal=False)
+    )
+)
+@settings(max_examples=60)
+def test_reversed_times_play_the_drawing_backwards(gaps: NDArray[np.float64]) -> None:
+    t = np.concatenate([[0.0], np.cumsum(gaps)])
+    if t[-1] <= 0:
+        return
+    back, rev = times_in_drawing_order(t[::-1])
+    assert rev
+    assert np.all(np.diff(back) >= 0)
+    # The same pauses, in reverse order: the gaps are the drawing's gaps reversed.
+    np.testing.assert_allclose(np.diff(back), gaps[::-1], atol=1e-12)
+    assert back[0] == 0.0
+    same, rev_fwd = times_in_drawing_order(t)
+    assert not rev_fwd
+    np.testing.assert_array_equal(same, t)
+
+
+def test_times_that_go_back_and_forth_are_left_for_stroke_to_refuse() -> None:
+    t = [0.0, 0.2, 0.1, 0.3]
+    out, rev = times_in_drawing_order(t)
+    assert not rev
+    np.testing.assert_array_equal(out, t)
+    pts = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [2.0, 1.0]]
+    with pytest.raises(StrokeError, match=ERR_TIMES_DECREASE):
+        Stroke(pts, times=out)
