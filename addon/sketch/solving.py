@@ -3,9 +3,10 @@
 :func:`solve_sketch` builds the shot's :class:`~stc_core.shot.model.Shot` with
 the core's one builder (:func:`~stc_core.shot.build.build_shot`) for each
 binding and matches it with the core's solve steps; nothing is written.
-:func:`resolve_shot` solves and rewrites only our own action on each bound
-armature (:func:`keys.write_pose_action`, replace semantics; the user's action
-is kept by ``keys``), then caches the solve for the overlay.
+:func:`resolve_shot` solves and rewrites, in place, the shot's own action on
+each bound armature, played by the shot's NLA strip over its frame range
+(:mod:`..bridge.shot_strips`): shots on one rig compose and the animator's
+active action keeps playing. The solve is then cached for the overlay.
 
 Within :func:`suspended`, property edits do not re-solve (batch edits).
 """
@@ -27,7 +28,7 @@ from ...stc_core.shot.common import PRIMARY
 from ...stc_core.shot.model import EvaluatedShot
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
-from ..bridge import keys
+from ..bridge import compat, keys, shot_strips
 from ..errors import SketchError
 from .body_lines import check_body_line
 from .cache import Solved, cached, forget, store
@@ -182,6 +183,7 @@ def resolve_shot(
             skipped.update(entry.skipped)
         else:
             solved, sf = solve_sketch(scene, shot, skipped=skipped)
+        covered: list[str] = []
         by_armature: dict[str, list[solve.Solution]] = {}
         obs: dict[str, bpy.types.Object] = {}
         for item in solved:
@@ -189,16 +191,18 @@ def resolve_shot(
             obs[item.armature.name] = item.armature
         for name, sols in by_armature.items():
             bones, frames, rot, scl, loc = solve.merge_solutions(sols)
-            keys.write_pose_action(
+            shot_strips.write_pose_strip(
                 obs[name],
                 bones,
                 frames,
                 rot,
                 scl,
                 locations=loc,
-                action_name=f"STC {shot.name}",
                 binding=binding_id(shot),
+                action_name=f"STC {shot.name}",
+                track_name=f"STC: {shot.name}",
             )
+            covered.extend(_covered_by_active_action(obs[name], bones))
     except StcError as exc:
         forget(scene, shot)
         with suspended():
@@ -213,11 +217,31 @@ def resolve_shot(
         shot.status = f"{shot.kind}: keyed {len(solved)} body line(s)"
         if left_out:
             shot.status += f"; {left_out}"
+        if covered:
+            shot.status += f"; {', '.join(covered)}"
         for b in shot.bindings:
             b.status = "ok"
     if left_out and report is not None:
         report({"WARNING"}, f"{shot.name}: {left_out}")
     return True
+
+
+def _covered_by_active_action(ob: bpy.types.Object, bones: list[str]) -> list[str]:
+    """The animator's active action also keys some of *bones*: it plays over the shot there."""
+    ad = ob.animation_data
+    act = ad.action if ad is not None else None
+    if act is None or keys.is_stc_action(act):
+        return []
+    paths = {fc.data_path for fc in compat.action_fcurves(act)}
+    hit = [b for b in bones if any(p.startswith(bone_path(b)) for p in paths)]
+    if not hit:
+        return []
+    return [f"{ob.name}'s action {act.name!r} also keys {', '.join(hit)} and plays over the shot"]
+
+
+def bone_path(bone: str) -> str:
+    """The data path prefix of a pose bone's channels."""
+    return f'pose.bones["{bpy.utils.escape_identifier(bone)}"]'
 
 
 def on_motion_change(scene: bpy.types.Scene, shot: STC_Shot) -> None:
@@ -261,13 +285,18 @@ def _armatures(shot: STC_Shot) -> list[bpy.types.Object]:
 
 
 def clear_keys(shot: STC_Shot) -> int:
-    """Remove the shot's actions from its armatures, giving back the action they replaced.
+    """Remove the shot's strips and actions from its armatures (and an old-style active action,
+    giving back the action it replaced).
 
     Returns how many armatures were cleared.
     """
     bid = binding_id(shot)
     done = 0
     for ob in _armatures(shot):
+        if shot_strips.remove_shot_strips(ob, bid):
+            done += 1
+            continue
+        # An active action written for the shot by an earlier version of the add-on.
         ad = ob.animation_data
         if ad is None or not keys.is_stc_action(ad.action, bid):
             continue

@@ -22,6 +22,7 @@ from test_ui_support import (
     ctx,
     draw_into_shot,
     pose_key_values,
+    stc_action,
     stc_shot,
     unseen_count,
 )
@@ -123,5 +124,5 @@ def test_undo_restores_previous_keys_and_shot(
         shot.sketch.data.layers["STC"].current_frame().drawing.attributes.domain_size("CURVE") == 2
     )
     assert cache.cached(scene, shot) is not None
-    act = bpy.data.objects["Chain"].animation_data.action
+    act = stc_action(bpy.data.objects["Chain"])
     assert keys.is_stc_action(act, solving.binding_id(shot))

@@ -21,6 +21,7 @@ from test_ui_support import (
     key_stroke_2d,
     pose_key_values,
     scene_with_rig,
+    stc_action,
     stc_shot,
 )
 
@@ -215,7 +216,7 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
             with ctx(scene):
                 assert bpy.ops.stc.use_last_stroke(role="secondary") == {"FINISHED"}, shot.status
     assert [(r.role, r.line) for r in shot.strokes[1:]] == [("secondary", sec.name)] * 2
-    assert keys.is_stc_action(wing.animation_data.action, solving.binding_id(shot))
+    assert keys.is_stc_action(stc_action(wing), solving.binding_id(shot))
     # The wing moves between its keys; the main line's keys are those of the STC alone.
     wing_rot = _rot(wing)
     assert np.max(np.abs(wing_rot[:, 0] - wing_rot[:, -1])) > 1e-2

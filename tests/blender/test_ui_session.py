@@ -11,8 +11,11 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
+from rigs import make_rig
+from space_time_sketch.addon.bridge import compat, shot_strips
 from space_time_sketch.addon.sketch import shots, solving
 from test_ui_support import (
+    add_camera,
     arc_stroke_2d,
     ctx,
     draw_into_shot,
@@ -244,3 +247,144 @@ def test_use_last_stroke_solves_once_and_writes_what_a_fresh_solve_gives(
     assert len(calls) == 2 * len(shot.bindings)
     for p, v in pose_key_values(arm).items():
         np.testing.assert_allclose(written[p], v, atol=1e-6)
+
+
+# -- 5. shots on one rig compose, beside the animator's own keys --------------------
+#: Per rig: the body line two shots drive, and a bone the animator keys by hand.
+COMPOSE_RIGS = {
+    "straight_chain": (("bone.000", "bone.007"), None),
+    "cat": (("spine", "spine.006"), "tail.002"),
+    "basic_quadruped": (("spine.004", "spine.011"), "thigh.L"),
+    "human": (("spine", "spine.006"), "thigh.L"),
+}
+
+
+def _animator_keys(arm: Any, bone: str) -> bpy.types.Action:
+    """The animator's own action: bone *bone* turns about X between frames 1 and 120."""
+    arm.animation_data_create()
+    act = bpy.data.actions.new("AnimatorLegs")
+    slot = act.slots.new(id_type="OBJECT", name=arm.name)
+    arm.animation_data.action = act
+    arm.animation_data.action_slot = slot
+    cb = compat.ensure_channelbag(act, slot)
+    path = f'pose.bones["{bone}"].rotation_quaternion'
+    for i, (a, b) in enumerate(((1.0, 0.8), (0.0, 0.6))):
+        fc = compat.new_fcurve(cb, path, i, bone)
+        fc.keyframe_points.add(2)
+        fc.keyframe_points.foreach_set("co", [1.0, a, 120.0, b])
+        fc.update()
+    arm.pose.bones[bone].rotation_mode = "QUATERNION"
+    return act
+
+
+def _fcurve_value(act: Any, path: str, index: int, frame: float) -> float:
+    fc = next(
+        f for f in compat.action_fcurves(act) if (f.data_path, f.array_index) == (path, index)
+    )
+    return float(fc.evaluate(frame))
+
+
+def _keys_of(act: Any) -> dict[str, np.ndarray]:
+    out = {}
+    for fc in compat.action_fcurves(act):
+        co = np.empty(len(fc.keyframe_points) * 2, np.float32)
+        fc.keyframe_points.foreach_get("co", co)
+        out[f"{fc.data_path}[{fc.array_index}]"] = co.reshape(-1, 2)
+    return out
+
+
+@pytest.mark.parametrize("rig", list(COMPOSE_RIGS))
+def test_two_shots_on_one_rig_compose_beside_the_animators_keys(
+    empty_scene: bpy.types.Scene, registered: None, rig: str
+) -> None:
+    scene = empty_scene
+    add_camera(scene)
+    arm = make_rig(scene, rig)
+    line, own_bone = COMPOSE_RIGS[rig]
+    user = _animator_keys(arm, own_bone) if own_bone else None
+    scene.frame_start, scene.frame_end = 1, 120
+    scene.frame_set(1)
+    st = scene.stc
+    st.armature, (st.from_bone, st.to_bone) = arm, line
+    made = []
+    for (start, end), seed in (((1, 60), 0), ((61, 120), 5)):
+        with ctx(scene, arm):
+            assert bpy.ops.stc.new_shot(view="CAMERA") == {"FINISHED"}
+        shot = shots.active_shot(scene)
+        shot.frame_start, shot.frame_end = start, end
+        draw_into_shot(scene, shot, *arc_stroke_2d(seed=seed))
+        with ctx(scene):
+            assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}, shot.status
+        made.append(shot.name)
+    a, b = (scene.stc.shots[n] for n in made)
+    bid_a, bid_b = solving.binding_id(a), solving.binding_id(b)
+    for i in range(20):
+        shot = (a, b)[i % 2]
+        other = (b, a)[i % 2]
+        other_keys = _keys_of(shot_strips.shot_action(arm, solving.binding_id(other)))
+        user_keys = _keys_of(user) if user else {}
+        shot.stretch = not shot.stretch  # an edit re-solves and rewrites this shot
+        assert "keyed" in shot.status, shot.status
+        # Editing one shot changes neither the other shot nor the animator's keys.
+        after = _keys_of(shot_strips.shot_action(arm, solving.binding_id(other)))
+        assert after.keys() == other_keys.keys()
+        for p, v in other_keys.items():
+            np.testing.assert_array_equal(after[p], v)
+        if user:
+            for p, v in _keys_of(user).items():
+                np.testing.assert_array_equal(user_keys[p], v)
+
+    # Exactly what two shots need: two actions, two strips, nothing muted or orphaned.
+    ad = arm.animation_data
+    act_a, act_b = shot_strips.shot_action(arm, bid_a), shot_strips.shot_action(arm, bid_b)
+    assert {x.name for x in bpy.data.actions} == {act_a.name, act_b.name} | (
+        {user.name} if user else set()
+    )
+    assert len(ad.nla_tracks) == 2 and not [t for t in ad.nla_tracks if t.mute]
+    assert [len(t.strips) for t in ad.nla_tracks] == [1, 1]
+    assert ad.action == user and (user is None or not user.use_fake_user)
+
+    # Each shot plays over its own frames; the animator's bone keeps its own motion.
+    root = f'pose.bones["{line[0]}"].rotation_quaternion'
+    tip = f'pose.bones["{line[1]}"].rotation_quaternion'
+    for frame, act in ((30, act_a), (90, act_b)):
+        scene.frame_set(frame)
+        for path, bone in ((root, line[0]), (tip, line[1])):
+            got = np.array(arm.pose.bones[bone].rotation_quaternion)
+            want = [_fcurve_value(act, path, k, frame) for k in range(4)]
+            np.testing.assert_allclose(got, want, atol=1e-5, err_msg=f"{bone} @ {frame}")
+        if user:
+            got = arm.pose.bones[own_bone].rotation_quaternion
+            user_path = f'pose.bones["{own_bone}"].rotation_quaternion'
+            for k in range(2):
+                want = _fcurve_value(user, user_path, k, frame)
+                assert abs(got[k] - want) < 1e-5, (own_bone, frame, k)
+
+
+def test_a_strip_moved_to_another_track_keeps_following_its_shot(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _shot(scene)
+    bid = solving.binding_id(shot)
+    act = shot_strips.shot_action(arm, bid)
+    ad = arm.animation_data
+    # The animator moves the shot's strip onto a track of their own.
+    old_track = ad.nla_tracks[0]
+    mine = ad.nla_tracks.new()
+    mine.name = "Animator's track"
+    mine.strips.new("moved", 1, act)
+    old_track.strips.remove(old_track.strips[0])
+    ad.nla_tracks.remove(old_track)
+    shot.frame_end = 30  # an edit: the shot now spans frames 1-30
+    assert "keyed" in shot.status
+    assert list(ad.nla_tracks) == [mine] and len(mine.strips) == 1
+    strip = mine.strips[0]
+    assert strip.action == act == shot_strips.shot_action(arm, bid)
+    assert (strip.frame_start, strip.frame_end) == (1.0, 30.0)
+    assert len(bpy.data.actions) == 1
+    scene.frame_set(30)
+    tip = arm.data.bones[-1].name
+    got = np.array(arm.pose.bones[tip].rotation_quaternion)
+    want = [_fcurve_value(act, f'pose.bones["{tip}"].rotation_quaternion', k, 30) for k in range(4)]
+    np.testing.assert_allclose(got, want, atol=1e-5)

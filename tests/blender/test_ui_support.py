@@ -122,15 +122,27 @@ def unseen_count(sketch: bpy.types.Object, layer: str = "STC") -> int:
     return int(np.count_nonzero(seen == 0))
 
 
-def pose_key_values(arm: bpy.types.Object) -> dict[str, np.ndarray]:
-    """Every F-Curve of the armature's current action: data path[index] -> (N, 2) keys."""
-    from space_time_sketch.addon.bridge import compat
+def stc_action(arm: bpy.types.Object) -> Any:
+    """The action a shot keys *arm* with: the one its shot strips play (else None)."""
+    from space_time_sketch.addon.bridge import keys
 
     ad = arm.animation_data
+    if ad is None:
+        return None
+    acts = [st.action for tr in ad.nla_tracks for st in tr.strips if keys.is_stc_action(st.action)]
+    assert len(set(acts)) <= 1, "more than one shot on this rig: name the binding"
+    return acts[0] if acts else None
+
+
+def pose_key_values(arm: bpy.types.Object) -> dict[str, np.ndarray]:
+    """Every F-Curve of the shot's action on *arm*: data path[index] -> (N, 2) keys."""
+    from space_time_sketch.addon.bridge import compat
+
+    act = stc_action(arm)
     out: dict[str, np.ndarray] = {}
-    if ad is None or ad.action is None:
+    if act is None:
         return out
-    for fc in compat.action_fcurves(ad.action):
+    for fc in compat.action_fcurves(act):
         co = np.empty(len(fc.keyframe_points) * 2, np.float32)
         fc.keyframe_points.foreach_get("co", co)
         out[f"{fc.data_path}[{fc.array_index}]"] = co.reshape(-1, 2)

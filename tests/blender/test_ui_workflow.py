@@ -19,6 +19,7 @@ from test_ui_support import (
     key_stroke_2d,
     pose_key_values,
     scene_with_rig,
+    stc_action,
     unseen_count,
 )
 
@@ -140,7 +141,7 @@ def test_use_last_stroke_solves_and_writes_keys(
     assert [r.role for r in shot.strokes] == ["stc"]
     assert shot.kind in {"path", "bounce", "roll"}
     assert unseen_count(shot.sketch) == 0
-    act = arm.animation_data.action
+    act = stc_action(arm)
     assert keys.is_stc_action(act, solving.binding_id(shot))
     k = pose_key_values(arm)
     n_bones = len(arm.data.bones)
@@ -164,6 +165,7 @@ def test_stroke_too_short_is_refused(
         bpy.ops.stc.use_last_stroke(role="stc")
     assert len(shot.strokes) == 0
     assert arm.animation_data is None or arm.animation_data.action is None
+    assert stc_action(arm) is None
 
 
 def test_no_new_stroke_is_refused(empty_scene: bpy.types.Scene, registered: None) -> None:
@@ -178,7 +180,7 @@ def test_no_new_stroke_is_refused(empty_scene: bpy.types.Scene, registered: None
 def test_redraw_stc_replaces_curve_and_keys(empty_scene: bpy.types.Scene, registered: None) -> None:
     scene = empty_scene
     arm, shot = _stc_shot(scene)
-    act = arm.animation_data.action
+    act = stc_action(arm)
     before = _rotations(arm)
     pts, t = arc_stroke_2d()
     draw_into_shot(scene, shot, pts[::-1] * [1.0, 0.8] + [0.0, 0.1], t)
@@ -187,7 +189,7 @@ def test_redraw_stc_replaces_curve_and_keys(empty_scene: bpy.types.Scene, regist
     assert [r.role for r in shot.strokes] == ["stc"]
     drawing = shot.sketch.data.layers["STC"].current_frame().drawing
     assert drawing.attributes.domain_size("CURVE") == 1  # the old curve is gone
-    assert arm.animation_data.action == act  # our action rewritten in place
+    assert stc_action(arm) == act  # our action rewritten in place
     assert np.max(np.abs(_rotations(arm) - before)) > 1e-3
 
 
@@ -283,7 +285,7 @@ def _user_action(arm: Any) -> bpy.types.Action:
     return act
 
 
-def test_bake_keeps_user_action_and_clear_gives_it_back(
+def test_bake_keeps_user_action_playing_and_clear_removes_only_the_shot(
     empty_scene: bpy.types.Scene, registered: None
 ) -> None:
     scene = empty_scene
@@ -294,18 +296,18 @@ def test_bake_keeps_user_action_and_clear_gives_it_back(
     draw_into_shot(scene, shot, pts, t)
     with ctx(scene):
         bpy.ops.stc.use_last_stroke(role="stc")
-        ours = arm.animation_data.action
+        ours = stc_action(arm)
         ours_name = ours.name
-        assert ours != user and user.use_fake_user
+        # The animator's action keeps playing: still active, not parked on a muted track.
+        assert ours != user and arm.animation_data.action == user and not user.use_fake_user
+        assert not [tr for tr in arm.animation_data.nla_tracks if tr.mute]
         n_actions = len(bpy.data.actions)
         assert bpy.ops.stc.bake() == {"FINISHED"}
-        assert arm.animation_data.action == ours and len(bpy.data.actions) == n_actions
+        assert stc_action(arm) == ours and len(bpy.data.actions) == n_actions
         assert bpy.ops.stc.clear() == {"FINISHED"}
     assert arm.animation_data.action == user
     assert ours_name not in bpy.data.actions
-    assert not [
-        tr for tr in arm.animation_data.nla_tracks if tr.name.startswith(keys.PREVIOUS_TRACK_PREFIX)
-    ]
+    assert len(arm.animation_data.nla_tracks) == 0
     co = np.empty(4, np.float32)
     next(iter(compat.action_fcurves(user))).keyframe_points.foreach_get("co", co)
     np.testing.assert_allclose(co, [1.0, 0.0, 10.0, 2.5])
@@ -322,7 +324,7 @@ def test_same_shot_on_a_second_armature(empty_scene: bpy.types.Scene, registered
     with ctx(scene, other):
         assert bpy.ops.stc.add_binding() == {"FINISHED"}
     assert len(shot.bindings) == 2
-    assert keys.is_stc_action(other.animation_data.action, solving.binding_id(shot))
+    assert keys.is_stc_action(stc_action(other), solving.binding_id(shot))
     before = _rotations(other)
     shot.frame_end = 30  # an edit re-solves every binding
     assert pose_key_values(other)[next(iter(pose_key_values(other)))].shape[0] == 30
@@ -360,7 +362,7 @@ def test_auto_mode_picks_up_new_stroke_after_quiet_time(
     assert handlers._timer() is None  # fire it by hand: no event loop runs timers here
     assert [r.role for r in shot.strokes] == ["stc"]
     assert unseen_count(shot.sketch) == 0
-    assert keys.is_stc_action(arm.animation_data.action, solving.binding_id(shot))
+    assert keys.is_stc_action(stc_action(arm), solving.binding_id(shot))
     assert handlers.process_new_strokes(scene) == 0  # nothing new
     # A stroke too short for a key line is reported in the status and not retried.
     scene.stc.next_role = "key"
