@@ -73,6 +73,29 @@ def _fit_strip(strip: Any, act: bpy.types.Action) -> None:
     strip.frame_start_ui = first
 
 
+def _overwrite_keys(cb: Any, channels: Sequence[Channel], paths: Sequence[str]) -> bool:
+    """Set the keys of *cb*'s F-Curves in place if they are exactly *channels*' curves.
+
+    Every F-Curve must match one linear channel with the same number of keys
+    (a re-solve of an unchanged shot layout); then only the key values are set,
+    which is several times cheaper than making the curves again. Returns False,
+    changing nothing, when the layout differs.
+    """
+    fcurves = {(fc.data_path, fc.array_index): fc for fc in cb.fcurves}
+    if len(fcurves) != len(channels):
+        return False
+    pairs = []
+    for ch, path in zip(channels, paths, strict=True):
+        fc = fcurves.get((path, ch.index))
+        if fc is None or ch.handle_left is not None or len(fc.keyframe_points) != ch.n_keys:
+            return False
+        pairs.append((fc, ch))
+    for fc, ch in pairs:
+        fc.keyframe_points.foreach_set("co", ch.co.astype(np.float32).ravel())
+        fc.update()
+    return True
+
+
 def write_shot_strip(
     ob: bpy.types.Object,
     channels: Sequence[Channel],
@@ -119,11 +142,13 @@ def write_shot_strip(
         slot = act.slots.new(id_type="OBJECT", name=ob.name)
     else:
         slot = strips[0].action_slot or act.slots.new(id_type="OBJECT", name=ob.name)
-        _empty_in_place(act)
     cb = compat.ensure_channelbag(act, slot)
-    for ch in channels:
-        path = f'pose.bones["{bpy.utils.escape_identifier(ch.bone)}"].{ch.prop}'
-        _write_channel(cb, path, ch.bone, ch)
+    paths = [f'pose.bones["{bpy.utils.escape_identifier(ch.bone)}"].{ch.prop}' for ch in channels]
+    if not _overwrite_keys(cb, channels, paths):
+        _empty_in_place(act)
+        cb = compat.ensure_channelbag(act, slot)
+        for ch, path in zip(channels, paths, strict=True):
+            _write_channel(cb, path, ch.bone, ch)
     act[MARKER_KEY] = 1
     act[BINDING_KEY] = binding
 

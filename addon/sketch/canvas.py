@@ -51,12 +51,42 @@ class Canvas:
     label: str
 
 
+#: Camera views by everything their projection depends on (one edit reads the view often).
+_camera_views: dict[tuple[Any, ...], View] = {}
+_CAMERA_VIEWS_KEPT = 8
+
+
+def _camera_key(scene: bpy.types.Scene, cam: bpy.types.Object, depsgraph: Any) -> tuple[Any, ...]:
+    ev = cam.evaluated_get(depsgraph)
+    d, r = ev.data, scene.render
+    lens = (d.type, d.lens, d.ortho_scale, d.sensor_width, d.sensor_height, d.sensor_fit)
+    frame = (r.resolution_x, r.resolution_y, r.resolution_percentage)
+    return (
+        cam.name,
+        tuple(tuple(row) for row in ev.matrix_world),
+        lens,
+        (d.shift_x, d.shift_y, d.clip_start, d.clip_end),
+        frame,
+        (r.pixel_aspect_x, r.pixel_aspect_y),
+    )
+
+
 def shot_view(scene: bpy.types.Scene, shot: STC_Shot) -> View:
     """The :mod:`stc_core.matching.view` view the shot's main strokes are drawn in."""
     if shot.view == "CAMERA":
         if shot.camera is None:
             raise SketchError(f"{shot.name}: its camera is missing")
-        return view_io.camera_view(scene, shot.camera, bpy.context.evaluated_depsgraph_get())
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        if shot.camera.type != "CAMERA":
+            return view_io.camera_view(scene, shot.camera, depsgraph)  # refused by name there
+        key = _camera_key(scene, shot.camera, depsgraph)
+        view = _camera_views.get(key)
+        if view is None:
+            view = view_io.camera_view(scene, shot.camera, depsgraph)
+            if len(_camera_views) >= _CAMERA_VIEWS_KEPT:
+                _camera_views.pop(next(iter(_camera_views)))
+            _camera_views[key] = view
+        return view
     return view_io.plane_view(shot.plane_origin, shot.plane_u, shot.plane_v)
 
 

@@ -12,8 +12,8 @@ import bpy
 import numpy as np
 import pytest
 from rigs import make_rig
-from space_time_sketch.addon.bridge import compat, shot_strips
-from space_time_sketch.addon.sketch import shots, solving
+from space_time_sketch.addon.bridge import compat, shot_strips, view_io
+from space_time_sketch.addon.sketch import canvas, shots, solving
 from test_ui_support import (
     add_camera,
     arc_stroke_2d,
@@ -388,3 +388,23 @@ def test_a_strip_moved_to_another_track_keeps_following_its_shot(
     got = np.array(arm.pose.bones[tip].rotation_quaternion)
     want = [_fcurve_value(act, f'pose.bones["{tip}"].rotation_quaternion', k, 30) for k in range(4)]
     np.testing.assert_allclose(got, want, atol=1e-5)
+
+
+def test_the_shot_view_follows_a_moved_or_zoomed_camera(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    _arm, shot = _shot(scene)
+    probe = np.array([[0.3, 0.1, 1.2], [-0.4, 0.5, 2.0]])
+    for change in (
+        lambda: setattr(shot.camera, "location", (0.5, -11.0, 1.6)),
+        lambda: setattr(shot.camera.data, "lens", 70.0),
+        lambda: setattr(scene.render, "resolution_x", 500),
+    ):
+        before = canvas.shot_view(scene, shot).project(probe)
+        change()
+        bpy.context.view_layer.update()
+        fresh = view_io.camera_view(scene, shot.camera, bpy.context.evaluated_depsgraph_get())
+        got = canvas.shot_view(scene, shot).project(probe)
+        np.testing.assert_allclose(got, fresh.project(probe), atol=1e-12)
+        assert np.max(np.abs(got - before)) > 1e-3
