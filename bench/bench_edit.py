@@ -106,7 +106,8 @@ def _timed_op(**kw: str) -> tuple[float, float]:
     c0, t0 = time.process_time(), time.perf_counter()
     with bpy.context.temp_override(window=win):
         # The window only: an area/region override around an undo push crashes headless.
-        result = bpy.ops.stc.use_last_stroke(**kw)
+        # The undo argument True: as a button calls it, the operator pushes its undo step.
+        result = bpy.ops.stc.use_last_stroke("EXEC_DEFAULT", True, **kw)
     dt, dc = time.perf_counter() - t0, time.process_time() - c0
     if result != {"FINISHED"}:
         raise SystemExit(f"edit failed: {result}")

@@ -105,14 +105,17 @@ def test_key_button_after_key_from_curve_keys_at_the_current_frame(
     _arm, shot = _shot(scene)
     scene.frame_set(30)
     draw_into_shot(scene, shot, *key_stroke_2d())
+    # Called as a button or key press calls them (the undo argument: registered, undo push),
+    # which is when Blender stores an operator's last properties.
     with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="key", timing="CURVE") == {"FINISHED"}
+        op = bpy.ops.stc.use_last_stroke
+        assert op("INVOKE_DEFAULT", True, role="key", timing="CURVE") == {"FINISHED"}
     from_curve = shot.strokes[-1].frame
     draw_into_shot(scene, shot, *key_stroke_2d(bend=-0.1))
     scene.stc.next_role = "key"
     with ctx(scene):
         # As the panel's "Use Last Stroke" calls it: only the role is set.
-        assert bpy.ops.stc.use_last_stroke("INVOKE_DEFAULT", role="NEXT") == {"FINISHED"}
+        assert bpy.ops.stc.use_last_stroke("INVOKE_DEFAULT", True, role="NEXT") == {"FINISHED"}
     assert from_curve != 30
     assert [r.frame for r in shot.strokes if r.role == "key"] == [from_curve, 30]
 
