@@ -1,12 +1,13 @@
 """Application handlers: auto mode (pick up strokes as they are drawn) and cache upkeep.
 
-Auto mode: a ``depsgraph_update_post`` handler notices geometry updates of a
-shot's sketch object and (re)starts a short timer; only when the sketch has
-been quiet for :data:`DEBOUNCE_SECONDS` does :func:`process_new_strokes` look
-for strokes without the ``_stc_seen`` mark (the handler also fires while the
-pen is still down). The picked-up stroke becomes the shot's next role
-(``scene.stc.next_role``), the shot is re-solved and its keys rewritten, and an
-undo step is pushed.
+Auto mode: a stroke is picked up once it is finished, i.e. when the Draw
+tool's operator (``GREASE_PENCIL_OT_brush_stroke``, registered when the pen is
+lifted) is new at the top of the window manager's operator history. While the
+pen is down, however long it rests, the stroke is not touched. Each finished
+stroke is acted on once: undo clears the operator history, so the restored,
+unseen stroke is not picked up again. The picked-up stroke becomes the shot's
+next role (``scene.stc.next_role``), the shot is re-solved and its keys
+rewritten, and an undo step is pushed.
 
 ``load_post``, ``undo_post`` and ``redo_post`` drop the cached solves (they
 describe data that no longer exists) and solve again, without writing keys, so
@@ -27,10 +28,26 @@ from ..bridge import gpencil_io
 from . import cache, pickup, solving
 from .properties import STC_Shot
 
-__all__ = ["DEBOUNCE_SECONDS", "process_new_strokes"]
+__all__ = ["DRAW_OPERATOR", "last_draw_stroke", "process_new_strokes"]
 
-#: Quiet time after the last sketch update before new strokes are picked up.
-DEBOUNCE_SECONDS = 0.35
+#: The Draw tool's operator: registered in ``WindowManager.operators`` when a stroke ends.
+DRAW_OPERATOR = "GREASE_PENCIL_OT_brush_stroke"
+
+#: The finished Draw-tool stroke already acted on (its operator's address), if any.
+_handled_stroke: int | None = None
+
+
+def last_draw_stroke() -> int | None:
+    """The newest finished Draw-tool stroke: its operator's address, or None.
+
+    Only the top of the operator history counts: once anything else ran after
+    the stroke, the stroke has been dealt with (or was not meant for us).
+    """
+    wm = bpy.context.window_manager
+    if wm is None or not len(wm.operators):
+        return None
+    last = wm.operators[-1]
+    return int(last.as_pointer()) if last.bl_idname == DRAW_OPERATOR else None
 
 
 def _watched_data(scene: bpy.types.Scene) -> set[str]:
@@ -113,17 +130,16 @@ def _timer() -> None:
 
 @persistent
 def _on_depsgraph(scene: bpy.types.Scene, depsgraph: bpy.types.Depsgraph) -> None:
-    watched = _watched_data(scene)
-    if not watched:
+    global _handled_stroke
+    if not _watched_data(scene):
         return
-    for update in depsgraph.updates:
-        idb = update.id
-        if update.is_updated_geometry and getattr(idb, "name", None) in watched:
-            # Restart the quiet-time timer on every update while drawing.
-            if bpy.app.timers.is_registered(_timer):
-                bpy.app.timers.unregister(_timer)
-            bpy.app.timers.register(_timer, first_interval=DEBOUNCE_SECONDS)
-            return
+    stroke = last_draw_stroke()
+    if stroke is None or stroke == _handled_stroke:
+        return
+    _handled_stroke = stroke
+    # Data cannot be written from inside a depsgraph handler: act on the next tick.
+    if not bpy.app.timers.is_registered(_timer):
+        bpy.app.timers.register(_timer, first_interval=0.0)
 
 
 def _refresh(*_args: object) -> None:
@@ -134,6 +150,8 @@ def _refresh(*_args: object) -> None:
 
 @persistent
 def _on_load(*args: object) -> None:
+    global _handled_stroke
+    _handled_stroke = last_draw_stroke()
     _refresh()
 
 
@@ -151,6 +169,9 @@ HANDLERS: tuple[tuple[str, Callable[..., None]], ...] = (
 
 
 def register() -> None:
+    global _handled_stroke
+    # A stroke finished before the add-on was enabled is not picked up.
+    _handled_stroke = last_draw_stroke()
     for name, fn in HANDLERS:
         lst = getattr(bpy.app.handlers, name)
         if fn not in lst:

@@ -5,6 +5,7 @@ and an edit solves the shot once."""
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 from rigs import make_rig
 from space_time_sketch.addon.bridge import compat, shot_strips, view_io
-from space_time_sketch.addon.sketch import canvas, shots, solving
+from space_time_sketch.addon.sketch import canvas, handlers, shots, solving
 from test_ui_support import (
     add_camera,
     arc_stroke_2d,
@@ -411,3 +412,96 @@ def test_the_shot_view_follows_a_moved_or_zoomed_camera(
         got = canvas.shot_view(scene, shot).project(probe)
         np.testing.assert_allclose(got, fresh.project(probe), atol=1e-12)
         assert np.max(np.abs(got - before)) > 1e-3
+
+
+# -- 4. auto mode: a stroke is picked up once, when it is finished -------------------
+def _auto_shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
+    arm, _cam = scene_with_rig(scene)
+    st = scene.stc
+    st.armature = arm
+    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
+    with ctx(scene, arm):
+        assert bpy.ops.stc.new_shot(view="CAMERA") == {"FINISHED"}
+    scene.stc.auto_mode = True
+    return arm, shots.active_shot(scene)
+
+
+def _last_curve_points(sketch: Any) -> int:
+    drawing = sketch.data.layers["STC"].current_frame().drawing
+    offsets = np.empty(drawing.attributes.domain_size("CURVE") + 1, np.int32)
+    drawing.curve_offsets.foreach_get("value", offsets)
+    return int(offsets[-1] - offsets[-2])
+
+
+def test_auto_mode_waits_for_the_stroke_end_however_long_the_pen_rests(
+    empty_scene: bpy.types.Scene, registered: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scene = empty_scene
+    _arm, shot = _auto_shot(scene)
+    stroke_end: list[int | None] = [None]  # the Draw tool's operator is not registered yet
+    monkeypatch.setattr(handlers, "last_draw_stroke", lambda: stroke_end[0])
+    pts, t = arc_stroke_2d()
+    # Pen down: the first half is in the drawing, then the pen rests at a bounce contact.
+    draw_into_shot(scene, shot, pts[:80], t[:80])
+    bpy.context.view_layer.update()
+    time.sleep(handlers_rest_seconds())
+    bpy.context.view_layer.update()
+    assert not bpy.app.timers.is_registered(handlers._timer)
+    assert len(shot.strokes) == 0
+    # The rest of the stroke, then the pen is lifted: the whole stroke is picked up.
+    drawing = shot.sketch.data.layers["STC"].current_frame().drawing
+    drawing.remove_strokes(indices=[0])
+    draw_into_shot(scene, shot, pts, t)
+    stroke_end[0] = 1
+    bpy.context.view_layer.update()
+    assert bpy.app.timers.is_registered(handlers._timer)
+    bpy.app.timers.unregister(handlers._timer)
+    handlers._timer()
+    assert [r.role for r in shot.strokes] == ["stc"]
+    assert _last_curve_points(shot.sketch) == len(pts)
+
+
+def handlers_rest_seconds() -> float:
+    """Longer than the 0.35 s quiet time that used to count as a stroke's end."""
+    return 0.4
+
+
+def test_auto_mode_does_not_pick_up_a_stroke_again_after_undo(
+    empty_scene: bpy.types.Scene, registered: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scene = empty_scene
+    _arm, shot = _auto_shot(scene)
+    bpy.ops.ed.undo_push(message="shot made")
+    monkeypatch.setattr(handlers, "last_draw_stroke", lambda: 7)
+    draw_into_shot(scene, shot, *arc_stroke_2d())
+    bpy.ops.ed.undo_push(message="drew a stroke")
+    bpy.context.view_layer.update()
+    assert bpy.app.timers.is_registered(handlers._timer)
+    bpy.app.timers.unregister(handlers._timer)
+    handlers._timer()  # picks the stroke up and pushes its own undo step
+    assert [r.role for r in bpy.context.scene.stc.shots[0].strokes] == ["stc"]
+    bpy.ops.ed.undo()  # Ctrl+Z: back to the stroke drawn but not used
+    scene = bpy.context.scene
+    shot = scene.stc.shots[0]
+    assert len(shot.strokes) == 0
+    for _ in range(2):
+        bpy.context.view_layer.update()
+        assert not bpy.app.timers.is_registered(handlers._timer)
+    assert len(shot.strokes) == 0
+    # A new stroke's end is picked up as usual.
+    monkeypatch.setattr(handlers, "last_draw_stroke", lambda: 8)
+    draw_into_shot(scene, shot, *arc_stroke_2d(seed=2))
+    bpy.context.view_layer.update()
+    assert bpy.app.timers.is_registered(handlers._timer)
+    bpy.app.timers.unregister(handlers._timer)
+
+
+def test_last_draw_stroke_reads_the_operator_history(registered: None) -> None:
+    # Nothing but the Draw tool's own operator counts as a stroke's end.
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert handlers.last_draw_stroke() is None
+    bpy.ops.mesh.primitive_cube_add("EXEC_DEFAULT", True)
+    assert bpy.context.window_manager.operators[-1].bl_idname == "MESH_OT_primitive_cube_add"
+    assert handlers.last_draw_stroke() is None
+    # The name the Draw tool's operator is registered under in this Blender.
+    assert bpy.ops.grease_pencil.brush_stroke.idname() == handlers.DRAW_OPERATOR

@@ -347,8 +347,8 @@ def test_polls_grey_out_without_a_shot(empty_scene: bpy.types.Scene, registered:
 
 
 # -- auto mode -------------------------------------------------------------------------
-def test_auto_mode_picks_up_new_stroke_after_quiet_time(
-    empty_scene: bpy.types.Scene, registered: None
+def test_auto_mode_picks_up_new_stroke_when_the_stroke_ends(
+    empty_scene: bpy.types.Scene, registered: None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     scene = empty_scene
     arm, _cam = scene_with_rig(scene)
@@ -356,7 +356,9 @@ def test_auto_mode_picks_up_new_stroke_after_quiet_time(
     scene.stc.auto_mode = True
     pts, t = arc_stroke_2d()
     draw_into_shot(scene, shot, pts, t)
-    bpy.context.view_layer.update()  # depsgraph_update_post: the debounce timer starts
+    # The Draw tool's operator is registered when the pen is lifted (not runnable headless).
+    monkeypatch.setattr(handlers, "last_draw_stroke", lambda: 1)
+    bpy.context.view_layer.update()  # depsgraph_update_post after the stroke's end
     assert bpy.app.timers.is_registered(handlers._timer)
     bpy.app.timers.unregister(handlers._timer)
     assert handlers._timer() is None  # fire it by hand: no event loop runs timers here
