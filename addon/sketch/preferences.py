@@ -12,7 +12,6 @@ PACKAGE = __package__.removesuffix(".addon.sketch") if __package__ else "space_t
 
 #: Defaults used when the preferences are not available (e.g. not registered).
 DEFAULTS: dict[str, Any] = {
-    "default_fps": 24.0,
     "auto_mode": False,
     "line_color": (1.0, 0.25, 0.1, 1.0),
     "ghost_color": (1.0, 0.6, 0.2, 0.35),
@@ -31,13 +30,6 @@ def _color(name: str, label: str) -> Any:
 class STC_AddonPreferences(bpy.types.AddonPreferences):
     bl_idname = PACKAGE
 
-    default_fps: bpy.props.FloatProperty(  # type: ignore[valid-type]
-        name="Default FPS",
-        description="Frames per second used when a stroke file does not say",
-        default=DEFAULTS["default_fps"],
-        min=1.0,
-        max=1000.0,
-    )
     auto_mode: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Auto Mode in New Shots",
         description="New shots pick up each stroke as soon as it is drawn",
@@ -53,7 +45,6 @@ class STC_AddonPreferences(bpy.types.AddonPreferences):
 
     def draw(self, context: bpy.types.Context) -> None:
         col = self.layout.column()
-        col.prop(self, "default_fps")
         col.prop(self, "auto_mode")
         col.prop(self, "line_color")
         col.prop(self, "ghost_color")

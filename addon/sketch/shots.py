@@ -7,6 +7,8 @@ root. Everything is checked before any data is created.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import bpy
 import mathutils
 import numpy as np
@@ -82,6 +84,15 @@ def _new_sketch_object(
     return ob
 
 
+def _next_shot_name(existing: Iterable[STC_Shot]) -> str:
+    """The name "Shot N" of a new shot: shots are counted by shot, not by the shared id."""
+    taken = {shot.name for shot in existing}
+    n = len(taken) + 1
+    while f"Shot {n}" in taken:
+        n += 1
+    return f"Shot {n}"
+
+
 def new_shot(
     scene: bpy.types.Scene,
     armature: bpy.types.Object | None,
@@ -115,7 +126,7 @@ def new_shot(
 
     st = scene.stc
     uid = st.next_uid
-    label = name or f"Shot {uid}"
+    label = name or _next_shot_name(st.shots)
     with suspended():
         sketch = _new_sketch_object(scene, f"{label} Sketch", root, right, up, scene.frame_start)
         st.next_uid = uid + 1

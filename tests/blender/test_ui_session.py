@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from rigs import make_rig
 from space_time_sketch.addon.bridge import compat, shot_strips, view_io
-from space_time_sketch.addon.sketch import canvas, handlers, shots, solving
+from space_time_sketch.addon.sketch import canvas, handlers, preferences, shots, solving
 from test_ui_support import (
     add_camera,
     arc_stroke_2d,
@@ -505,3 +505,37 @@ def test_last_draw_stroke_reads_the_operator_history(registered: None) -> None:
     assert handlers.last_draw_stroke() is None
     # The name the Draw tool's operator is registered under in this Blender.
     assert bpy.ops.grease_pencil.brush_stroke.idname() == handlers.DRAW_OPERATOR
+
+
+# -- 6. every preference does something ----------------------------------------------
+def test_every_preference_is_read_by_the_add_on(registered: None) -> None:
+    root = Path(preferences.__file__).resolve().parents[2]
+    sources = "\n".join(
+        p.read_text(encoding="utf-8")
+        for folder in ("addon", "operators", "panels")
+        for p in (root / folder).rglob("*.py")
+        if p.name != "preferences.py"
+    )
+    names = [
+        p.identifier
+        for p in preferences.STC_AddonPreferences.bl_rna.properties
+        if p.identifier not in {"rna_type", "bl_idname"}
+    ]
+    assert names and set(names) == set(preferences.DEFAULTS)
+    unread = [n for n in names if f'preferences.get("{n}")' not in sources]
+    assert unread == []
+
+
+# -- 7. drawing where the shot lives ------------------------------------------------
+def test_shots_are_numbered_by_shot(empty_scene: bpy.types.Scene, registered: None) -> None:
+    scene = empty_scene
+    arm, first = _shot(scene)  # its space-time curve took an id too
+    scene.frame_set(10)
+    draw_into_shot(scene, first, *key_stroke_2d())
+    with ctx(scene):
+        assert bpy.ops.stc.use_last_stroke(role="key") == {"FINISHED"}
+    with ctx(scene, arm):
+        assert bpy.ops.stc.new_shot(view="CAMERA") == {"FINISHED"}
+    second = shots.active_shot(scene)
+    assert (first.name, second.name) == ("Shot 1", "Shot 2")
+    assert second.sketch.name == "Shot 2 Sketch"
