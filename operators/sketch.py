@@ -118,8 +118,22 @@ class STC_OT_bones_from_selection(bpy.types.Operator):
         return {"FINISHED"}
 
 
+#: The 3D views *Draw* turned to a shot's camera: area address -> (perspective, scene camera).
+_views_before_draw: dict[int, tuple[str, bpy.types.Object | None]] = {}
+
+
+def _view3d_of(context: bpy.types.Context) -> tuple[bpy.types.Area | None, object | None]:
+    """The 3D view area the operator runs in (or the window's first), and its region data."""
+    area = context.area if context.area is not None and context.area.type == "VIEW_3D" else None
+    if area is None and context.window is not None:
+        area = next((a for a in context.window.screen.areas if a.type == "VIEW_3D"), None)
+    if area is None:
+        return None, None
+    return area, area.spaces.active.region_3d
+
+
 class STC_OT_draw(bpy.types.Operator):
-    """Make the shot's sketch active in Draw mode, drawing on the shot's plane or view"""
+    """Draw on the shot's sketch (through its camera, or on its plane); again to stop drawing"""
 
     bl_idname = "stc.draw"
     bl_label = "Draw"
@@ -137,6 +151,16 @@ class STC_OT_draw(bpy.types.Operator):
         if sketch.name not in context.view_layer.objects:
             self.report({"ERROR"}, f"{sketch.name}: not in the current view layer")
             return {"CANCELLED"}
+        area, rv3d = _view3d_of(context)
+        if shots.is_drawing(context, shot):
+            bpy.ops.object.mode_set(mode="OBJECT")
+            # Back to the view the animator had before drawing through the shot's camera.
+            before = _views_before_draw.pop(area.as_pointer(), None) if area else None
+            if before is not None and rv3d is not None:
+                rv3d.view_perspective = before[0]  # type: ignore[attr-defined]
+                context.scene.camera = before[1]
+            self.report({"INFO"}, f"{shot.name}: stopped drawing")
+            return {"FINISHED"}
         if context.mode != "OBJECT":
             bpy.ops.object.mode_set(mode="OBJECT")
         for ob in context.view_layer.objects:
@@ -150,6 +174,14 @@ class STC_OT_draw(bpy.types.Operator):
         ts.gpencil_stroke_placement_view3d = "ORIGIN"
         # Camera shots draw facing the view; plane shots on the object's X-Z plane.
         ts.gpencil_sculpt.lock_axis = "VIEW" if shot.view == "CAMERA" else "AXIS_Y"
+        if shot.view == "CAMERA" and shot.camera is not None and area and rv3d is not None:
+            # A stroke is read back through the shot's camera: draw through it too.
+            key = area.as_pointer()
+            if key not in _views_before_draw:
+                perspective = rv3d.view_perspective  # type: ignore[attr-defined]
+                _views_before_draw[key] = (perspective, context.scene.camera)
+            context.scene.camera = shot.camera
+            rv3d.view_perspective = "CAMERA"  # type: ignore[attr-defined]
         try:
             with context.temp_override(active_object=sketch, object=sketch):
                 bpy.ops.object.mode_set(mode="PAINT_GREASE_PENCIL")

@@ -156,7 +156,8 @@ class STC_PT_shot(bpy.types.Panel):
         shot = shots.active_shot(context.scene)
         assert shot is not None  # poll
         col = layout.column(align=True)
-        col.operator("stc.draw", icon="GREASEPENCIL")
+        drawing = shots.is_drawing(context, shot)
+        col.operator("stc.draw", icon="GREASEPENCIL", text="Stop Drawing" if drawing else "Draw")
         row = col.row(align=True)
         row.prop(st, "next_role", expand=True)
         row = col.row(align=True)

@@ -21,7 +21,7 @@ from .body_lines import check_body_line
 from .properties import STC_SecondaryLine, STC_Shot
 from .solving import suspended
 
-__all__ = ["AXIS_VIEWS", "active_shot", "add_secondary", "new_shot"]
+__all__ = ["AXIS_VIEWS", "active_shot", "add_secondary", "is_drawing", "new_shot"]
 
 #: Right and up of Blender's standard views, for secondary planes made without a viewport.
 AXIS_VIEWS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
@@ -41,6 +41,12 @@ def active_shot(scene: bpy.types.Scene | None) -> STC_Shot | None:
         shot: STC_Shot = st.shots[st.shot_index]
         return shot
     return None
+
+
+def is_drawing(context: bpy.types.Context, shot: STC_Shot) -> bool:
+    """True while the shot's sketch is being drawn on (it is active, in Draw mode)."""
+    ob = context.view_layer.objects.active if context.view_layer is not None else None
+    return ob is not None and ob == shot.sketch and ob.mode == "PAINT_GREASE_PENCIL"
 
 
 def _view_axes(

@@ -539,3 +539,26 @@ def test_shots_are_numbered_by_shot(empty_scene: bpy.types.Scene, registered: No
     second = shots.active_shot(scene)
     assert (first.name, second.name) == ("Shot 1", "Shot 2")
     assert second.sketch.name == "Shot 2 Sketch"
+
+
+def test_draw_on_a_camera_shot_looks_through_its_camera_and_back_after(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _shot(scene)
+    other = bpy.data.objects.new("Other Cam", bpy.data.cameras.new("Other Cam"))
+    scene.collection.objects.link(other)
+    scene.camera = other
+    win = bpy.context.window_manager.windows[0]
+    area = next(a for a in win.screen.areas if a.type == "VIEW_3D")
+    rv3d = area.spaces.active.region_3d
+    rv3d.view_perspective = "PERSP"
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    with bpy.context.temp_override(window=win, area=area, region=region, scene=scene):
+        assert bpy.ops.stc.draw() == {"FINISHED"}
+        assert shots.is_drawing(bpy.context, shot)
+        assert rv3d.view_perspective == "CAMERA" and scene.camera == shot.camera
+        assert bpy.ops.stc.draw() == {"FINISHED"}  # again: stop drawing
+        assert not shots.is_drawing(bpy.context, shot)
+    assert rv3d.view_perspective == "PERSP" and scene.camera == other
+    assert arm.name in bpy.data.objects
