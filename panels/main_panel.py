@@ -180,6 +180,7 @@ class STC_PT_shot(bpy.types.Panel):
         row.prop(shot, "frame_start")
         row.prop(shot, "frame_end")
         col.prop(shot, "mode")
+        col.prop(shot, "retime")
         row = col.row(align=True)
         row.prop(shot, "stretch", toggle=True)
         row.prop(shot, "volume", toggle=True)

@@ -91,6 +91,7 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
     return (
         shot.mode,
         shot.stretch,
+        shot.retime,
         shot.volume,
         shot.frame_start,
         shot.frame_end,

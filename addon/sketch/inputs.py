@@ -17,6 +17,7 @@ import bpy
 from ...stc_core.matching.view import View
 from ...stc_core.shot.build import StrokeParams
 from ...stc_core.shot.keys import Keyframe
+from ...stc_core.shot.retime import RETIME_PRESETS, retime_stroke
 from ...stc_core.shot.secondary import SecondaryLine
 from ...stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
 from ...stc_core.strokes.roles import ROLE_SPECS, TIMED_ROLES
@@ -102,6 +103,14 @@ def _stroke_of(strokes: dict[int, Stroke], shot: STC_Shot, ref: STC_StrokeRef) -
     return stroke
 
 
+def _retimed(stroke: Stroke, preset: str) -> Stroke:
+    """The space-time curve with its sample times passed through the shot's time curve."""
+    if stroke.times is None or preset == RETIME_PRESETS[0]:
+        return stroke
+    points, times = retime_stroke(stroke.points, stroke.times, preset)
+    return Stroke(points, times=times, label=stroke.label)
+
+
 def _record(stroke: Stroke, role: str, time: float | None, name: str) -> StrokeRecord:
     # A wave's shape, not its drawing speed, matters (the wave layer's own default).
     param: Parameterisation = "arc_length" if role == "wave" else "uniform"
@@ -133,10 +142,14 @@ def shot_stroke_file(
         ):
             continue
         time = key_time(shot, ref.frame) if ref.role in TIMED_ROLES else None
-        records.append(_record(_stroke_of(strokes, shot, ref), ref.role, time, record_name(ref)))
+        stroke = _stroke_of(strokes, shot, ref)
+        if ref.role == "stc":
+            stroke = _retimed(stroke, shot.retime)
+        records.append(_record(stroke, ref.role, time, record_name(ref)))
     if extra is not None and extra.role != "secondary":
         time = key_time(shot, extra.frame) if extra.role in TIMED_ROLES else None
-        records.append(_record(extra.stroke, extra.role, time, NEW_STROKE))
+        stroke = _retimed(extra.stroke, shot.retime) if extra.role == "stc" else extra.stroke
+        records.append(_record(stroke, extra.role, time, NEW_STROKE))
     if not records:
         if skipped:
             left_out = skipped_text(shot, skipped)

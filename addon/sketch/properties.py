@@ -26,6 +26,7 @@ import bpy
 
 from ...stc_core.dloa.classify import AUTO, MODE_SPECS
 from ...stc_core.shot.layer import LAYER_KINDS
+from ...stc_core.shot.retime import RETIME_PRESETS
 from ...stc_core.strokes.roles import ROLE_SPECS, ROLES
 from ..bridge import compat
 
@@ -39,6 +40,14 @@ VIEW_ITEMS = (
 )
 NEXT_ROLE_ITEMS = tuple((r.name, r.short_label, r.prompt) for r in ROLE_SPECS.values())
 #: Parameters of a new stroke (edited in the panel afterwards), from the layer kinds.
+_RETIME_LABELS = {
+    "linear": ("As Drawn", "The curve plays at the speed it was drawn"),
+    "ease_in": ("Ease In", "Slow start, then the drawing catches up"),
+    "ease_out": ("Ease Out", "The drawing plays fast, then slows to the end"),
+    "ease_in_out": ("Ease In and Out", "Slow start and slow end"),
+}
+#: Timing items, one per core time-curve preset.
+RETIME_ITEMS = tuple((p, *_RETIME_LABELS[p]) for p in RETIME_PRESETS)
 DEFAULT_CAN_ANGLE = float(LAYER_KINDS["twist"].defaults["angle"])
 DEFAULT_WAVE_CYCLES = float(LAYER_KINDS["wave"].defaults["cycles"])
 DEFAULT_WAVE_WIDTH = float(LAYER_KINDS["wave"].defaults["width"])
@@ -243,6 +252,13 @@ class STC_Shot(bpy.types.PropertyGroup):
     stretch: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Squash and Stretch", default=True, update=_changed
     )
+    retime: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Timing",
+        description="Time curve from shot time to the curve's drawing time, applied before solving",
+        items=RETIME_ITEMS,
+        default=RETIME_PRESETS[0],
+        update=_changed,
+    )
     volume: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Keep Volume", default=True, update=_changed
     )
@@ -273,6 +289,7 @@ class STC_Shot(bpy.types.PropertyGroup):
         frame_end: int  # type: ignore[no-redef]
         mode: str  # type: ignore[no-redef]
         stretch: bool  # type: ignore[no-redef]
+        retime: str  # type: ignore[no-redef]
         volume: bool  # type: ignore[no-redef]
         strokes: Collection[STC_StrokeRef]  # type: ignore[no-redef]
         stroke_index: int  # type: ignore[no-redef]

@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 from rigs import make_rig
 from space_time_sketch.addon.bridge import compat, shot_strips, view_io
-from space_time_sketch.addon.sketch import canvas, handlers, preferences, shots, solving
+from space_time_sketch.addon.sketch import (
+    cache,
+    canvas,
+    handlers,
+    preferences,
+    shots,
+    solving,
+)
 from test_ui_support import (
     add_camera,
     arc_stroke_2d,
@@ -562,3 +569,36 @@ def test_draw_on_a_camera_shot_looks_through_its_camera_and_back_after(
         assert not shots.is_drawing(bpy.context, shot)
     assert rv3d.view_perspective == "PERSP" and scene.camera == other
     assert arm.name in bpy.data.objects
+
+
+# -- 6. timing an animator can shape -------------------------------------------------
+def _path_shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
+    arm, shot = _shot(scene)
+    shot.mode = "path"
+    return arm, shot
+
+
+def test_ease_in_retiming_plays_the_curve_slowly_at_first(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _path_shot(scene)
+    as_drawn = pose_key_values(arm)
+    line0 = np.asarray(cache.cached(scene, shot).solutions[0].dloa_points)
+    shot.retime = "ease_in"  # an edit: re-solves with the curve's samples retimed
+    assert "keyed" in shot.status, shot.status
+    assert any(not np.allclose(pose_key_values(arm)[p], v) for p, v in as_drawn.items())
+    line1 = np.asarray(cache.cached(scene, shot).solutions[0].dloa_points)
+    # (frames, points along the line): the line's tail starts where the pen started, its
+    # head ends where the pen ended (eq. 5), whatever the timing.
+    tail0, tail1, head0, head1 = line0[:, 0], line1[:, 0], line0[:, -1], line1[:, -1]
+    span = float(np.linalg.norm(head0[-1] - tail0[0]))
+    assert span > 0.2  # the arc crosses most of the frame
+    np.testing.assert_allclose(tail1[0], tail0[0], atol=0.02 * span)
+    np.testing.assert_allclose(head1[-1], head0[-1], atol=0.02 * span)
+    # Ease in: a quarter into the shot the line is nearer the start than as drawn.
+    q = len(tail0) // 4
+    assert np.linalg.norm(tail1[q] - tail0[0]) < 0.75 * np.linalg.norm(tail0[q] - tail0[0])
+    shot.retime = "linear"
+    for p, v in as_drawn.items():
+        np.testing.assert_allclose(pose_key_values(arm)[p], v, atol=1e-5)

@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Euler, Vector
 from rigs import straight_chain
-from space_time_sketch.addon.bridge import gpencil_io, view_io
+from space_time_sketch.addon.bridge import gpencil_io, keys, view_io
 from space_time_sketch.addon.bridge.gpencil_io import layer_to_world
 
 #: Draw-tool sampling: ~120 Hz mouse events.
@@ -124,8 +124,6 @@ def unseen_count(sketch: bpy.types.Object, layer: str = "STC") -> int:
 
 def stc_action(arm: bpy.types.Object) -> Any:
     """The action a shot keys *arm* with: the one its shot strips play (else None)."""
-    from space_time_sketch.addon.bridge import keys
-
     ad = arm.animation_data
     if ad is None:
         return None
