@@ -280,6 +280,12 @@ class STC_OT_bake(bpy.types.Operator):
         if not solving.resolve_shot(context.scene, shot, self.report):
             return {"CANCELLED"}
         self.report({"INFO"}, f"{shot.name}: {shot.status}")
+        screen = context.screen
+        if context.scene.stc.play_after_bake and screen is not None:
+            if screen.is_animation_playing:
+                bpy.ops.screen.animation_cancel(restore_frame=False)
+            context.scene.frame_set(shot.frame_start)
+            bpy.ops.screen.animation_play()
         return {"FINISHED"}
 
 

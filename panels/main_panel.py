@@ -214,6 +214,7 @@ class STC_PT_shot(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("stc.bake", icon="ACTION")
         row.operator("stc.clear", icon="TRASH")
+        layout.prop(st, "play_after_bake")
         row = layout.row(align=True)
         row.prop(st, "show_overlay", toggle=True, icon="OVERLAY")
         row.prop(st, "ghosts")

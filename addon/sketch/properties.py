@@ -330,6 +330,11 @@ class STC_SceneSettings(bpy.types.PropertyGroup):
         default=False,
         description="Pick up every new stroke of the sketch as soon as it is drawn",
     )
+    play_after_bake: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Play After Bake",
+        default=False,
+        description="Play the shot from its first frame once Bake has written its keys",
+    )
     show_overlay: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Show Line of Action",
         default=True,
@@ -355,6 +360,7 @@ class STC_SceneSettings(bpy.types.PropertyGroup):
         to_bone: str  # type: ignore[no-redef]
         next_role: str  # type: ignore[no-redef]
         auto_mode: bool  # type: ignore[no-redef]
+        play_after_bake: bool  # type: ignore[no-redef]
         show_overlay: bool  # type: ignore[no-redef]
         ghosts: int  # type: ignore[no-redef]
         ghost_step: int  # type: ignore[no-redef]

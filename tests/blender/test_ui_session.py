@@ -602,3 +602,22 @@ def test_ease_in_retiming_plays_the_curve_slowly_at_first(
     shot.retime = "linear"
     for p, v in as_drawn.items():
         np.testing.assert_allclose(pose_key_values(arm)[p], v, atol=1e-5)
+
+
+@pytest.mark.parametrize("play", [True, False])
+def test_bake_plays_the_shot_from_its_start_when_asked(
+    empty_scene: bpy.types.Scene, registered: None, play: bool
+) -> None:
+    scene = empty_scene
+    _arm, shot = _shot(scene)
+    scene.stc.play_after_bake = play
+    scene.frame_set(30)
+    win = bpy.context.window_manager.windows[0]
+    with bpy.context.temp_override(window=win, scene=scene):
+        try:
+            assert bpy.ops.stc.bake() == {"FINISHED"}
+            assert bpy.context.screen.is_animation_playing == play
+            assert scene.frame_current == (shot.frame_start if play else 30)
+        finally:
+            if bpy.context.screen.is_animation_playing:
+                bpy.ops.screen.animation_cancel(restore_frame=False)
