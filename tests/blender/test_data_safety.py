@@ -18,6 +18,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -181,8 +182,13 @@ def snapshot() -> dict[str, Any]:
     }
 
 
-def assert_user_animation_kept(before: dict[str, Any], after: dict[str, Any], ob_name: str) -> None:
-    """Every action and track from *before* is in *after*, identical; additions are ours."""
+def assert_user_animation_kept(
+    before: dict[str, Any], after: dict[str, Any], ob_name: str, shot_tracks: Sequence[str] = ()
+) -> None:
+    """Every action and track from *before* is in *after*, identical; additions are ours.
+
+    *shot_tracks*: new tracks that play a sketched shot's strip (they are not muted).
+    """
     for name, data in before["actions"].items():
         assert name in after["actions"], f"action {name!r} lost"
         got = dict(after["actions"][name])
@@ -192,7 +198,7 @@ def assert_user_animation_kept(before: dict[str, Any], after: dict[str, Any], ob
     b_ob, a_ob = before["objects"][ob_name], after["objects"][ob_name]
     for name, data in b_ob["tracks"].items():
         assert a_ob["tracks"].get(name) == data, f"NLA track {name!r} changed"
-    new_tracks = set(a_ob["tracks"]) - set(b_ob["tracks"])
+    new_tracks = set(a_ob["tracks"]) - set(b_ob["tracks"]) - set(shot_tracks)
     assert all(t.startswith(keys.PREVIOUS_TRACK_PREFIX) for t in new_tracks), new_tracks
     for t in new_tracks:
         assert a_ob["tracks"][t]["mute"], f"{t}: the kept action must not play"
@@ -304,8 +310,11 @@ def test_ui_operations_then_undo_restore_the_user_animation(
         assert bpy.ops.stc.bake("EXEC_DEFAULT", True) == {"FINISHED"}
         steps += 1
     during = snapshot()
-    assert during["objects"]["Chain"]["action"] != "UserWalk"  # we did write keys
-    assert_user_animation_kept(before, during, "Chain")
+    # We did write keys, on the shot's own strip; the animator's action still plays.
+    track = f"STC: {shots.active_shot(bpy.context.scene).name}"
+    assert during["objects"]["Chain"]["action"] == "UserWalk"
+    assert not during["objects"]["Chain"]["tracks"][track]["mute"]
+    assert_user_animation_kept(before, during, "Chain", shot_tracks=[track])
 
     for _ in range(steps):
         bpy.ops.ed.undo()
