@@ -25,7 +25,7 @@ from bpy.app.handlers import persistent
 
 from ...stc_core.errors import StcError
 from ..bridge import gpencil_io
-from . import cache, pickup, solving
+from . import cache, markers, pickup, solving
 from .properties import STC_Shot
 
 __all__ = ["DRAW_OPERATOR", "last_draw_stroke", "process_new_strokes"]
@@ -128,9 +128,19 @@ def _timer() -> None:
     return None
 
 
+def _follow_timer() -> None:
+    scene = bpy.context.scene
+    if scene is not None:
+        markers.follow_markers(scene)
+    return None
+
+
 @persistent
 def _on_depsgraph(scene: bpy.types.Scene, depsgraph: bpy.types.Depsgraph) -> None:
     global _handled_stroke
+    # A key line's marker was dragged: move the key (on the next tick, not inside the handler).
+    if markers.markers_moved(scene) and not bpy.app.timers.is_registered(_follow_timer):
+        bpy.app.timers.register(_follow_timer, first_interval=0.0)
     if not _watched_data(scene):
         return
     stroke = last_draw_stroke()
@@ -183,6 +193,7 @@ def unregister() -> None:
         lst = getattr(bpy.app.handlers, name)
         while fn in lst:
             lst.remove(fn)
-    if bpy.app.timers.is_registered(_timer):
-        bpy.app.timers.unregister(_timer)
+    for timer in (_timer, _follow_timer):
+        if bpy.app.timers.is_registered(timer):
+            bpy.app.timers.unregister(timer)
     cache.clear_cache()

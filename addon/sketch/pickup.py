@@ -26,6 +26,7 @@ from .canvas import (
     set_curve_id,
 )
 from .inputs import NewStroke, key_time
+from .markers import place_markers
 from .properties import DEFAULT_CAN_ANGLE, STC_Shot, STC_StrokeRef
 from .solving import key_frame_from_curve, solve_sketch, suspended
 
@@ -159,3 +160,4 @@ def remove_stroke(scene: bpy.types.Scene, shot: STC_Shot, index: int) -> None:
         raise SketchError(f"{shot.name}: no stroke {index}")
     with suspended():
         _remove_ref(scene, shot, index)
+    place_markers(scene, shot)

@@ -34,6 +34,7 @@ from .body_lines import check_body_line
 from .cache import Solved, cached, forget, store
 from .canvas import shot_strokes, shot_view
 from .inputs import NewStroke, secondary_lines, shot_stroke_file, skipped_text, stroke_params
+from .markers import place_markers
 from .properties import STC_Shot
 
 __all__ = [
@@ -211,6 +212,7 @@ def resolve_shot(
             report({"ERROR"}, str(exc))
         return False
     store(scene, shot, solved, sf, skipped)
+    place_markers(scene, shot)
     left_out = skipped_text(shot, skipped)
     with suspended():
         shot.kind = solved[0].solution.kind

@@ -18,6 +18,7 @@ from space_time_sketch.addon.sketch import (
     cache,
     canvas,
     handlers,
+    markers,
     preferences,
     shots,
     solving,
@@ -621,3 +622,40 @@ def test_bake_plays_the_shot_from_its_start_when_asked(
         finally:
             if bpy.context.screen.is_animation_playing:
                 bpy.ops.screen.animation_cancel(restore_frame=False)
+
+
+def test_key_lines_are_timeline_markers_that_move_the_key_when_dragged(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _shot(scene)
+    scene.frame_set(20)
+    draw_into_shot(scene, shot, *key_stroke_2d())
+    with ctx(scene):
+        assert bpy.ops.stc.use_last_stroke(role="key") == {"FINISHED"}
+    ref = shot.strokes[-1]
+    name = markers.marker_name(shot, ref.uid)
+    marker = scene.timeline_markers.get(name)
+    assert marker is not None and marker.frame == 20
+    before = pose_key_values(arm)
+    marker.frame = 26  # the animator drags it in the timeline
+    scene.update_tag()  # the next depsgraph update checks the markers
+    bpy.context.view_layer.update()
+    assert markers.markers_moved(scene)
+    # The depsgraph handler asks for the key to follow on the next tick.
+    assert bpy.app.timers.is_registered(handlers._follow_timer)
+    bpy.app.timers.unregister(handlers._follow_timer)
+    assert markers.follow_markers(scene) == 1
+    assert ref.frame == 26 and "keyed" in shot.status
+    assert any(not np.allclose(pose_key_values(arm)[p], v) for p, v in before.items())
+    # Dragged out of the shot: put back, the key stays.
+    marker.frame = shot.frame_end + 10
+    assert markers.follow_markers(scene) == 0
+    assert marker.frame == 26 and ref.frame == 26
+    # Editing the key's frame in the list moves the marker; removing the key removes it.
+    ref.frame = 30
+    assert scene.timeline_markers[name].frame == 30
+    with ctx(scene):
+        shot.stroke_index = len(shot.strokes) - 1
+        assert bpy.ops.stc.remove_stroke() == {"FINISHED"}
+    assert scene.timeline_markers.get(name) is None
