@@ -16,6 +16,7 @@ import bpy
 import numpy as np
 from numpy.typing import NDArray
 
+from ...stc_core.errors import StcError
 from ...stc_core.matching.view import View
 from ...stc_core.strokes.stroke import Stroke
 from ..bridge import compat, gpencil_io, view_io
@@ -50,12 +51,42 @@ class Canvas:
     label: str
 
 
+#: Camera views by everything their projection depends on (one edit reads the view often).
+_camera_views: dict[tuple[Any, ...], View] = {}
+_CAMERA_VIEWS_KEPT = 8
+
+
+def _camera_key(scene: bpy.types.Scene, cam: bpy.types.Object, depsgraph: Any) -> tuple[Any, ...]:
+    ev = cam.evaluated_get(depsgraph)
+    d, r = ev.data, scene.render
+    lens = (d.type, d.lens, d.ortho_scale, d.sensor_width, d.sensor_height, d.sensor_fit)
+    frame = (r.resolution_x, r.resolution_y, r.resolution_percentage)
+    return (
+        cam.name,
+        tuple(tuple(row) for row in ev.matrix_world),
+        lens,
+        (d.shift_x, d.shift_y, d.clip_start, d.clip_end),
+        frame,
+        (r.pixel_aspect_x, r.pixel_aspect_y),
+    )
+
+
 def shot_view(scene: bpy.types.Scene, shot: STC_Shot) -> View:
     """The :mod:`stc_core.matching.view` view the shot's main strokes are drawn in."""
     if shot.view == "CAMERA":
         if shot.camera is None:
             raise SketchError(f"{shot.name}: its camera is missing")
-        return view_io.camera_view(scene, shot.camera, bpy.context.evaluated_depsgraph_get())
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        if shot.camera.type != "CAMERA":
+            return view_io.camera_view(scene, shot.camera, depsgraph)  # refused by name there
+        key = _camera_key(scene, shot.camera, depsgraph)
+        view = _camera_views.get(key)
+        if view is None:
+            view = view_io.camera_view(scene, shot.camera, depsgraph)
+            if len(_camera_views) >= _CAMERA_VIEWS_KEPT:
+                _camera_views.pop(next(iter(_camera_views)))
+            _camera_views[key] = view
+        return view
     return view_io.plane_view(shot.plane_origin, shot.plane_u, shot.plane_v)
 
 
@@ -130,9 +161,16 @@ def _curve_index(label: str) -> int:
 
 
 def read_canvas(
-    canvas: Canvas, frame: int | None, only_unseen: bool
+    canvas: Canvas,
+    frame: int | None,
+    only_unseen: bool,
+    errors: list[tuple[int, StcError]] | None = None,
 ) -> tuple[list[tuple[int, Stroke]], GPDrawing, int] | None:
-    """(curve index, stroke) pairs of the drawing at *frame*, with the drawing and its frame."""
+    """(curve index, stroke) pairs of the drawing at *frame*, with the drawing and its frame.
+
+    With *errors*, unreadable strokes are left out and listed there (see
+    :func:`gpencil_io.read_strokes`).
+    """
     layer = gp_layer(canvas)
     found = drawing_at(layer, frame)
     if found is None:
@@ -144,14 +182,18 @@ def read_canvas(
         frame=fnum,
         only_unseen=only_unseen,
         to_2d=canvas.view.project,
+        errors=errors,
     )
     return [(_curve_index(s.label), s) for s in strokes], drawing, fnum
 
 
-def _canvas_strokes(canvas: Canvas, gp_frames: set[int]) -> dict[int, Stroke]:
+def _canvas_strokes(
+    canvas: Canvas, gp_frames: set[int], skipped: dict[int, str]
+) -> dict[int, Stroke]:
     out: dict[int, Stroke] = {}
     for gp_frame in sorted(gp_frames):
-        got = read_canvas(canvas, gp_frame, only_unseen=False)
+        errors: list[tuple[int, StcError]] = []
+        got = read_canvas(canvas, gp_frame, only_unseen=False, errors=errors)
         if got is None:
             continue
         pairs, drawing, _ = got
@@ -159,17 +201,29 @@ def _canvas_strokes(canvas: Canvas, gp_frames: set[int]) -> dict[int, Stroke]:
         for i, stroke in pairs:
             if ids[i] > 0:
                 out[int(ids[i])] = stroke
+        for i, exc in errors:
+            if ids[i] > 0:
+                skipped[int(ids[i])] = str(exc).rsplit(": ", 1)[-1]
     return out
 
 
-def shot_strokes(scene: bpy.types.Scene, shot: STC_Shot) -> dict[int, Stroke]:
-    """Every stroke of the shot by uid, in its canvas's 2D coordinates (deleted ones left out)."""
+def shot_strokes(
+    scene: bpy.types.Scene, shot: STC_Shot, skipped: dict[int, str] | None = None
+) -> dict[int, Stroke]:
+    """Every stroke of the shot by uid, in its canvas's 2D coordinates (deleted ones left out).
+
+    A stroke that cannot be read (e.g. its times go back and forth) is left out
+    too, with the reason in *skipped* by uid, so it affects only itself.
+    """
+    skipped = {} if skipped is None else skipped
     out: dict[int, Stroke] = {}
     main = [r for r in shot.strokes if r.role != "secondary"]
     if main:
-        out.update(_canvas_strokes(primary_canvas(scene, shot), {r.gp_frame for r in main}))
+        canvas = primary_canvas(scene, shot)
+        out.update(_canvas_strokes(canvas, {r.gp_frame for r in main}, skipped))
     for sec in shot.secondaries:
         refs = [r for r in shot.strokes if r.role == "secondary" and r.line == sec.name]
         if refs:
-            out.update(_canvas_strokes(secondary_canvas(shot, sec), {r.gp_frame for r in refs}))
+            canvas = secondary_canvas(shot, sec)
+            out.update(_canvas_strokes(canvas, {r.gp_frame for r in refs}, skipped))
     return out

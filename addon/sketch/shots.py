@@ -7,6 +7,8 @@ root. Everything is checked before any data is created.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import bpy
 import mathutils
 import numpy as np
@@ -19,7 +21,7 @@ from .body_lines import check_body_line
 from .properties import STC_SecondaryLine, STC_Shot
 from .solving import suspended
 
-__all__ = ["AXIS_VIEWS", "active_shot", "add_secondary", "new_shot"]
+__all__ = ["AXIS_VIEWS", "active_shot", "add_secondary", "is_drawing", "new_shot"]
 
 #: Right and up of Blender's standard views, for secondary planes made without a viewport.
 AXIS_VIEWS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
@@ -39,6 +41,12 @@ def active_shot(scene: bpy.types.Scene | None) -> STC_Shot | None:
         shot: STC_Shot = st.shots[st.shot_index]
         return shot
     return None
+
+
+def is_drawing(context: bpy.types.Context, shot: STC_Shot) -> bool:
+    """True while the shot's sketch is being drawn on (it is active, in Draw mode)."""
+    ob = context.view_layer.objects.active if context.view_layer is not None else None
+    return ob is not None and ob == shot.sketch and ob.mode == "PAINT_GREASE_PENCIL"
 
 
 def _view_axes(
@@ -82,6 +90,15 @@ def _new_sketch_object(
     return ob
 
 
+def _next_shot_name(existing: Iterable[STC_Shot]) -> str:
+    """The name "Shot N" of a new shot: shots are counted by shot, not by the shared id."""
+    taken = {shot.name for shot in existing}
+    n = len(taken) + 1
+    while f"Shot {n}" in taken:
+        n += 1
+    return f"Shot {n}"
+
+
 def new_shot(
     scene: bpy.types.Scene,
     armature: bpy.types.Object | None,
@@ -115,7 +132,7 @@ def new_shot(
 
     st = scene.stc
     uid = st.next_uid
-    label = name or f"Shot {uid}"
+    label = name or _next_shot_name(st.shots)
     with suspended():
         sketch = _new_sketch_object(scene, f"{label} Sketch", root, right, up, scene.frame_start)
         st.next_uid = uid + 1

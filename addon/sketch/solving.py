@@ -3,9 +3,10 @@
 :func:`solve_sketch` builds the shot's :class:`~stc_core.shot.model.Shot` with
 the core's one builder (:func:`~stc_core.shot.build.build_shot`) for each
 binding and matches it with the core's solve steps; nothing is written.
-:func:`resolve_shot` solves and rewrites only our own action on each bound
-armature (:func:`keys.write_pose_action`, replace semantics; the user's action
-is kept by ``keys``), then caches the solve for the overlay.
+:func:`resolve_shot` solves and rewrites, in place, the shot's own action on
+each bound armature, played by the shot's NLA strip over its frame range
+(:mod:`..bridge.shot_strips`): shots on one rig compose and the animator's
+active action keeps playing. The solve is then cached for the overlay.
 
 Within :func:`suspended`, property edits do not re-solve (batch edits).
 """
@@ -29,12 +30,13 @@ from ...stc_core.shot.model import EvaluatedShot, scaled_stroke
 from ...stc_core.shot.twist import TwistCan, TwistLayer
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
-from ..bridge import keys
+from ..bridge import compat, keys, shot_strips
 from ..errors import SketchError
 from .body_lines import check_body_line
 from .cache import Solved, cached, forget, store
 from .canvas import shot_strokes, shot_view
-from .inputs import NewStroke, secondary_lines, shot_stroke_file, stroke_params
+from .inputs import NewStroke, secondary_lines, shot_stroke_file, skipped_text, stroke_params
+from .markers import place_markers
 from .properties import STC_Shot
 
 __all__ = [
@@ -89,7 +91,10 @@ def bake_settings(shot: STC_Shot) -> solve.BakeSettings:
 
 
 def solve_sketch(
-    scene: bpy.types.Scene, shot: STC_Shot, extra: NewStroke | None = None
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    extra: NewStroke | None = None,
+    skipped: dict[int, str] | None = None,
 ) -> tuple[list[Solved], StrokeFile]:
     """Solve every body line of *shot* (see :func:`.inputs.shot_stroke_file` for *extra*).
 
@@ -102,13 +107,16 @@ def solve_sketch(
     against the first binding's evaluated shot; on a camera shot they snap to
     the main line lifted to that binding's depth. A line's root is placed only
     when the hierarchy does not carry it (:func:`stc_core.solve.carried_by_hierarchy`).
-    Nothing is written. Raises :class:`StcError` subclasses.
+    Nothing is written. Raises :class:`StcError` subclasses. A stroke that cannot
+    be read is left out, its uid and the reason put in *skipped*: it affects only
+    itself.
     """
     if not shot.bindings:
         raise SketchError(f"{shot.name}: no body line: add a binding")
-    strokes = shot_strokes(scene, shot)
-    sf = shot_stroke_file(scene, shot, extra, strokes)
-    targets = secondary_lines(scene, shot, extra, strokes)
+    skipped = {} if skipped is None else skipped
+    strokes = shot_strokes(scene, shot, skipped)
+    sf = shot_stroke_file(scene, shot, extra, strokes, skipped)
+    targets = secondary_lines(scene, shot, extra, strokes, skipped)
     view = shot_view(scene, shot)
     # Camera strokes are analysed in the camera's isotropic screen space.
     screen, scale = solve.screen_space(view)
@@ -188,14 +196,31 @@ def key_frame_from_curve(scene: bpy.types.Scene, shot: STC_Shot, stroke: Stroke)
     return round(shot.frame_start + t_star * (shot.frame_end - shot.frame_start))
 
 
-def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None = None) -> bool:
+def resolve_shot(
+    scene: bpy.types.Scene,
+    shot: STC_Shot,
+    report: Report | None = None,
+    *,
+    reuse: bool = False,
+) -> bool:
     """Re-solve *shot* and rewrite its keys on every bound armature.
 
-    On failure nothing is written; the reason goes to ``shot.status`` and to
-    ``report({'ERROR'}, reason)`` when *report* is given. Returns success.
+    With *reuse*, a cached solve that is current (every input unchanged, e.g.
+    the check :func:`.pickup.pick_up_stroke` just made) is written instead of
+    solving again. On failure nothing is written; the reason goes to
+    ``shot.status`` and to ``report({'ERROR'}, reason)`` when *report* is
+    given. Strokes left out of the solve are named in the status, and reported
+    as a warning. Returns success.
     """
+    skipped: dict[int, str] = {}
     try:
-        solved, sf = solve_sketch(scene, shot)
+        entry = cached(scene, shot) if reuse else None
+        if entry is not None:
+            solved, sf = list(entry.solved), entry.stroke_file
+            skipped.update(entry.skipped)
+        else:
+            solved, sf = solve_sketch(scene, shot, skipped=skipped)
+        covered: list[str] = []
         by_armature: dict[str, list[solve.Solution]] = {}
         obs: dict[str, bpy.types.Object] = {}
         for item in solved:
@@ -203,16 +228,18 @@ def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None =
             obs[item.armature.name] = item.armature
         for name, sols in by_armature.items():
             bones, frames, rot, scl, loc = solve.merge_solutions(sols)
-            keys.write_pose_action(
+            shot_strips.write_pose_strip(
                 obs[name],
                 bones,
                 frames,
                 rot,
                 scl,
                 locations=loc,
-                action_name=f"STC {shot.name}",
                 binding=binding_id(shot),
+                action_name=f"STC {shot.name}",
+                track_name=f"STC: {shot.name}",
             )
+            covered.extend(_covered_by_active_action(obs[name], bones))
     except StcError as exc:
         forget(scene, shot)
         with suspended():
@@ -220,13 +247,39 @@ def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None =
         if report is not None:
             report({"ERROR"}, str(exc))
         return False
-    store(scene, shot, solved, sf)
+    store(scene, shot, solved, sf, skipped)
+    place_markers(scene, shot)
+    left_out = skipped_text(shot, skipped)
     with suspended():
         shot.kind = solved[0].solution.kind
         shot.status = f"{shot.kind}: keyed {len(solved)} body line(s)"
+        if left_out:
+            shot.status += f"; {left_out}"
+        if covered:
+            shot.status += f"; {', '.join(covered)}"
         for b in shot.bindings:
             b.status = "ok"
+    if left_out and report is not None:
+        report({"WARNING"}, f"{shot.name}: {left_out}")
     return True
+
+
+def _covered_by_active_action(ob: bpy.types.Object, bones: list[str]) -> list[str]:
+    """The animator's active action also keys some of *bones*: it plays over the shot there."""
+    ad = ob.animation_data
+    act = ad.action if ad is not None else None
+    if act is None or keys.is_stc_action(act):
+        return []
+    paths = {fc.data_path for fc in compat.action_fcurves(act)}
+    hit = [b for b in bones if any(p.startswith(bone_path(b)) for p in paths)]
+    if not hit:
+        return []
+    return [f"{ob.name}'s action {act.name!r} also keys {', '.join(hit)} and plays over the shot"]
+
+
+def bone_path(bone: str) -> str:
+    """The data path prefix of a pose bone's channels."""
+    return f'pose.bones["{bpy.utils.escape_identifier(bone)}"]'
 
 
 def on_motion_change(scene: bpy.types.Scene, shot: STC_Shot) -> None:
@@ -249,11 +302,12 @@ def refresh_cache(scene: bpy.types.Scene) -> int:
     for shot in scene.stc.shots:
         if not shot.strokes or cached(scene, shot) is not None:
             continue
+        skipped: dict[int, str] = {}
         try:
-            solved, sf = solve_sketch(scene, shot)
+            solved, sf = solve_sketch(scene, shot, skipped=skipped)
         except StcError:
             continue
-        store(scene, shot, solved, sf)
+        store(scene, shot, solved, sf, skipped)
         n += 1
     return n
 
@@ -269,13 +323,18 @@ def _armatures(shot: STC_Shot) -> list[bpy.types.Object]:
 
 
 def clear_keys(shot: STC_Shot) -> int:
-    """Remove the shot's actions from its armatures, giving back the action they replaced.
+    """Remove the shot's strips and actions from its armatures (and an old-style active action,
+    giving back the action it replaced).
 
     Returns how many armatures were cleared.
     """
     bid = binding_id(shot)
     done = 0
     for ob in _armatures(shot):
+        if shot_strips.remove_shot_strips(ob, bid):
+            done += 1
+            continue
+        # An active action written for the shot by an earlier version of the add-on.
         ad = ob.animation_data
         if ad is None or not keys.is_stc_action(ad.action, bid):
             continue
