@@ -211,6 +211,9 @@ class STC_PT_shot(bpy.types.Panel):
         row = col.row(align=True)
         row.prop(shot, "stretch", toggle=True)
         row.prop(shot, "volume", toggle=True)
+        row = col.row(align=True)
+        row.prop(shot, "key_mode", text="")
+        row.prop(shot, "blend_type", text="")
         col.prop(shot, "view")
         if shot.view == "CAMERA":
             col.prop(shot, "camera")

@@ -22,6 +22,7 @@ from .dloa.surface import Dloa, frames_to_t
 from .errors import DloaError, MatchError
 from .io.readers import read_stroke_file
 from .io.shot_json import read_shot_file
+from .keys.fitting import Channel, every_frame_channels, sparse_channels
 from .matching.body_line import BodyLine, body_line_path
 from .matching.controls import ControlLine
 from .matching.evaluated import (
@@ -570,4 +571,40 @@ def display_strokes(shot: Shot, source: str = "<shot>") -> StrokeFile:
         frame_range=shot.frame_range,
         name=shot.name,
         source=source,
+    )
+
+
+SPARSE_TOLERANCE = 0.005
+"""Sparse keys keep every bone's head and tail this close to the every-frame motion,
+as a share of the first body line's rest length."""
+
+
+def key_channels(
+    rest: RestPose, solutions: Sequence[Solution], key_mode: str = "every-frame"
+) -> tuple[Channel, ...]:
+    """The F-Curve channels that key *solutions* on one rig: every frame, or sparse.
+
+    Only the lines' bones are keyed in full; other bones of the merged solution
+    are keyed on scale alone (the compensation §6 gives a child of a stretched
+    bone). ``"sparse"`` fits Bézier keys whose posed motion stays within
+    :data:`SPARSE_TOLERANCE` of the first line's length of the every-frame motion.
+    """
+    names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
+    on_lines = {sol.match.bone_names[i] for sol in solutions for i in sol.body_line.bones}
+    scale_only = [n for n in names if n not in on_lines]
+    if key_mode == "sparse":
+        length = float(rest.lengths[list(solutions[0].body_line.bones)].sum())
+        return sparse_channels(
+            rest,
+            names,
+            frame_numbers,
+            rotations,
+            scales,
+            locations,
+            body_length=length,
+            fraction=SPARSE_TOLERANCE,
+            scale_only=scale_only,
+        )
+    return every_frame_channels(
+        names, frame_numbers, rotations, scales, locations, scale_only=scale_only
     )

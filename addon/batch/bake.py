@@ -14,7 +14,6 @@ from typing import Any, Protocol
 import bpy
 
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
-from ...stc_core.keys.fitting import every_frame_channels, sparse_channels
 from ...stc_core.matching.body_line import body_line_path
 from ...stc_core.matching.controls import (
     RigGraph,
@@ -31,18 +30,14 @@ from ...stc_core.solve import (
     BakeSettings,
     MovingFrames,
     Solution,
+    key_channels,
     load_shot,
-    merge_solutions,
     solve_controls,
     solve_shot,
 )
 from ...stc_core.strokes.record import Plane, StrokeFile
 from ..bridge import keys, rig_io, view_io
 from ..errors import BakeError
-
-#: Sparse keys keep every bone's head and tail this close to the every-frame motion,
-#: as a share of the body line's length.
-SPARSE_TOLERANCE = 0.005
 
 
 class _Placed(Protocol):
@@ -303,28 +298,8 @@ def write_solutions(
         raise BakeError(f"keys: unknown key mode {key_mode!r} (choose from {', '.join(KEY_MODES)})")
     if output not in KEY_OUTPUTS:
         raise BakeError(f"output: unknown output {output!r} (choose from {', '.join(KEY_OUTPUTS)})")
-    names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
-    on_lines = {sol.match.bone_names[i] for sol in solutions for i in sol.body_line.bones}
-    scale_only = [n for n in names if n not in on_lines]
-    if key_mode == "sparse":
-        rest = rig_io.rest_pose_from_armature(armature_object)
-        first = solutions[0]
-        length = float(rest.lengths[list(first.body_line.bones)].sum())
-        channels = sparse_channels(
-            rest,
-            names,
-            frame_numbers,
-            rotations,
-            scales,
-            locations,
-            body_length=length,
-            fraction=SPARSE_TOLERANCE,
-            scale_only=scale_only,
-        )
-    else:
-        channels = every_frame_channels(
-            names, frame_numbers, rotations, scales, locations, scale_only=scale_only
-        )
+    rest = rig_io.rest_pose_from_armature(armature_object)
+    channels = key_channels(rest, solutions, key_mode)
     return keys.write_pose_keys(
         armature_object, channels, action_name=action_name, binding=binding, output=output
     )

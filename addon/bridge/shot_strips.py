@@ -18,9 +18,8 @@ from typing import Any
 
 import bpy
 import numpy as np
-from numpy.typing import ArrayLike
 
-from ...stc_core.keys.fitting import Channel, every_frame_channels
+from ...stc_core.keys.fitting import Channel
 from ..errors import KeyWriteError
 from . import compat
 from .keys import (
@@ -30,7 +29,6 @@ from .keys import (
     _check_editable,
     _empty_in_place,
     _only_user,
-    _validate_arrays,
     _write_channel,
     is_stc_action,
 )
@@ -39,7 +37,6 @@ __all__ = [
     "remove_shot_strips",
     "shot_action",
     "shot_strips",
-    "write_pose_strip",
     "write_shot_strip",
 ]
 
@@ -103,8 +100,11 @@ def write_shot_strip(
     binding: str,
     action_name: str,
     track_name: str,
+    blend_type: str = "REPLACE",
 ) -> bpy.types.Action:
     """Write *channels* into the action of shot *binding* on *ob*, played by its own strip.
+
+    *blend_type* is the strip's NLA blend mode (``"REPLACE"`` or ``"COMBINE"``).
 
     The first time, a new action and a ``REPLACE`` strip on a new track
     *track_name* (on top of *ob*'s NLA) are made. Afterwards the action is
@@ -159,11 +159,11 @@ def write_shot_strip(
         first = float(act.frame_range[0])
         strip = track.strips.new(act.name, int(np.floor(first)), act)
         strip.action_slot = slot
-        strip.blend_type = "REPLACE"
         # The shot owns its frame range and nothing outside it.
         strip.extrapolation = "NOTHING"
         strips = [strip]
     for strip in strips:
+        strip.blend_type = blend_type
         _fit_strip(strip, act)
 
     for name in dict.fromkeys(ch.bone for ch in channels if ch.prop == "rotation_quaternion"):
@@ -171,30 +171,6 @@ def write_shot_strip(
         if pb.rotation_mode != "QUATERNION":
             pb.rotation_mode = "QUATERNION"
     return act
-
-
-def write_pose_strip(
-    ob: bpy.types.Object,
-    bone_names: Sequence[str],
-    frames: ArrayLike,
-    rotations: ArrayLike,
-    scales: ArrayLike | None = None,
-    *,
-    locations: ArrayLike | None = None,
-    binding: str,
-    action_name: str,
-    track_name: str,
-) -> bpy.types.Action:
-    """A linear key on every frame, as :func:`keys.write_pose_action`, into the shot's strip.
-
-    Arrays as for :func:`keys.write_pose_action`; see :func:`write_shot_strip`.
-    """
-    names = list(bone_names)
-    f, r, s, loc = _validate_arrays(ob.name, len(names), frames, rotations, scales, locations)
-    channels = every_frame_channels(names, f, r, s, loc)
-    return write_shot_strip(
-        ob, channels, binding=binding, action_name=action_name, track_name=track_name
-    )
 
 
 def remove_shot_strips(ob: bpy.types.Object, binding: str) -> bool:

@@ -38,10 +38,9 @@ KEY_MODE_ITEMS = (
     ("every-frame", "Every Frame", "A key on every frame of every keyed channel"),
     ("sparse", "Sparse", "Bézier keys within 0.5% of the body length of the every-frame motion"),
 )
-OUTPUT_ITEMS = (
-    ("action", "Action", "Keys in the rig's action; the previous one is kept on a muted NLA track"),
-    ("nla-replace", "NLA Strip (Replace)", "A strip on its own NLA track, blend mode Replace"),
-    ("nla-combine", "NLA Strip (Combine)", "A strip on its own NLA track, blend mode Combine"),
+BLEND_ITEMS = (
+    ("REPLACE", "Replace", "The shot's strip replaces what the tracks below it play"),
+    ("COMBINE", "Combine", "The shot's strip adds to what the tracks below it play"),
 )
 VIEW_ITEMS = (
     ("CAMERA", "Camera", "Strokes are drawn through the scene camera"),
@@ -298,8 +297,8 @@ class STC_Shot(bpy.types.PropertyGroup):
     key_mode: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="Keys", items=KEY_MODE_ITEMS, default="every-frame", update=_changed
     )
-    output_as: bpy.props.EnumProperty(  # type: ignore[valid-type]
-        name="Output", items=OUTPUT_ITEMS, default="action", update=_changed
+    blend_type: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Blend", items=BLEND_ITEMS, default="REPLACE", update=_changed
     )
     strokes: bpy.props.CollectionProperty(type=STC_StrokeRef)  # type: ignore[valid-type]
     stroke_index: bpy.props.IntProperty(name="Active Stroke")  # type: ignore[valid-type]
@@ -332,6 +331,8 @@ class STC_Shot(bpy.types.PropertyGroup):
         stretch: bool  # type: ignore[no-redef]
         retime: str  # type: ignore[no-redef]
         volume: bool  # type: ignore[no-redef]
+        key_mode: str  # type: ignore[no-redef]
+        blend_type: str  # type: ignore[no-redef]
         strokes: Collection[STC_StrokeRef]  # type: ignore[no-redef]
         stroke_index: int  # type: ignore[no-redef]
         secondaries: Collection[STC_SecondaryLine]  # type: ignore[no-redef]

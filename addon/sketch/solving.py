@@ -30,7 +30,7 @@ from ...stc_core.shot.model import EvaluatedShot, scaled_stroke
 from ...stc_core.shot.twist import TwistCan, TwistLayer
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
-from ..bridge import compat, keys, shot_strips
+from ..bridge import compat, keys, rig_io, shot_strips
 from ..errors import SketchError
 from .body_lines import check_body_line
 from .cache import Solved, cached, forget, store
@@ -227,19 +227,18 @@ def resolve_shot(
             by_armature.setdefault(item.armature.name, []).append(item.solution)
             obs[item.armature.name] = item.armature
         for name, sols in by_armature.items():
-            bones, frames, rot, scl, loc = solve.merge_solutions(sols)
-            shot_strips.write_pose_strip(
-                obs[name],
-                bones,
-                frames,
-                rot,
-                scl,
-                locations=loc,
+            ob = obs[name]
+            rest = rig_io.rest_pose_from_armature(ob)
+            channels = solve.key_channels(rest, sols, shot.key_mode)
+            shot_strips.write_shot_strip(
+                ob,
+                channels,
                 binding=binding_id(shot),
                 action_name=f"STC {shot.name}",
                 track_name=f"STC: {shot.name}",
+                blend_type=shot.blend_type,
             )
-            covered.extend(_covered_by_active_action(obs[name], bones))
+            covered.extend(_covered_by_active_action(ob, solve.merge_solutions(sols)[0]))
     except StcError as exc:
         forget(scene, shot)
         with suspended():

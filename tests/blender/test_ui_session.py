@@ -659,3 +659,39 @@ def test_key_lines_are_timeline_markers_that_move_the_key_when_dragged(
         shot.stroke_index = len(shot.strokes) - 1
         assert bpy.ops.stc.remove_stroke() == {"FINISHED"}
     assert scene.timeline_markers.get(name) is None
+
+
+# -- the shot's keys: every frame or sparse, its strip's blend mode -------------------
+def test_sparse_keys_and_combine_blend_from_the_panel(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _shot(scene, n_bones=8, frames=96)
+    every = _key_count(arm)
+    strip = shot_strips.shot_strips(arm, solving.binding_id(shot))[0]
+    assert strip.blend_type == "REPLACE"
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+
+    def joints() -> np.ndarray:
+        out = []
+        for f in range(scene.frame_start, scene.frame_end + 1):
+            scene.frame_set(f)
+            depsgraph.update()
+            out.append([np.array(pb.tail) for pb in arm.pose.bones])
+        return np.array(out)
+
+    before = joints()
+    length = float(sum(b.length for b in arm.data.bones))
+    shot.key_mode = "sparse"
+    shot.blend_type = "COMBINE"
+    with ctx(scene):
+        assert bpy.ops.stc.bake() == {"FINISHED"}
+    sparse = _key_count(arm)
+    assert sparse < every, (sparse, every)
+    strip = shot_strips.shot_strips(arm, solving.binding_id(shot))[0]
+    assert strip.blend_type == "COMBINE"
+    shot.blend_type = "REPLACE"
+    with ctx(scene):
+        assert bpy.ops.stc.bake() == {"FINISHED"}
+    # Sparse keys play the every-frame motion within the sparse tolerance (0.5 %).
+    assert float(np.abs(joints() - before).max()) <= 0.005 * length + 1e-6

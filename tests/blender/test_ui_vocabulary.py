@@ -11,7 +11,7 @@ from space_time_sketch.addon.errors import ConvertError, SketchError
 from space_time_sketch.addon.sketch import pickup, properties
 from space_time_sketch.panels.main_panel import ROLE_ICONS
 from space_time_sketch.stc_core.dloa.classify import AUTO, MODE_SPECS, MODES
-from space_time_sketch.stc_core.keys import KEY_MODES, KEY_OUTPUTS
+from space_time_sketch.stc_core.keys import KEY_MODES
 from space_time_sketch.stc_core.shot.layer import LAYER_KINDS
 from space_time_sketch.stc_core.strokes.roles import ROLE_SPECS, ROLES
 
@@ -35,7 +35,6 @@ def test_registered_enums_are_the_core_tables(registered: None) -> None:
     assert [i[0] for i in properties.ROLE_ITEMS] == list(ROLES)
     assert [i[0] for i in properties.MODE_ITEMS] == list(MODES)
     assert [i[0] for i in properties.KEY_MODE_ITEMS] == list(KEY_MODES)
-    assert [i[0] for i in properties.OUTPUT_ITEMS] == list(KEY_OUTPUTS)
 
 
 def test_new_stroke_defaults_are_the_layer_kinds_defaults(registered: None) -> None:
