@@ -239,7 +239,7 @@ def bake(
         Name of the new action (default ``"STC <shot name>"``).
     key_mode : str
         ``"every-frame"`` (a linear key per frame, the default) or ``"sparse"``
-        (Bézier keys within :data:`SPARSE_TOLERANCE` of the body length).
+        (Bézier keys within :data:`...stc_core.solve.SPARSE_TOLERANCE` of the body length).
     output : str
         ``"action"`` (the rig's active action; the previous one is kept on a muted
         NLA track), ``"nla-replace"`` or ``"nla-combine"`` (a strip on the NLA track
@@ -291,7 +291,7 @@ def write_solutions(
 
     Bones off every line are keyed on scale alone (the compensation §6 gives a
     child of a stretched bone). ``key_mode="sparse"`` fits Bézier keys whose
-    posed motion stays within :data:`SPARSE_TOLERANCE` of the first line's
+    posed motion stays within :data:`...stc_core.solve.SPARSE_TOLERANCE` of the first line's
     length of the every-frame motion on every frame.
     """
     if key_mode not in KEY_MODES:

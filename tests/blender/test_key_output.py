@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from rigs import rigify_metarig
 from space_time_sketch.addon.batch import api
-from space_time_sketch.addon.batch.bake import SPARSE_TOLERANCE
 from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
 from space_time_sketch.addon.bridge import compat, keys, rig_io
 from space_time_sketch.addon.errors import ConvertError, KeyWriteError
 from space_time_sketch.stc_core.matching.body_line import body_line_path
+from space_time_sketch.stc_core.solve import SPARSE_TOLERANCE
 
 LINE = ("tail.004", "spine.006")
 FRAMES = (1, 60)
