@@ -538,9 +538,14 @@ class STC_OT_place_can(bpy.types.Operator):
         subtype="ANGLE",
         default=DEFAULT_CAN_ANGLE,
         description="Twist about the line at the can",
+        options={"SKIP_SAVE"},
     )
     u: bpy.props.FloatProperty(  # type: ignore[valid-type]
-        name="Curve Parameter", min=-1.0, max=1.0, default=-1.0, options={"HIDDEN"}
+        name="Curve Parameter",
+        min=-1.0,
+        max=1.0,
+        default=-1.0,
+        options={"HIDDEN", "SKIP_SAVE"},
     )
 
     @classmethod

@@ -13,7 +13,8 @@ import bpy
 import numpy as np
 import pytest
 from rigs import straight_chain
-from space_time_sketch.addon.sketch import cache, pickup
+from space_time_sketch.addon.bridge import shot_strips
+from space_time_sketch.addon.sketch import cache, pickup, solving
 from space_time_sketch.addon.sketch.canvas import secondary_canvas, shot_view
 from test_ui_support import ctx, draw_stroke, stc_shot
 
@@ -84,9 +85,11 @@ def test_camera_shot_refuses_a_snapped_line_facing_the_camera(
         bpy.ops.stc.bake()
     assert "turn snapping off" in shot.status
     wing = bpy.data.objects["Wing"]
-    assert wing.animation_data is None or wing.animation_data.action is None
+    binding = solving.binding_id(shot)
+    # Each shot's keys play on the shot's own NLA strip (nothing written on a refusal).
+    assert shot_strips.shot_action(wing, binding) is None
     shot.secondaries[-1].snap = False
     with ctx(scene):
         assert bpy.ops.stc.bake() == {"FINISHED"}, shot.status
-    assert wing.animation_data.action is not None
-    assert arm.animation_data.action is not None
+    assert shot_strips.shot_action(wing, binding) is not None
+    assert shot_strips.shot_action(arm, binding) is not None
