@@ -23,7 +23,7 @@ from .errors import DloaError, MatchError
 from .io.readers import read_stroke_file
 from .io.shot_json import read_shot_file
 from .matching.body_line import BodyLine, body_line_path
-from .matching.fk import to_world
+from .matching.fk import pose_matrices, to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
 from .matching.view import CameraView, View
@@ -201,11 +201,15 @@ def match_line(
     view: View,
     settings: BakeSettings,
     place_root: bool = True,
+    parent_pose: FloatArray | None = None,
 ) -> Solution:
     """Match one body line of a rig to line *name* of an evaluated shot, every frame.
 
     ``place_root`` moves the line's top bone onto the DLOA through its pose
     location; it is off for a line the hierarchy already carries.
+    ``parent_pose`` (F, 4, 4) is the top bone's parent's posed matrix per frame
+    when other lines pose it (see :func:`.matching.matcher.match_body_line`);
+    None: at rest.
     """
     if name not in evaluated.dloas:
         raise DloaError(f"the shot has no line {name!r} (it has {sorted(evaluated.dloas)})")
@@ -222,6 +226,7 @@ def match_line(
         s_grid,
         twist,
         MatchOptions(stretch=settings.stretch, volume=settings.volume, place_root=place_root),
+        parent_pose,
     )
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
@@ -270,7 +275,9 @@ def solve_shot(
     placed on its (snapped) DLOA only when the hierarchy does not already carry
     it (:func:`carried_by_hierarchy`): a wing parented to the spine follows the
     spine as Blender evaluates the pose, and moving its root too would count
-    the spine's motion twice.
+    the spine's motion twice. Such a line is matched on top of its parent's posed
+    matrices on each frame (:func:`posed_rig` of the lines solved before it), so
+    the evaluated wing follows its own DLOA while the spine turns.
     """
     # A camera's normalised frame is not isotropic: work in its screen space.
     view, scale = screen_space(view)
@@ -296,8 +303,12 @@ def solve_shot(
         sec_view = (secondary_views or {}).get(sec.name)
         if bones is not None and sec_view is not None:
             top = body_line_path(rest, *bones).top_bone
-            place = not carried_by_hierarchy(rest, top, moved)
-            sol = match_line(evaluated, sec.name, rest, bones, sec_view, settings, place)
+            carried = carried_by_hierarchy(rest, top, moved)
+            # Blender puts the chain on top of its posed parent: match it there.
+            parent_pose = posed_rig(rest, out)[:, int(rest.parents[top])] if carried else None
+            sol = match_line(
+                evaluated, sec.name, rest, bones, sec_view, settings, not carried, parent_pose
+            )
             out.append(sol)
             moved |= {rest.index(n) for n in sol.bone_names}
     return out
@@ -373,6 +384,38 @@ def merge_solutions(
     scl = np.stack([cols[n][1] for n in names], axis=1)
     loc = np.stack([cols[n][2] for n in names], axis=1)
     return names, solutions[0].frames, rot, scl, loc
+
+
+def posed_rig(rest: RestPose, solutions: Sequence[Solution]) -> FloatArray:
+    """Armature-space pose matrices (F, B, 4, 4) of every bone under the merged channels
+    of *solutions* (:func:`merge_solutions`), as Blender evaluates them
+    (:func:`.matching.fk.pose_matrices`); bones no line keys keep their rest channels.
+
+    Examples
+    --------
+    >>> from .matching.rig import make_chain_rest_pose
+    >>> from .matching.view import PlaneView
+    >>> from .strokes.record import Plane
+    >>> from .strokes.stroke import Stroke
+    >>> rp = make_chain_rest_pose([[0, 0, 0], [0, 0, 1], [0, 0, 2]])
+    >>> key = StrokeRecord(Stroke([[0, 0], [1, 1], [2, 2]]), "key", 0.0, None)
+    >>> front = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])
+    >>> sf = StrokeFile((key,), plane=Plane((0, 0, 0), (1, 0, 0), (0, 0, 1)))
+    >>> line = (rp.names[0], rp.names[1])
+    >>> sol = solve_stroke_file(sf, rp, line, front, BakeSettings(frames=(1, 3)))
+    >>> pose = posed_rig(rp, [sol])
+    >>> pose.shape, np.round(pose[0, 1, :3, 1], 6).tolist()  # Y along the line, stretched √2
+    ((3, 2, 4, 4), [1.0, 0.0, 1.0])
+    """
+    names, frames, rot, scl, loc = merge_solutions(solutions)
+    f = frames.shape[0]
+    rotations = np.zeros((f, rest.n_bones, 4))
+    rotations[..., 0] = 1.0
+    scales = np.ones((f, rest.n_bones, 3))
+    locations = np.zeros((f, rest.n_bones, 3))
+    idx = [rest.index(n) for n in names]
+    rotations[:, idx], scales[:, idx], locations[:, idx] = rot, scl, loc
+    return pose_matrices(rest, rotations, scales, locations)
 
 
 def load_shot(path: str | Path) -> Shot:

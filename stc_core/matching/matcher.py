@@ -10,6 +10,9 @@ frame starts from the rest pose (no drift). For the body line (see
 2. The top bone's head is moved onto the line (``z`` at its head's s) through
    its pose location, unless it is connected to its parent (then it stays
    where the hierarchy puts it and only directions are matched) (:func:`_top_bone`).
+   The top bone inherits from its parent at rest, or, when a line solved before
+   poses that parent (a wing on a turning spine, §7.1), from the parent's posed
+   matrix on each frame: Blender evaluates the line on top of that pose.
 3. Directions. For a bone with inherited Y axis ``y``, ``θ`` is the signed
    angle, about the viewing ray ``v`` through its head, from ``y`` to the DLOA
    segment ``±(z_{k+1} - z_k)`` (the sign follows the bone's direction along
@@ -239,6 +242,33 @@ def _check_inputs(
         if not np.all(np.isfinite(tw)):
             raise MatchError("match: twist: non-finite value")
     return pts, sg, tw
+
+
+def _check_parent_pose(
+    rest: RestPose, top_bone: int, parent_pose: ArrayLike | None, frames: int
+) -> FloatArray | None:
+    """The top bone's parent pose (F, 4, 4) as a float array, validated (MatchError)."""
+    if parent_pose is None:
+        return None
+    name = rest.names[top_bone]
+    p = int(rest.parents[top_bone])
+    if p < 0:
+        raise MatchError(f"match: parent_pose given, but bone {name!r} has no parent")
+    where = f"match: parent_pose of bone {name!r} (parent {rest.names[p]!r})"
+    try:
+        pose = np.asarray(parent_pose, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MatchError(f"{where}: not numbers ({exc})") from None
+    if pose.shape != (frames, 4, 4):
+        raise MatchError(f"{where}: must have shape ({frames}, 4, 4), got {pose.shape}")
+    bad = np.flatnonzero(~np.isfinite(pose).all(axis=(1, 2)))
+    if bad.size:
+        raise MatchError(f"{where}: frame {int(bad[0])}: non-finite value")
+    c = pose[:, :3, :3]
+    det = np.einsum("fi,fi->f", c[:, :, 0], np.cross(c[:, :, 1], c[:, :, 2]))
+    if np.any(np.abs(det) < 1e-300):
+        raise MatchError(f"{where}: a frame's matrix is singular")
+    return pose
 
 
 def _sample(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray:
@@ -541,9 +571,9 @@ def _bone_blocks(k_count: int, f_count: int) -> list[slice]:
 
 @dataclass(frozen=True, eq=False)
 class _Top:
-    """What the top bone inherits from the rest of the rig (which stays at rest), after
-    root placement: rotscale ``m`` (3, 3, F), ``head`` (3, F), ``post`` scale or None,
-    and the pose location (F, 3) or None when the root was not placed."""
+    """What the top bone inherits from the rest of the rig (its parent at rest, or posed
+    per frame), after root placement: rotscale ``m`` (3, 3, F), ``head`` (3, F), ``post``
+    scale or None, and the pose location (F, 3) or None when the root was not placed."""
 
     m: FloatArray
     head: FloatArray
@@ -552,13 +582,27 @@ class _Top:
 
 
 def _top_bone(
-    rest: RestPose, line: BodyLine, targets: _Targets, opts: MatchOptions, full: bool
+    rest: RestPose,
+    line: BodyLine,
+    targets: _Targets,
+    opts: MatchOptions,
+    full: bool,
+    parent_pose: FloatArray | None = None,
 ) -> _Top:
     """Step 2: move the top bone's head onto the line (``z`` at its head's s) through its
-    pose location, unless it is connected to its parent."""
+    pose location, unless it is connected to its parent.
+
+    ``parent_pose`` (F, 4, 4) is the top bone's parent's armature-space pose per frame
+    (None: at rest); the top bone inherits from it as Blender evaluates the pose."""
     f_count = targets.z.shape[2]
     b = line.top_bone
-    m, head, loc_m3, post = _inherited(rest, b, {}, f_count, full)
+    posed: dict[int, tuple[FloatArray, FloatArray]] = {}
+    if parent_pose is not None:
+        posed[int(rest.parents[b])] = (
+            _cols(parent_pose[:, :3, :3]),
+            np.ascontiguousarray(parent_pose[:, :3, 3].T),
+        )
+    m, head, loc_m3, post = _inherited(rest, b, posed, f_count, full)
     if not opts.place_root or rest.connected[b]:
         return _Top(m, head, post, None)
     loc_f = _frames_major(loc_m3)
@@ -596,6 +640,19 @@ def _gram_schmidt_frame(m: FloatArray) -> FloatArray:
     return np.stack([nx, ny, np.cross(nx, ny)])
 
 
+def _top_view(m: FloatArray, a: FloatArray) -> FloatArray:
+    """``Wᵀ v`` of the top bone (3, F), ``W`` the orthonormal frame of what it inherits
+    (``m``, (3, 3, F)): one product when ``m`` is the same every frame (a parent at rest),
+    else frame by frame (a posed parent)."""
+    if m.strides[2] == 0 or np.array_equal(m, np.broadcast_to(m[..., :1], m.shape)):
+        return (_gram_schmidt_frame(m[..., 0]) @ a)[:, None]
+    ny = m[1] / np.sqrt(_dot_t(m[1], m[1]))
+    xp = m[0] - _dot_t(m[0], ny) * ny
+    nx = xp / np.sqrt(_dot_t(xp, xp))
+    nz = _cross(nx, ny)
+    return np.stack([a @ nx, a @ ny, a @ nz])
+
+
 def _view_in_bones(
     rest: RestPose, line: BodyLine, top: _Top, a: FloatArray, twist: FloatArray | None
 ) -> tuple[FloatArray, FloatArray]:
@@ -614,7 +671,7 @@ def _view_in_bones(
     offs_t = rest.offsets[:, :3, :3].transpose(0, 2, 1)
     for k in order:
         if parent_k[k] < 0:
-            pre[k] = (_gram_schmidt_frame(top.m[..., 0]) @ a)[:, None]
+            pre[k] = _top_view(top.m, a)
         else:
             np.matmul(offs_t[line.bones[k]], post[parent_k[k]], out=pre[k])
         post[k] = pre[k]
@@ -1188,6 +1245,7 @@ def match_body_line(
     s_grid: ArrayLike,
     twist: ArrayLike | None = None,
     options: MatchOptions | None = None,
+    parent_pose: ArrayLike | None = None,
 ) -> MatchResult:
     """Pose channels that make ``line`` follow the DLOA in every frame.
 
@@ -1206,6 +1264,13 @@ def match_body_line(
     twist : array_like, shape (F, S), optional
         Twist angle γ(s, t) in radians at ``s_grid``.
     options : MatchOptions, optional
+    parent_pose : array_like, shape (F, 4, 4), optional
+        Armature-space pose matrices (``PoseBone.matrix``) of the top bone's parent
+        on each frame, e.g. from :func:`.fk.pose_matrices` of a line solved before
+        (a wing whose chain hangs off a posed spine, §7.1). The top bone then
+        inherits from this posed parent, as Blender evaluates the pose, and the
+        channels make the *evaluated* line follow the DLOA. Default: the parent
+        (and every other bone off the line) at rest.
 
     Returns
     -------
@@ -1214,7 +1279,8 @@ def match_body_line(
     Raises
     ------
     MatchError
-        On malformed input, a line not from this rig, or a line parallel to the view.
+        On malformed input, a line not from this rig, a line parallel to the view,
+        or a ``parent_pose`` for a top bone without parent or of the wrong shape.
 
     Examples
     --------
@@ -1236,15 +1302,17 @@ def match_body_line(
         rest.names[b] for b in line.bones
     ) != tuple(line.names):
         raise MatchError(f"match: body line {line.names} does not belong to this rig")
+    b = line.top_bone
+    parent = _check_parent_pose(rest, b, parent_pose, pts.shape[0])
     targets = _line_targets(rest, line, view, pts, sg, tw)
     proj = _Projector(rest, view, rest.heads[line.top_bone])
-    b = line.top_bone
     top = _top_bone(
         rest,
         line,
         targets,
         opts,
         rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]),
+        parent,
     )
     if proj.eye is None and _fully_inheriting(rest, line):
         chain = _batched_solve(rest, line, proj, targets, top, opts)
