@@ -51,7 +51,9 @@ def _winged_rig(scene: bpy.types.Scene) -> bpy.types.Object:
     ]
     for side, y in (("L", 1.0), ("R", -1.0)):
         specs += [
-            BoneSpec(f"wing.{side}", (WING_X, 0.0, 1.1), (WING_X, 0.4 * y, 1.1), parent="spine.001"),
+            BoneSpec(
+                f"wing.{side}", (WING_X, 0.0, 1.1), (WING_X, 0.4 * y, 1.1), parent="spine.001"
+            ),
             BoneSpec(
                 f"wing_tip.{side}",
                 (WING_X, 0.4 * y, 1.1),
