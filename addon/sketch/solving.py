@@ -152,17 +152,24 @@ def solve_sketch(
     for target in targets:
         rest = check_body_line(target.armature, *target.bones)
         assert target.armature is not None  # checked above
-        # A line hanging off bones already posed is carried there by the hierarchy.
-        moved = {
-            rest.index(n)
-            for done in solved
-            if done.armature == target.armature
-            for n in done.solution.bone_names
-        }
+        # A line hanging off bones already posed is carried there by the hierarchy,
+        # and matched on top of its posed parent, as Blender evaluates it.
+        same_rig = [done.solution for done in solved if done.armature == target.armature]
+        moved = {rest.index(n) for sol in same_rig for n in sol.bone_names}
         top = body_line_path(rest, *target.bones).top_bone
-        place = not solve.carried_by_hierarchy(rest, top, moved)
+        carried = solve.carried_by_hierarchy(rest, top, moved)
+        parent_pose = None
+        if carried:
+            parent_pose = solve.posed_rig(rest, same_rig)[:, int(rest.parents[top])]
         sol = solve.match_line(
-            first, target.line.name, rest, target.bones, target.view, settings, place
+            first,
+            target.line.name,
+            rest,
+            target.bones,
+            target.view,
+            settings,
+            not carried,
+            parent_pose,
         )
         solved.append(Solved(target.armature, sol, target.view))
     return solved, sf
