@@ -31,7 +31,7 @@ from .matching.evaluated import (
     Evaluator,
     solve_evaluated,
 )
-from .matching.fk import to_world
+from .matching.fk import pose_matrices, to_world
 from .matching.matcher import MatchOptions, MatchResult, match_body_line
 from .matching.rig import RestPose
 from .matching.view import CameraView, View
@@ -241,13 +241,15 @@ def _match_per_frame(
     twist: FloatArray,
     options: MatchOptions,
     moving: MovingFrames,
+    parent_pose: FloatArray | None = None,
 ) -> tuple[MatchResult, FloatArray]:
     """Match frame by frame with each frame's world and view (matching has no memory)."""
     parts: list[MatchResult] = []
     for f in range(points.shape[0]):
         r, v = moving.at(rest, view, f)
+        pp = None if parent_pose is None else parent_pose[f : f + 1]
         parts.append(
-            match_body_line(r, line, v, points[f : f + 1], s_grid, twist[f : f + 1], options)
+            match_body_line(r, line, v, points[f : f + 1], s_grid, twist[f : f + 1], options, pp)
         )
     rot = np.concatenate([p.rotations for p in parts])
     # Sign continuity across frames, as the matcher keeps it within one call.
@@ -280,13 +282,16 @@ def match_line(
     settings: BakeSettings,
     place_root: bool = True,
     moving: MovingFrames | None = None,
+    parent_pose: FloatArray | None = None,
 ) -> Solution:
     """Match one body line of a rig to line *name* of an evaluated shot, every frame.
 
     ``place_root`` moves the line's top bone onto the DLOA through its pose
     location; it is off for a line the hierarchy already carries. With
     *moving*, each frame is matched with that frame's armature world matrix
-    and view.
+    and view. ``parent_pose`` (F, 4, 4) is the top bone's parent's posed matrix
+    per frame when other lines pose it (see
+    :func:`.matching.matcher.match_body_line`); None: at rest.
     """
     if name not in evaluated.dloas:
         raise DloaError(f"the shot has no line {name!r} (it has {sorted(evaluated.dloas)})")
@@ -297,7 +302,7 @@ def match_line(
     twist = evaluated.twist[name].evaluate(s_grid, t)
     options = MatchOptions(stretch=settings.stretch, volume=settings.volume, place_root=place_root)
     if moving is None or (moving.worlds is None and moving.views is None):
-        result = match_body_line(rest, line, view, points, s_grid, twist, options)
+        result = match_body_line(rest, line, view, points, s_grid, twist, options, parent_pose)
         line_pose = result.line_pose
     else:
         n = frames.shape[0]
@@ -306,7 +311,7 @@ def match_line(
         ):
             raise MatchError(f"moving frames: expected {n} frames of worlds and views")
         result, line_pose = _match_per_frame(
-            rest, line, view, points, s_grid, twist, options, moving
+            rest, line, view, points, s_grid, twist, options, moving, parent_pose
         )
     keyed = keyed_bones(rest, line, result)
     idx = np.asarray([rest.index(n) for n in keyed])
@@ -357,10 +362,12 @@ def solve_shot(
     placed on its (snapped) DLOA only when the hierarchy does not already carry
     it (:func:`carried_by_hierarchy`): a wing parented to the spine follows the
     spine as Blender evaluates the pose, and moving its root too would count
-    the spine's motion twice. *moving* gives per-frame world matrices of the
-    armature and views of the primary line (a moving camera, in screen space
-    as the drawing view); the body length (eq. 6) is measured in the view as
-    given.
+    the spine's motion twice. Such a line is matched on top of its parent's posed
+    matrices on each frame (:func:`posed_rig` of the lines solved before it), so
+    the evaluated wing follows its own DLOA while the spine turns. *moving* gives
+    per-frame world matrices of the armature and views of the primary line (a
+    moving camera, in screen space as the drawing view); the body length (eq. 6)
+    is measured in the view as given.
     """
     # A camera's normalised frame is not isotropic: work in its screen space.
     view, scale = screen_space(view)
@@ -390,9 +397,19 @@ def solve_shot(
         sec_view = (secondary_views or {}).get(sec.name)
         if bones is not None and sec_view is not None:
             top = body_line_path(rest, *bones).top_bone
-            place = not carried_by_hierarchy(rest, top, moved)
+            carried = carried_by_hierarchy(rest, top, moved)
+            # Blender puts the chain on top of its posed parent: match it there.
+            parent_pose = posed_rig(rest, out)[:, int(rest.parents[top])] if carried else None
             sol = match_line(
-                evaluated, sec.name, rest, bones, sec_view, settings, place, planes_only
+                evaluated,
+                sec.name,
+                rest,
+                bones,
+                sec_view,
+                settings,
+                not carried,
+                moving=planes_only,
+                parent_pose=parent_pose,
             )
             out.append(sol)
             moved |= {rest.index(n) for n in sol.bone_names}
@@ -532,6 +549,38 @@ def merge_solutions(
     scl = np.stack([cols[n][1] for n in names], axis=1)
     loc = np.stack([cols[n][2] for n in names], axis=1)
     return names, solutions[0].frames, rot, scl, loc
+
+
+def posed_rig(rest: RestPose, solutions: Sequence[Solution]) -> FloatArray:
+    """Armature-space pose matrices (F, B, 4, 4) of every bone under the merged channels
+    of *solutions* (:func:`merge_solutions`), as Blender evaluates them
+    (:func:`.matching.fk.pose_matrices`); bones no line keys keep their rest channels.
+
+    Examples
+    --------
+    >>> from .matching.rig import make_chain_rest_pose
+    >>> from .matching.view import PlaneView
+    >>> from .strokes.record import Plane
+    >>> from .strokes.stroke import Stroke
+    >>> rp = make_chain_rest_pose([[0, 0, 0], [0, 0, 1], [0, 0, 2]])
+    >>> key = StrokeRecord(Stroke([[0, 0], [1, 1], [2, 2]]), "key", 0.0, None)
+    >>> front = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])
+    >>> sf = StrokeFile((key,), plane=Plane((0, 0, 0), (1, 0, 0), (0, 0, 1)))
+    >>> line = (rp.names[0], rp.names[1])
+    >>> sol = solve_stroke_file(sf, rp, line, front, BakeSettings(frames=(1, 3)))
+    >>> pose = posed_rig(rp, [sol])
+    >>> pose.shape, np.round(pose[0, 1, :3, 1], 6).tolist()  # Y along the line, stretched √2
+    ((3, 2, 4, 4), [1.0, 0.0, 1.0])
+    """
+    names, frames, rot, scl, loc = merge_solutions(solutions)
+    f = frames.shape[0]
+    rotations = np.zeros((f, rest.n_bones, 4))
+    rotations[..., 0] = 1.0
+    scales = np.ones((f, rest.n_bones, 3))
+    locations = np.zeros((f, rest.n_bones, 3))
+    idx = [rest.index(n) for n in names]
+    rotations[:, idx], scales[:, idx], locations[:, idx] = rot, scl, loc
+    return pose_matrices(rest, rotations, scales, locations)
 
 
 def load_shot(path: str | Path) -> Shot:
