@@ -18,7 +18,7 @@ import numpy as np
 
 from ._typing import FloatArray
 from .dloa.classify import AUTO, MODE_SPECS, MODES, Classification
-from .dloa.surface import Dloa, frames_to_t
+from .dloa.surface import PLAY_AS_DRAWN, Dloa, drawn_frame_range, frames_to_t
 from .errors import DloaError, MatchError
 from .io.readers import read_stroke_file
 from .io.shot_json import read_shot_file
@@ -34,6 +34,7 @@ from .shot.model import EvaluatedShot, Lift, Shot, StcBase, scaled_stroke
 from .shot.twist import ZERO_TWIST, TwistLayer
 from .shot.wave import WaveLayer
 from .strokes.record import StrokeFile, StrokeRecord
+from .strokes.stroke import PARAMETERISATIONS, Parameterisation
 
 #: Samples of the DLOA along s per bone of the body line (at least 65 in all).
 SAMPLES_PER_BONE = 8
@@ -45,16 +46,26 @@ class BakeSettings:
 
     ``frames`` is the first and last frame (inclusive); ``mode`` overrides the
     automatic classification; ``stretch``/``volume`` control squash and stretch.
+    ``parameterisation`` (one of :data:`.strokes.stroke.PARAMETERISATIONS`)
+    overrides how the base STC is parameterised (§4): ``uniform`` turns the
+    drawing speed into squash and stretch, ``arc_length`` is the paper's "no
+    stretch", ``time`` follows the pen's timing; None keeps the shot's own.
     """
 
     frames: tuple[int, int]
     mode: str = AUTO
     stretch: bool = True
     volume: bool = True
+    parameterisation: Parameterisation | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise DloaError(f"unknown mode {self.mode!r} (choose from {', '.join(MODES)})")
+        if self.parameterisation is not None and self.parameterisation not in PARAMETERISATIONS:
+            raise DloaError(
+                f"unknown parameterisation {self.parameterisation!r} "
+                f"(choose from {', '.join(PARAMETERISATIONS)})"
+            )
         start, end = self.frames
         if int(start) != start or int(end) != end or not start < end:
             raise DloaError(f"frames must be two integers START < END, got {self.frames}")
@@ -118,8 +129,56 @@ def drawn_body_length(rest: RestPose, body_line: tuple[str, str], view: View) ->
     return length
 
 
-def prepare_shot(shot: Shot, body_length: float, mode: str = AUTO) -> Shot:
-    """The shot with the body's length (eq. 6) and a mode override applied to its base.
+def drawn_duration(shot: Shot) -> float:
+    """Seconds the shot's space-time curve took to draw, for playing it as drawn.
+
+    Raises
+    ------
+    DloaError
+        The shot has no STC (a keyframed base) or its STC has no sample times.
+    """
+    base = shot.base
+    name = shot.name or "shot"
+    if not isinstance(base, StcBase):
+        raise DloaError(f"{name}: play as drawn needs a space-time curve; this shot has only keys")
+    duration = base.stroke.duration
+    if duration is None:
+        raise DloaError(f"{name}: play as drawn: the space-time curve has no sample times")
+    return duration
+
+
+def shot_frames(
+    shot: Shot,
+    frames: tuple[int, int] | str | None,
+    fallback: tuple[int, int],
+    fps: float,
+) -> tuple[int, int]:
+    """The frame range to solve: explicit, ``"drawn"``, else the shot's, else *fallback*.
+
+    ``frames="drawn"`` ("play as drawn") starts where the shot's own range (else
+    *fallback*) starts and lasts the curve's duration × *fps*
+    (:func:`.dloa.surface.drawn_frame_range`).
+    """
+    if frames == PLAY_AS_DRAWN:
+        start = (shot.frame_range or fallback)[0]
+        return drawn_frame_range(drawn_duration(shot), fps, start)
+    if isinstance(frames, str):
+        raise DloaError(f"frames: expected (START, END) or {PLAY_AS_DRAWN!r}, got {frames!r}")
+    if frames is not None:
+        return (int(frames[0]), int(frames[1]))
+    return shot.frame_range or fallback
+
+
+def prepare_shot(
+    shot: Shot,
+    body_length: float,
+    mode: str = AUTO,
+    parameterisation: Parameterisation | None = None,
+) -> Shot:
+    """The shot with the body's length (eq. 6), a mode and a parameterisation applied to its base.
+
+    A *parameterisation* replaces the base STC's (a keyframed base has no curve
+    to parameterise and is left as it is).
 
     A mode that does not use the STC (``keys``) turns a shot whose base is an
     STC into one keyframed by its over-sketched keys
@@ -133,6 +192,9 @@ def prepare_shot(shot: Shot, body_length: float, mode: str = AUTO) -> Shot:
     if isinstance(base, StcBase):
         if base.b is None and base.body_length is None:
             base = dataclasses.replace(base, body_length=body_length)
+        if parameterisation is not None:
+            base.stroke.parameters(parameterisation)  # "time" needs sample times: fail here
+            base = dataclasses.replace(base, parameterisation=parameterisation)
         if not MODE_SPECS[mode].from_stc:
             # Untimed keys are placed with the body's window before the STC is dropped.
             return keyframe_by_keys(dataclasses.replace(shot, base=base))
@@ -277,7 +339,7 @@ def solve_shot(
     shot = shot.scaled_drawing(scale)
     line = body_line_path(rest, *body_line)
     length = drawn_body_length(rest, body_line, view)
-    prepared = prepare_shot(shot, length, settings.mode)
+    prepared = prepare_shot(shot, length, settings.mode, settings.parameterisation)
     # Over-sketched keys are met exactly on the frame nearest their time.
     prepared = prepared.with_keys_on_frames(frame_grid(settings, 1)[1])
     root = line.plane_point(rest)

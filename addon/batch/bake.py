@@ -18,7 +18,14 @@ from ...stc_core.keys.fitting import every_frame_channels, sparse_channels
 from ...stc_core.matching.view import CameraView, PlaneView
 from ...stc_core.shot.build import build_shot
 from ...stc_core.shot.model import Shot
-from ...stc_core.solve import BakeSettings, Solution, load_shot, merge_solutions, solve_shot
+from ...stc_core.solve import (
+    BakeSettings,
+    Solution,
+    load_shot,
+    merge_solutions,
+    shot_frames,
+    solve_shot,
+)
 from ...stc_core.strokes.record import Plane, StrokeFile
 from ..bridge import keys, rig_io, view_io
 from ..errors import BakeError
@@ -56,20 +63,26 @@ def view_for(
     return view_io.camera_view(scene, camera, bpy.context.evaluated_depsgraph_get())
 
 
+def scene_fps(scene: bpy.types.Scene) -> float:
+    """The scene's frame rate (``fps / fps_base``)."""
+    return float(scene.render.fps) / float(scene.render.fps_base)
+
+
 def solve(
     shot: Shot | StrokeFile | str | Path,
     armature_object: bpy.types.Object,
     body_line: tuple[str, str],
     *,
     camera: bpy.types.Object | None = None,
-    frames: tuple[int, int] | None = None,
+    frames: tuple[int, int] | str | None = None,
     scene: bpy.types.Scene | None = None,
     **settings: Any,
 ) -> list[Solution]:
     """Solve without writing anything: per body line, the DLOA, its evidence and the pose.
 
     The first solution is the primary line on *body_line*; then come the
-    shot's secondary lines that ``shot.bindings`` binds to bones.
+    shot's secondary lines that ``shot.bindings`` binds to bones. *frames* and
+    *settings* are as for :func:`bake`.
     """
     scene = scene or bpy.context.scene
     model = as_shot(shot)
@@ -82,8 +95,8 @@ def solve(
             raise BakeError(f"the strokes were drawn in camera {model.camera!r}, not in this file")
     view = view_for(model, scene, camera)
     rest = rig_io.rest_pose_from_armature(armature_object)
-    if frames is None:
-        frames = model.frame_range or (scene.frame_start, scene.frame_end)
+    fallback = (scene.frame_start, scene.frame_end)
+    frames = shot_frames(model, frames, fallback, model.fps or scene_fps(scene))
     secondary_views = {
         sec.name: view_io.plane_view(sec.plane.origin, sec.plane.u, sec.plane.v)
         for sec in model.secondaries
@@ -99,7 +112,7 @@ def bake(
     body_line: tuple[str, str],
     *,
     camera: bpy.types.Object | None = None,
-    frames: tuple[int, int] | None = None,
+    frames: tuple[int, int] | str | None = None,
     scene: bpy.types.Scene | None = None,
     action_name: str | None = None,
     key_mode: str = "every-frame",
@@ -121,8 +134,11 @@ def bake(
     camera : bpy.types.Object, optional
         The camera for strokes drawn in a camera's frame (default: the shot's
         camera, by name).
-    frames : (int, int), optional
+    frames : (int, int) or "drawn", optional
         First and last frame (default: the shot's range, else the scene's).
+        ``"drawn"`` plays the shot as drawn: it starts on the shot's (else the
+        scene's) first frame and lasts the STC's drawing time × fps (the shot's
+        fps, else the scene's); the solutions' ``frames`` give the range.
     action_name : str, optional
         Name of the new action (default ``"STC <shot name>"``).
     key_mode : str
@@ -133,7 +149,9 @@ def bake(
         NLA track), ``"nla-replace"`` or ``"nla-combine"`` (a strip on the NLA track
         ``"STC: FROM:TO"`` with that blend mode; the active action is left as is).
     settings
-        ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``: see
+        ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``,
+        ``parameterisation`` (uniform: squash and stretch from drawing speed;
+        arc_length: no stretch; time; default: the shot's own): see
         :class:`BakeSettings`.
 
     Returns

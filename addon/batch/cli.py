@@ -21,11 +21,12 @@ from pathlib import Path
 from typing import TextIO
 
 from ...stc_core.dloa.classify import MODES
+from ...stc_core.dloa.surface import PLAY_AS_DRAWN
 from ...stc_core.io.manifest import (
     ShotDefaults,
     ShotSpec,
     parse_fps,
-    parse_frames,
+    parse_frame_range,
     parse_line,
     parse_shard,
     read_manifest,
@@ -34,6 +35,7 @@ from ...stc_core.io.manifest import (
 from ...stc_core.io.readers import read_stroke_file
 from ...stc_core.io.summary import summarise_stroke_file
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
+from ...stc_core.strokes.stroke import PARAMETERISATIONS
 from ..errors import UsageError
 from . import exits, runner, session
 from .capture import BlenderLog
@@ -167,6 +169,17 @@ def _shot_line(r: ConvertResult) -> str:
     )
 
 
+def _frames_arg(args: argparse.Namespace) -> tuple[int, int] | str | None:
+    """``--frames START:END`` or ``drawn``; ``--play-as-drawn`` is ``--frames drawn``."""
+    if args.play_as_drawn:
+        if args.frames and args.frames != PLAY_AS_DRAWN:
+            raise UsageError("give --frames START:END or --play-as-drawn, not both")
+        return PLAY_AS_DRAWN
+    if not args.frames:
+        return None
+    return _usage(parse_frame_range, args.frames)  # type: ignore[return-value]
+
+
 def _plan(args: argparse.Namespace) -> list[ShotSpec]:
     """Every shot of the request, validated before anything runs (no ``bpy``)."""
     if args.output is not None and args.output_dir is not None:
@@ -179,9 +192,10 @@ def _plan(args: argparse.Namespace) -> list[ShotSpec]:
         armature=args.armature,
         line=_usage(parse_line, args.line) if args.line else None,  # type: ignore[arg-type]
         camera=args.camera,
-        frames=_usage(parse_frames, args.frames) if args.frames else None,  # type: ignore[arg-type]
+        frames=_frames_arg(args),
         fps=_usage(parse_fps, args.fps) if args.fps is not None else None,  # type: ignore[arg-type]
         mode=args.mode,
+        parameterisation=args.parameterisation,
         output_dir=output_dir,
     )
     if args.manifest:
@@ -390,7 +404,8 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
     p.add_argument(
         "--manifest",
         metavar="SHOTS.json|SHOTS.csv",
-        help="one row per shot: input, rig, armature, line, camera, frames, fps, mode, output "
+        help="one row per shot: input, rig, armature, line, camera, frames, fps, mode, "
+        "parameterisation, output "
         "(missing columns default to the options below; see docs/manifest.md)",
     )
     p.add_argument("--rig", metavar="RIG.blend", help="the .blend with the rig")
@@ -401,7 +416,23 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
         help="body line: the path between these bones follows the line of action",
     )
     p.add_argument("--camera", metavar="NAME", help="camera the strokes were drawn in")
-    p.add_argument("--frames", metavar="START:END", help="frame range (default: file, then scene)")
+    p.add_argument(
+        "--frames",
+        metavar="START:END|drawn",
+        help="frame range (default: file, then scene); 'drawn' plays the shot as drawn: "
+        "the curve's drawing time x fps",
+    )
+    p.add_argument(
+        "--play-as-drawn",
+        action="store_true",
+        help="same as --frames drawn: the shot lasts as long as its curve took to draw",
+    )
+    p.add_argument(
+        "--parameterisation",
+        choices=PARAMETERISATIONS,
+        help="how the curve is parameterised: uniform (squash and stretch from drawing "
+        "speed), time, arc_length (no stretch) (default: the file's, else uniform)",
+    )
     p.add_argument("--fps", help="frames per second of the output scene")
     p.add_argument(
         "--mode",

@@ -31,28 +31,35 @@ import bpy
 import numpy as np
 
 from ...stc_core.dloa.classify import AUTO, MODES
+from ...stc_core.dloa.surface import PLAY_AS_DRAWN
 from ...stc_core.io.shot_json import write_shot_file
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
 from ...stc_core.shot.model import Shot
-from ...stc_core.solve import display_strokes, load_shot, merge_solutions
+from ...stc_core.solve import display_strokes, load_shot, merge_solutions, shot_frames
+from ...stc_core.strokes.stroke import PARAMETERISATIONS
 from ..bridge import compat, gpencil_io
-from ..errors import ConvertError, PreviewError, PreviewRenderError, WorkerError
+from ..errors import ConvertError, PreviewError, PreviewRenderError, StcError, WorkerError
 from ..preview import solution as solution_preview
 from . import exits, session, worker
-from .bake import solve, view_for, write_solutions
+from .bake import scene_fps, solve, view_for, write_solutions
 from .plan import batch_outputs, previews_for
 from .results import ConvertResult
 
 
 @dataclass(frozen=True)
 class ConvertOptions:
-    """What ``stc convert`` was asked to do, for every input of a batch."""
+    """What ``stc convert`` was asked to do, for every input of a batch.
+
+    ``frames`` is ``(start, end)``, ``"drawn"`` (play as drawn: the STC's
+    drawing time × fps) or None (the file's range, else the rig scene's).
+    ``parameterisation`` overrides the STC's (None: the file's own).
+    """
 
     rig: Path
     line: tuple[str, str]
     armature: str | None = None
     camera: str | None = None
-    frames: tuple[int, int] | None = None
+    frames: tuple[int, int] | str | None = None
     fps: float | None = None
     mode: str = AUTO
     stretch: bool = True
@@ -61,13 +68,25 @@ class ConvertOptions:
     previews: tuple[Path, ...] = ()
     key_mode: str = "every-frame"
     output_as: str = "action"
+    parameterisation: str | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             choices = ", ".join(MODES)
             raise ConvertError(f"--mode: unknown mode {self.mode!r} (choose from {choices})")
-        if self.frames is not None and not self.frames[0] < self.frames[1]:
+        if isinstance(self.frames, str):
+            if self.frames != PLAY_AS_DRAWN:
+                raise ConvertError(
+                    f"--frames: expected START:END or {PLAY_AS_DRAWN!r}, got {self.frames!r}"
+                )
+        elif self.frames is not None and not self.frames[0] < self.frames[1]:
             raise ConvertError(f"--frames: start must be before end, got {self.frames}")
+        if self.parameterisation is not None and self.parameterisation not in PARAMETERISATIONS:
+            choices = ", ".join(PARAMETERISATIONS)
+            raise ConvertError(
+                f"--parameterisation: unknown parameterisation {self.parameterisation!r} "
+                f"(choose from {choices})"
+            )
         if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
             raise ConvertError(f"--fps: must be a positive number, got {self.fps}")
         if self.key_mode not in KEY_MODES:
@@ -91,6 +110,12 @@ class ConvertOptions:
         d["previews"] = [str(p) for p in self.previews]
         return d
 
+    @staticmethod
+    def _frames_from(value: Any) -> tuple[int, int] | str | None:
+        if value is None or isinstance(value, str):
+            return value
+        return (int(value[0]), int(value[1]))
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ConvertOptions:
         return cls(
@@ -98,7 +123,7 @@ class ConvertOptions:
             line=(str(d["line"][0]), str(d["line"][1])),
             armature=d.get("armature"),
             camera=d.get("camera"),
-            frames=None if d.get("frames") is None else (int(d["frames"][0]), int(d["frames"][1])),
+            frames=cls._frames_from(d.get("frames")),
             fps=d.get("fps"),
             mode=d.get("mode", AUTO),
             stretch=bool(d.get("stretch", True)),
@@ -107,6 +132,7 @@ class ConvertOptions:
             previews=tuple(Path(p) for p in d.get("previews", ())),
             key_mode=d.get("key_mode", "every-frame"),
             output_as=d.get("output_as", "action"),
+            parameterisation=d.get("parameterisation"),
         )
 
 
@@ -349,8 +375,17 @@ def _convert_here(
     check_bones(arm, options.line, options.rig)
     cam_name = options.camera or model.camera
     camera = find_camera(cam_name, str(options.rig)) if cam_name else None
-    frames = options.frames or model.frame_range or (scene.frame_start, scene.frame_end)
-    settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
+    fps = options.fps or model.fps or scene_fps(scene)
+    try:
+        frames = shot_frames(model, options.frames, (scene.frame_start, scene.frame_end), fps)
+    except StcError as exc:
+        raise ConvertError(f"{src}: {exc}") from None
+    settings = {
+        "mode": options.mode,
+        "stretch": options.stretch,
+        "volume": options.volume,
+        "parameterisation": options.parameterisation,
+    }
     sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
     sol = sols[0]
     names = merge_solutions(sols)[0]

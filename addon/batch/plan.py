@@ -56,6 +56,7 @@ def shots_from_inputs(
             frames=defaults.frames,
             fps=defaults.fps,
             mode=defaults.mode,
+            parameterisation=defaults.parameterisation,
         )
         for i, (src, out) in enumerate(zip(inputs, outs, strict=True))
     ]

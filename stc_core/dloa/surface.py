@@ -55,6 +55,31 @@ def frames_to_t(frames: ArrayLike, frame_start: float, frame_end: float) -> Floa
     return np.asarray((f - frame_start) / (frame_end - frame_start), dtype=np.float64)
 
 
+#: The frame range asked as ``"drawn"`` ("play as drawn"): the shot lasts as long as
+#: its space-time curve took to draw.
+PLAY_AS_DRAWN = "drawn"
+
+
+def drawn_frame_range(duration: float, fps: float, start: int = 1) -> tuple[int, int]:
+    """The frames of a shot played as drawn: ``end - start = round(duration × fps)``.
+
+    With t = 0 on the first frame and t = 1 on the last, the shot then plays in
+    the time its curve was drawn in (at least one frame long).
+
+    Examples
+    --------
+    >>> drawn_frame_range(2.0, 24.0)
+    (1, 49)
+    >>> drawn_frame_range(0.01, 24.0, start=10)
+    (10, 11)
+    """
+    if not (np.isfinite(duration) and duration > 0):
+        raise DloaError(f"play as drawn: the drawing's duration must be > 0 s, got {duration!r}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise DloaError(f"play as drawn: fps must be a positive number, got {fps!r}")
+    return int(start), int(start) + max(1, round(duration * fps))
+
+
 def t_to_frames(t: ArrayLike, frame_start: float, frame_end: float) -> FloatArray:
     """Inverse of :func:`frames_to_t` (fractional frames).
 

@@ -1,7 +1,7 @@
 """Shot manifests: one row per shot of a batch, read from ``.json`` or ``.csv``.
 
 A manifest lists, for every shot, the stroke or shot file to convert and how:
-``input, rig, armature, line, camera, frames, fps, mode, output`` (see
+``input, rig, armature, line, camera, frames, fps, mode, parameterisation, output`` (see
 ``docs/manifest.md`` and ``stc_core/data/stc-manifest-1.schema.json``). A
 missing column or an empty cell takes its value from :class:`ShotDefaults`
 (the command line). Everything is validated before anything runs: every error
@@ -23,13 +23,26 @@ from pathlib import Path
 from typing import Final
 
 from ..dloa.classify import AUTO, MODES
+from ..dloa.surface import PLAY_AS_DRAWN
 from ..errors import ManifestError, StrokeFileError
+from ..strokes.stroke import PARAMETERISATIONS
 from ._common import _kind, _read_bytes, parse_json_tree
 
 FORMAT: Final = "stc-manifest"
 VERSION: Final = 1
 #: The columns of a manifest row, in the order the docs list them.
-COLUMNS: Final = ("input", "rig", "armature", "line", "camera", "frames", "fps", "mode", "output")
+COLUMNS: Final = (
+    "input",
+    "rig",
+    "armature",
+    "line",
+    "camera",
+    "frames",
+    "fps",
+    "mode",
+    "parameterisation",
+    "output",
+)
 SUFFIXES: Final = (".json", ".csv")
 
 ERR_MISSING_VALUE = "is missing"
@@ -45,9 +58,10 @@ class ShotDefaults:
     armature: str | None = None
     line: tuple[str, str] | None = None
     camera: str | None = None
-    frames: tuple[int, int] | None = None
+    frames: tuple[int, int] | str | None = None
     fps: float | None = None
     mode: str = AUTO
+    parameterisation: str | None = None
     output_dir: Path | None = None
 
 
@@ -57,6 +71,8 @@ class ShotSpec:
 
     ``index`` is the shot's 0-based position in the batch (``--shard I/N`` keeps
     the shots whose index mod N is I); ``row`` is its 1-based row in the manifest.
+    ``frames`` is ``(start, end)`` or ``"drawn"`` (play as drawn);
+    ``parameterisation`` None keeps the file's own.
     """
 
     index: int
@@ -67,9 +83,10 @@ class ShotSpec:
     output: Path
     armature: str | None = None
     camera: str | None = None
-    frames: tuple[int, int] | None = None
+    frames: tuple[int, int] | str | None = None
     fps: float | None = None
     mode: str = AUTO
+    parameterisation: str | None = None
 
 
 def parse_line(text: object, where: str = "--line") -> tuple[str, str]:
@@ -120,6 +137,29 @@ def parse_frames(text: object, where: str = "--frames") -> tuple[int, int]:
     if not start < end:
         raise ValueError(f"{where}: expected START:END with START < END, got {text!r}")
     return start, end
+
+
+def parse_frame_range(text: object, where: str = "--frames") -> tuple[int, int] | str:
+    """:func:`parse_frames`, or ``"drawn"``: play the shot as drawn (duration × fps).
+
+    Examples
+    --------
+    >>> parse_frame_range("drawn"), parse_frame_range("1:48")
+    ('drawn', (1, 48))
+    """
+    if text == PLAY_AS_DRAWN:
+        return PLAY_AS_DRAWN
+    if isinstance(text, str) and ":" not in text:
+        raise ValueError(f"{where}: expected START:END integers or {PLAY_AS_DRAWN!r}, got {text!r}")
+    return parse_frames(text, where)
+
+
+def parse_parameterisation(value: object, where: str = "--parameterisation") -> str:
+    """One of the stroke parameterisations (:data:`..strokes.stroke.PARAMETERISATIONS`)."""
+    if not isinstance(value, str) or value not in PARAMETERISATIONS:
+        choices = ", ".join(PARAMETERISATIONS)
+        raise ValueError(f"{where}: unknown parameterisation {value!r} (choose from {choices})")
+    return value
 
 
 def parse_fps(value: object, where: str = "--fps") -> float:
@@ -278,9 +318,11 @@ def _resolve_row(
         output=out,
         armature=get("armature", _string) or defaults.armature,  # type: ignore[arg-type]
         camera=get("camera", _string) or defaults.camera,  # type: ignore[arg-type]
-        frames=get("frames", parse_frames) or defaults.frames,  # type: ignore[arg-type]
+        frames=get("frames", parse_frame_range) or defaults.frames,  # type: ignore[arg-type]
         fps=float(fps) if fps is not None else defaults.fps,  # type: ignore[arg-type]
         mode=get("mode", parse_mode) or defaults.mode,  # type: ignore[arg-type]
+        parameterisation=get("parameterisation", parse_parameterisation)  # type: ignore[arg-type]
+        or defaults.parameterisation,
     )
 
 

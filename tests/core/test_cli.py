@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from space_time_sketch.addon.batch import cli
 from space_time_sketch.stc_core.io._common import package_data_path
+from space_time_sketch.stc_core.strokes.stroke import PARAMETERISATIONS
 
 
 def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -226,3 +227,34 @@ def test_a_bad_manifest_names_the_row_and_column(
 
 
 _PRELOADED = set(sys.modules)
+
+
+def test_convert_takes_the_parameterisation_and_play_as_drawn_choices(tmp_path: Path) -> None:
+    """``--parameterisation`` offers exactly the stroke parameterisations; ``--frames drawn``
+    and ``--play-as-drawn`` ask for the same shots; both reach every planned shot."""
+    src = tmp_path / "a.json"
+    src.write_text("{}")
+    common = ["convert", str(src), "--rig", "r.blend", "--line", "a:b", "--output-dir"]
+    parser = cli.build_parser()
+    for p in PARAMETERISATIONS:
+        args = parser.parse_args([*common, str(tmp_path), "--parameterisation", p])
+        assert [s.parameterisation for s in cli._plan(args)] == [p]
+    with pytest.raises(SystemExit):
+        parser.parse_args([*common, str(tmp_path), "--parameterisation", "speed"])
+    by_frames = cli._plan(parser.parse_args([*common, str(tmp_path), "--frames", "drawn"]))
+    by_flag = cli._plan(parser.parse_args([*common, str(tmp_path), "--play-as-drawn"]))
+    assert by_frames == by_flag and by_flag[0].frames == "drawn"
+    assert cli._plan(parser.parse_args([*common, str(tmp_path)]))[0].parameterisation is None
+
+
+def test_play_as_drawn_and_an_explicit_range_are_refused_together(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    src = tmp_path / "a.json"
+    src.write_text("{}")
+    rc, _, err = run(
+        capsys, "convert", str(src), "--rig", "r.blend", "--line", "a:b",
+        "--output-dir", str(tmp_path), "--frames", "1:9", "--play-as-drawn",
+    )  # fmt: skip
+    assert rc == 2
+    assert err.strip() == "stc: error: give --frames START:END or --play-as-drawn, not both"

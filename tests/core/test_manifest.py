@@ -45,6 +45,7 @@ FULL_ROW = {
     "frames": "10:58",
     "fps": 30,
     "mode": "bounce",
+    "parameterisation": "arc_length",
     "output": "out/a_final.blend",
 }
 
@@ -67,6 +68,7 @@ def test_json_and_csv_give_the_same_shots(tmp_path: Path) -> None:
         "bounce",
     )
     assert (shot.armature, shot.camera, shot.index, shot.row) == ("Hero", "Cam", 0, 1)
+    assert shot.parameterisation == "arc_length"
 
 
 def test_missing_columns_and_empty_cells_take_the_command_line_defaults(tmp_path: Path) -> None:
@@ -218,3 +220,28 @@ def test_shards_split_a_manifest_into_disjoint_parts_that_cover_it(n_shots: int,
 def test_bad_shards_are_refused(text: str) -> None:
     with pytest.raises(ValueError, match="--shard"):
         parse_shard(text)
+
+
+def test_frames_drawn_and_the_parameterisation_column(tmp_path: Path) -> None:
+    """``frames`` may be ``drawn`` (play as drawn); ``parameterisation`` is one of the
+    stroke parameterisations, else the command line's default, else None (the file's)."""
+    defaults = ShotDefaults(rig=Path("/r.blend"), line=("a", "b"), parameterisation="time")
+    m = _csv(
+        tmp_path,
+        "input,frames,parameterisation,output\na.json,drawn,uniform,a.blend\nb.json,,,b.blend\n",
+    )
+    a, b = read_manifest(m, defaults)
+    assert (a.frames, a.parameterisation) == ("drawn", "uniform")
+    assert (b.frames, b.parameterisation) == (None, "time")
+    (c,) = read_manifest(_json(tmp_path, [{**FULL_ROW, "frames": "drawn"}]))
+    assert c.frames == "drawn"
+    bad = _csv(tmp_path, "input,rig,line,parameterisation\na.json,r.blend,a:b,speed\n")
+    with pytest.raises(ManifestError) as err:
+        read_manifest(bad, ShotDefaults(output_dir=tmp_path))
+    assert (err.value.row, err.value.column) == (1, "parameterisation")
+    assert "unknown parameterisation 'speed' (choose from uniform, time, arc_length)" in str(
+        err.value
+    )
+    bad = _csv(tmp_path, "input,rig,line,frames\na.json,r.blend,a:b,all\n")
+    with pytest.raises(ManifestError, match="expected START:END integers or 'drawn', got 'all'"):
+        read_manifest(bad, ShotDefaults(output_dir=tmp_path))
