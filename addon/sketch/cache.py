@@ -85,6 +85,8 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
     cans = tuple((round(c.u, 9), round(c.angle, 9)) for c in shot.cans)
     return (
         shot.mode,
+        shot.parameterisation,
+        shot.play_as_drawn,
         shot.stretch,
         shot.volume,
         shot.frame_start,

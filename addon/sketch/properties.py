@@ -27,12 +27,22 @@ import bpy
 from ...stc_core.dloa.classify import AUTO, MODE_SPECS
 from ...stc_core.shot.layer import LAYER_KINDS
 from ...stc_core.strokes.roles import ROLE_SPECS, ROLES
+from ...stc_core.strokes.stroke import PARAMETERISATIONS
 from ..bridge import compat
 
 T_co = TypeVar("T_co", covariant=True)
 
 ROLE_ITEMS = tuple((r.name, r.label, r.description) for r in ROLE_SPECS.values())
 MODE_ITEMS = tuple((m.name, m.label, m.description) for m in MODE_SPECS.values())
+#: Panel label and tooltip of each parameterisation of the space-time curve (§4).
+_PARAMETERISATION_TEXT = {
+    "uniform": ("Uniform", "Squash and stretch from drawing speed: faster drawing, longer body"),
+    "time": ("Time", "Follow the pen's timing: the body covers equal drawing time"),
+    "arc_length": ("Arc Length", "No stretch: the body keeps its length along the curve"),
+}
+PARAMETERISATION_ITEMS = tuple(
+    (p, *_PARAMETERISATION_TEXT.get(p, (p.replace("_", " ").title(), p))) for p in PARAMETERISATIONS
+)
 KEY_MODE_ITEMS = (
     ("every-frame", "Every Frame", "A key on every frame of every keyed channel"),
     ("sparse", "Sparse", "Bézier keys within 0.5% of the body length of the every-frame motion"),
@@ -272,6 +282,19 @@ class STC_Shot(bpy.types.PropertyGroup):
     )
     mode: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="Mode", items=MODE_ITEMS, default=AUTO, update=_changed
+    )
+    parameterisation: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Parameterisation",
+        items=PARAMETERISATION_ITEMS,
+        default="uniform",
+        update=_changed,
+        description="How the space-time curve is read: speed, timing or length",
+    )
+    play_as_drawn: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Play as Drawn",
+        default=False,
+        update=_changed,
+        description="End frame from the drawing: the curve's drawing time x the scene's fps",
     )
     stretch: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Squash and Stretch", default=True, update=_changed

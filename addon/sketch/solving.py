@@ -21,6 +21,7 @@ import bpy
 
 from ...stc_core import solve
 from ...stc_core.dloa.classify import AUTO, MODE_SPECS
+from ...stc_core.dloa.surface import drawn_frame_range
 from ...stc_core.errors import StcError
 from ...stc_core.matching.body_line import body_line_path
 from ...stc_core.shot.build import build_shot
@@ -41,6 +42,7 @@ __all__ = [
     "bake_settings",
     "binding_id",
     "clear_keys",
+    "drawn_frame_end",
     "is_suspended",
     "key_frame_from_curve",
     "on_motion_change",
@@ -83,6 +85,7 @@ def bake_settings(shot: STC_Shot) -> solve.BakeSettings:
     return solve.BakeSettings(
         frames=(shot.frame_start, shot.frame_end),
         mode=shot.mode,
+        parameterisation=shot.parameterisation,
         stretch=shot.stretch,
         volume=shot.volume,
     )
@@ -136,7 +139,7 @@ def solve_sketch(
         )
         if cans_u:
             built = dataclasses.replace(built, layers=(*built.layers, TwistLayer(cans_u)))
-        prepared = solve.prepare_shot(built, length, shot.mode)
+        prepared = solve.prepare_shot(built, length, shot.mode, shot.parameterisation)
         root = path.plane_point(rest)
         if prepared.camera is not None:
             # Secondary lines snap to the main line on the plane through the body's
@@ -188,6 +191,16 @@ def key_frame_from_curve(scene: bpy.types.Scene, shot: STC_Shot, stroke: Stroke)
     return round(shot.frame_start + t_star * (shot.frame_end - shot.frame_start))
 
 
+def drawn_frame_end(scene: bpy.types.Scene, shot: STC_Shot) -> int:
+    """The end frame that plays *shot* as drawn: start + the curve's drawing time × fps."""
+    sf = shot_stroke_file(scene, shot)
+    stc = next((r.stroke for r in sf.strokes if r.role == "stc"), None)
+    if stc is None or stc.duration is None:
+        raise SketchError(f"{shot.name}: play as drawn needs a space-time curve with timing")
+    fps = sf.fps or scene.render.fps / scene.render.fps_base
+    return drawn_frame_range(stc.duration, float(fps), shot.frame_start)[1]
+
+
 def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None = None) -> bool:
     """Re-solve *shot* and rewrite its keys on every bound armature.
 
@@ -195,6 +208,11 @@ def resolve_shot(scene: bpy.types.Scene, shot: STC_Shot, report: Report | None =
     ``report({'ERROR'}, reason)`` when *report* is given. Returns success.
     """
     try:
+        if shot.play_as_drawn:
+            end = drawn_frame_end(scene, shot)
+            if end != shot.frame_end:
+                with suspended():
+                    shot.frame_end = end
         solved, sf = solve_sketch(scene, shot)
         by_armature: dict[str, list[solve.Solution]] = {}
         obs: dict[str, bpy.types.Object] = {}
