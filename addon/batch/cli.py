@@ -311,11 +311,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.output_dir)
     with BlenderLog(Path(args.log) if args.log else None) as log:
         term = _Terminal(log.out, log.err, bar=True)
-        from .demo import DEMO_SHOTS, run_demo  # lazy: imports bpy
+        from .demo import demo_plan, run_demo  # lazy: imports bpy
 
         session.claim()
         _CtrlC.install()
-        total = len(DEMO_SHOTS)
+        names = [n for n, _, _ in demo_plan()]
+        total = len(names)
 
         def on_shot(name: str, result: ConvertResult | None, paths: list[Path]) -> None:
             _CtrlC.check()
@@ -332,7 +333,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                     f"{Path(name).stem:<8}{written} ({result.kind}, "
                     f"{len(result.bones)} bones, {frames}, {result.seconds:.2f} s)"
                 )
-            done = 0 if result is None else 1 + [n for n, _ in DEMO_SHOTS].index(name)
+            done = 0 if result is None else 1 + names.index(name)
             term.progress(done, total, "")
 
         try:

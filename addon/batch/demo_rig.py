@@ -1,4 +1,4 @@
-"""The bundled demo character: a dragon rig and its low-poly skin, built in code.
+"""The bundled demo characters: a dragon and a lamp, rigs and low-poly skins built in code.
 
 The dragon lies in the XZ plane (Blender's front view looks along +Y at it),
 faces +X, stands on z = 0 and is 4 m long from tail tip to snout, so a stroke
@@ -10,6 +10,11 @@ drawn in the front view drives it directly. Bones are named like Rigify's:
 - ``wing.L`` … ``wing.L.002`` and ``wing.R`` … off the chest, rising and sweeping back;
 - ``thigh.L``/``shin.L`` (hind legs, off the hips) and ``front_thigh.L``/``front_shin.L``
   (front legs, off the chest), and their ``.R`` mirrors.
+
+The lamp (the paper's pilot study, Table 2, task 3) stands on z = 0 in the same
+plane, 1 m tall: ``base`` (a short upright bone in a wide foot), ``arm`` and
+``arm.001`` (the two arm bones, bent like a desk lamp's), ``head`` (the shade,
+leaning forward to +X). Its body line runs from the base to the head.
 
 Body bones are rolled so that their local X axis is ±Y: rotating about local X
 bends them in the XZ plane. The skin is one mesh of tapered boxes, one box per
@@ -34,12 +39,16 @@ from ..preview import render as preview
 
 __all__ = [
     "DEMO_BONES",
+    "LAMP_BONES",
     "DemoBone",
     "DemoRigError",
     "body_line_ends",
     "bone_path",
+    "build_character",
     "build_dragon",
+    "build_lamp",
     "demo_camera",
+    "lamp_body_line",
     "render_contact_sheet_demo",
     "skin_of",
     "write_wave_action",
@@ -168,6 +177,36 @@ DEMO_BONES: tuple[DemoBone, ...] = _demo_bones()
 
 _BODY_RGBA = (0.30, 0.55, 0.25, 1.0)
 _WING_RGBA = (0.60, 0.22, 0.15, 1.0)
+
+
+def _lamp_bones() -> tuple[DemoBone, ...]:
+    pts = [
+        (0.0, 0.0, 0.04),
+        (0.0, 0.0, 0.12),
+        (0.14, 0.0, 0.50),
+        (-0.02, 0.0, 0.86),
+        (0.2, 0.0, 0.96),
+    ]
+    names = ["base", "arm", "arm.001", "head"]
+    return tuple(_chain("base", pts, [0.2, 0.2, 0.035, 0.035, 0.16], None, names=names))
+
+
+#: Every bone of the demo lamp, parents before children.
+LAMP_BONES: tuple[DemoBone, ...] = _lamp_bones()
+
+_LAMP_RGBA = (0.80, 0.78, 0.70, 1.0)
+_SHADE_RGBA = (0.85, 0.45, 0.10, 1.0)
+
+
+def lamp_body_line() -> tuple[str, str]:
+    """The lamp's body line ``(from_bone, to_bone)``: base to head.
+
+    Examples
+    --------
+    >>> lamp_body_line()
+    ('base', 'head')
+    """
+    return ("base", "head")
 
 
 def body_line_ends() -> dict[str, tuple[str, str]]:
@@ -311,6 +350,27 @@ def build_dragon(scene: bpy.types.Scene, name: str = "Dragon") -> bpy.types.Obje
     DemoRigError
         If Blender is not in Object Mode or *scene* is not the context's scene.
     """
+    materials = ((f"{name} Body", _BODY_RGBA), (f"{name} Wing", _WING_RGBA))
+    return build_character(scene, name, DEMO_BONES, materials)
+
+
+def build_lamp(scene: bpy.types.Scene, name: str = "Lamp") -> bpy.types.Object:
+    """Build the demo lamp (base, two arm bones, head) in *scene*, as :func:`build_dragon`."""
+    materials = ((f"{name} Body", _LAMP_RGBA), (f"{name} Shade", _SHADE_RGBA))
+    return build_character(scene, name, LAMP_BONES, materials, accent=("head",))
+
+
+def build_character(
+    scene: bpy.types.Scene,
+    name: str,
+    bones: tuple[DemoBone, ...],
+    materials: tuple[tuple[str, tuple[float, float, float, float]], ...],
+    accent: tuple[str, ...] = (),
+) -> bpy.types.Object:
+    """An armature of *bones* in *scene* and its skin of boxes, one per bone.
+
+    Plate bones (and the bones named in *accent*) take the second material.
+    """
     _check_object_mode()
     if scene != bpy.context.scene:
         raise DemoRigError(f"scene {scene.name!r} is not the active scene")
@@ -325,7 +385,7 @@ def build_dragon(scene: bpy.types.Scene, name: str = "Dragon") -> bpy.types.Obje
     bpy.ops.object.mode_set(mode="EDIT")
     try:
         ebones = arm.edit_bones
-        for spec in DEMO_BONES:
+        for spec in bones:
             eb = ebones.new(spec.name)
             eb.head = spec.head
             eb.tail = spec.tail
@@ -337,17 +397,20 @@ def build_dragon(scene: bpy.types.Scene, name: str = "Dragon") -> bpy.types.Obje
         bpy.ops.object.mode_set(mode="OBJECT")
     rig.show_in_front = True
 
-    verts, faces, mats = _skin_geometry(DEMO_BONES)
+    verts, faces, mats = _skin_geometry(bones)
+    for k, spec in enumerate(bones):
+        if spec.name in accent:
+            mats[6 * k : 6 * k + 6] = [1] * 6
     me = bpy.data.meshes.new(f"{name} Skin")
     me.from_pydata(verts.tolist(), [], faces)
     me.polygons.foreach_set("material_index", mats)
-    me.materials.append(_material(f"{name} Body", _BODY_RGBA))
-    me.materials.append(_material(f"{name} Wing", _WING_RGBA))
+    for mat_name, rgba in materials:
+        me.materials.append(_material(mat_name, rgba))
     me.update()
     skin = bpy.data.objects.new(f"{name} Skin", me)
     scene.collection.objects.link(skin)
     skin.parent = rig
-    for k, spec in enumerate(DEMO_BONES):
+    for k, spec in enumerate(bones):
         skin.vertex_groups.new(name=spec.name).add(list(range(8 * k, 8 * k + 8)), 1.0, "REPLACE")
     mod = skin.modifiers.new("Armature", "ARMATURE")
     mod.object = rig

@@ -1,4 +1,4 @@
-"""``stc demo`` writes the rig and one keyed .blend per bundled shot, and says only that."""
+"""``stc demo`` writes the rigs and one keyed .blend per bundled shot, and says only that."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import bpy
-from space_time_sketch.addon.batch.demo import DEMO_SHOTS, RIG_FILE
+from space_time_sketch.addon.batch.demo import LAMP_RIG_FILE, RIG_FILE, demo_plan
 from space_time_sketch.addon.bridge import compat, keys
 
 STC = Path(sys.executable).with_name("stc")
@@ -23,28 +23,32 @@ def test_demo_writes_keyed_blend_files(tmp_path: Path) -> None:
         check=False,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    # Only the demo's own lines: the rig, then one line per shot with what it wrote.
+    # Only the demo's own lines: the two rigs, then one line per shot with what it wrote.
     assert proc.stderr == ""
     lines = proc.stdout.splitlines()
-    assert len(lines) == 1 + len(DEMO_SHOTS), proc.stdout
+    plan = demo_plan()
+    assert len(lines) == 2 + len(plan), proc.stdout
     shot_line = re.compile(
         r"^(\w+) +(\S+\.blend)(?: \(([a-z]+), (\d+) bones, frames \d+-\d+, .* s\))?$"
     )
     matches = [shot_line.match(line) for line in lines]
     assert all(matches), lines
     labels = [m.group(1) for m in matches if m]
-    assert labels == ["rig"] + [Path(n).stem for n, _ in DEMO_SHOTS]
+    assert labels == ["rig", "rig"] + [Path(n).stem for n, _, _ in plan]
     listed = [Path(m.group(2)) for m in matches if m]
-    expected = [out / RIG_FILE] + [out / f"dragon_{Path(n).stem}.blend" for n, _ in DEMO_SHOTS]
+    expected = [out / RIG_FILE, out / LAMP_RIG_FILE] + [
+        out / f"{stem}.blend" for _, stem, _ in plan
+    ]
     assert listed == expected
-    for path in expected[1:]:
+    for path in expected[2:]:
         bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
-        rig = bpy.data.objects["Dragon"]
+        lamp = path.name.startswith("lamp_")
+        rig = bpy.data.objects["Lamp" if lamp else "Dragon"]
         act = rig.animation_data.action
         assert keys.is_stc_action(act), path.name
         paths = {fc.data_path for fc in compat.action_fcurves(act)}
         assert 'pose.bones["head"].rotation_quaternion' in paths
-        assert 'pose.bones["tail.007"].scale' in paths
+        assert f'pose.bones["{"base" if lamp else "tail.007"}"].scale' in paths
         scene = bpy.context.scene
         assert scene.frame_end > scene.frame_start
         assert not list(out.glob(".*stc-tmp*"))
