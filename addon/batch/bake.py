@@ -32,6 +32,7 @@ from ...stc_core.solve import (
     Solution,
     key_channels,
     load_shot,
+    shot_frames,
     solve_controls,
     solve_shot,
 )
@@ -129,13 +130,18 @@ def _solve_with_controls(
     return [solved, *sols[1:]]
 
 
+def scene_fps(scene: bpy.types.Scene) -> float:
+    """The scene's frame rate (``fps / fps_base``)."""
+    return float(scene.render.fps) / float(scene.render.fps_base)
+
+
 def solve(
     shot: Shot | StrokeFile | str | Path,
     armature_object: bpy.types.Object,
     body_line: tuple[str, str],
     *,
     camera: bpy.types.Object | None = None,
-    frames: tuple[int, int] | None = None,
+    frames: tuple[int, int] | str | None = None,
     scene: bpy.types.Scene | None = None,
     camera_pinned: bool = False,
     **settings: Any,
@@ -156,7 +162,8 @@ def solve(
     *body_line* may name deformation bones (a plain rig or metarig) or the
     controls an animator keys on a generated rig (Rigify): then the
     deformation chain they drive follows the DLOA as Blender evaluates it
-    (constraints, drivers) and the keys go to the controls.
+    (constraints, drivers) and the keys go to the controls. *frames* and
+    *settings* are as for :func:`bake`.
     """
     scene = scene or bpy.context.scene
     model = as_shot(shot)
@@ -167,8 +174,8 @@ def solve(
         camera = bpy.data.objects.get(model.camera)
         if camera is None or camera.type != "CAMERA":
             raise BakeError(f"the strokes were drawn in camera {model.camera!r}, not in this file")
-    if frames is None:
-        frames = model.frame_range or (scene.frame_start, scene.frame_end)
+    fallback = (scene.frame_start, scene.frame_end)
+    frames = shot_frames(model, frames, fallback, model.fps or scene_fps(scene))
     bake_settings = BakeSettings(frames=frames, **settings)
     frame0 = scene.frame_current
     try:
@@ -207,7 +214,7 @@ def bake(
     body_line: tuple[str, str],
     *,
     camera: bpy.types.Object | None = None,
-    frames: tuple[int, int] | None = None,
+    frames: tuple[int, int] | str | None = None,
     scene: bpy.types.Scene | None = None,
     action_name: str | None = None,
     key_mode: str = "every-frame",
@@ -233,8 +240,11 @@ def bake(
     camera : bpy.types.Object, optional
         The camera for strokes drawn in a camera's frame (default: the shot's
         camera, by name).
-    frames : (int, int), optional
+    frames : (int, int) or "drawn", optional
         First and last frame (default: the shot's range, else the scene's).
+        ``"drawn"`` plays the shot as drawn: it starts on the shot's (else the
+        scene's) first frame and lasts the STC's drawing time × fps (the shot's
+        fps, else the scene's); the solutions' ``frames`` give the range.
     action_name : str, optional
         Name of the new action (default ``"STC <shot name>"``).
     key_mode : str
@@ -248,7 +258,9 @@ def bake(
         Pin camera strokes to the camera as it is on the first frame instead of
         following an animated camera frame by frame (see :func:`solve`).
     settings
-        ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``: see
+        ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``,
+        ``parameterisation`` (uniform: squash and stretch from drawing speed;
+        arc_length: no stretch; time; default: the shot's own): see
         :class:`BakeSettings`.
 
     Returns
