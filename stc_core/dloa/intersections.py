@@ -7,7 +7,8 @@ Adjacent segments (which always share their common vertex) are ignored.
 The search is O(N log N + K): every segment is cut into pieces no longer than
 a cell size ``h`` (the mean segment length, so there are at most about 2N
 pieces); two pieces can only meet if their midpoints are within ``h``, and a
-KD-tree lists those pairs. Only candidate pairs are tested exactly.
+uniform grid of cell ``h`` lists those pairs (:func:`close_pairs`). Only
+candidate pairs are tested exactly.
 """
 
 from __future__ import annotations
@@ -59,6 +60,54 @@ def _check_points(points: ArrayLike) -> FloatArray:
     return p
 
 
+#: Half of the 3×3 cell neighbourhood, so every pair of cells is visited once.
+_HALF_NEIGHBOURS = ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+def close_pairs(points: FloatArray, r: float) -> IntArray:
+    """Index pairs (i, j), i < j, of rows of *points* (M×2) at distance <= *r*.
+
+    A uniform grid of cell *r*: two points within *r* lie in the same or in
+    neighbouring cells, so each point is compared only with the points of its
+    cell and of four of its neighbours (numpy only, no KD-tree to import).
+
+    Examples
+    --------
+    >>> close_pairs(np.array([[0.0, 0.0], [0.5, 0.0], [3.0, 0.0]]), 1.0).tolist()
+    [[0, 1]]
+    """
+    n = points.shape[0]
+    if n < 2 or not r > 0.0:
+        return np.zeros((0, 2), dtype=np.int64)
+    cell = np.floor((points - points.min(axis=0)) / r).astype(np.int64)
+    width = int(cell[:, 1].max()) + 3  # room for a row offset of -1..+1 without aliasing
+    key = cell[:, 0] * width + cell[:, 1]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    found_i: list[IntArray] = []
+    found_j: list[IntArray] = []
+    for dx, dy in _HALF_NEIGHBOURS:
+        target = key + dx * width + dy
+        lo = np.searchsorted(sorted_key, target, side="left")
+        count = np.searchsorted(sorted_key, target, side="right") - lo
+        total = int(count.sum())
+        if total == 0:
+            continue
+        i = np.repeat(np.arange(n, dtype=np.int64), count)
+        start = np.cumsum(count) - count
+        j = order[np.repeat(lo, count) + np.arange(total) - np.repeat(start, count)]
+        diff = points[i] - points[j]
+        keep = np.einsum("ij,ij->i", diff, diff) <= r * r
+        if dx == 0 and dy == 0:
+            keep &= i < j  # same cell: each unordered pair once, no point with itself
+        found_i.append(i[keep])
+        found_j.append(j[keep])
+    if not found_i:
+        return np.zeros((0, 2), dtype=np.int64)
+    fi, fj = np.concatenate(found_i), np.concatenate(found_j)
+    return np.stack([np.minimum(fi, fj), np.maximum(fi, fj)], axis=-1)
+
+
 def candidate_pairs(points: ArrayLike) -> IntArray:
     """Segment pairs (i, j), i + 1 < j, that may intersect; a superset of the true pairs."""
     p = _check_points(points)
@@ -77,10 +126,7 @@ def candidate_pairs(points: ArrayLike) -> IntArray:
     frac = (m + 0.5) / k[parent]
     mid = a[parent] + frac[:, None] * d[parent]
     # Pieces have length <= h: if they meet, their midpoints are within h.
-    from scipy.spatial import cKDTree  # lazy: scipy.spatial costs ~0.1 s at start-up
-
-    tree = cKDTree(mid)
-    pairs = tree.query_pairs(r=h * (1.0 + 1e-9), output_type="ndarray").astype(np.int64)
+    pairs = close_pairs(mid, h * (1.0 + 1e-9))
     si, sj = parent[pairs[:, 0]], parent[pairs[:, 1]]
     lo, hi = np.minimum(si, sj), np.maximum(si, sj)
     keep = hi - lo > 1

@@ -7,6 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 from space_time_sketch.stc_core.dloa.intersections import (
     candidate_pairs,
+    close_pairs,
     intersection_pairs,
     self_intersections,
     stroke_self_intersections,
@@ -140,6 +141,20 @@ def test_candidates_are_a_small_superset() -> None:
     cand = candidate_pairs(p)
     assert len(intersection_pairs(p)) == 0
     assert len(cand) < 10 * len(p)  # far from the 2·10⁸ pairs of brute force
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_close_pairs_match_brute_force(seed: int) -> None:
+    """The grid lists exactly the pairs within r: clustered, spread and negative points."""
+    rng = np.random.default_rng(seed)
+    pts = np.concatenate([rng.normal(-3.0, 0.3, (150, 2)), rng.uniform(-10.0, 10.0, (150, 2))])
+    r = 0.4
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
+    ii, jj = np.nonzero(np.triu(d <= r, k=1))
+    got = close_pairs(pts, r)
+    assert got.shape[1] == 2 and np.all(got[:, 0] < got[:, 1])
+    assert len(got) == len({tuple(x) for x in got.tolist()})  # each pair once
+    assert {tuple(x) for x in got.tolist()} == set(zip(ii.tolist(), jj.tolist(), strict=True))
 
 
 def test_invariant_under_similarity() -> None:
