@@ -14,7 +14,8 @@ Both sides are timed from outside as whole processes, alternating, so both pay
 
 Then the peak resident memory of one ``stc convert`` at 4000 frames × 256 bones
 (``--memory-frames``/``--memory-bones``), read from the child's own rusage.
-Prints medians and the ratio; the goals are printed beside the figures.
+Prints medians and the ratio; the goals are printed beside the figures. Both
+sides run with bytecode cached (as installed), after one untimed run each.
 """
 
 from __future__ import annotations
@@ -33,9 +34,18 @@ GOAL_RSS_GIB = 1.2
 HERE = Path(__file__).resolve().parent
 
 
-def _env(user_dir: Path) -> dict[str, str]:
+def _env(user_dir: Path, pycache: Path) -> dict[str, str]:
+    """The children's environment: a private Blender config, and bytecode caching.
+
+    An installed package has its ``.pyc`` files; a session that sets
+    ``PYTHONDONTWRITEBYTECODE`` would make both sides recompile every module on
+    every run, so the bytecode goes to a private cache folder instead (never
+    into the source tree).
+    """
     env = dict(os.environ)
     env["BLENDER_USER_RESOURCES"] = str(user_dir)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = str(pycache)
     return env
 
 
@@ -147,8 +157,11 @@ def main() -> None:
         tmp = Path(d)
         user = tmp / "user"
         user.mkdir()
-        env = _env(user)
+        env = _env(user, tmp / "pycache")
         rig, stroke = _make_inputs(tmp, args.bones, env)
+        # One untimed run of each fills the bytecode cache.
+        _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
+        _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
         ours_t: list[float] = []
         peer_t: list[float] = []
         for _ in range(args.runs):  # alternate, so both see the same machine load

@@ -362,6 +362,10 @@ def merge_solutions(
     """
     if not solutions:
         raise DloaError("nothing to merge: no solution")
+    one = solutions[0]
+    if len(solutions) == 1 and len(set(one.bone_names)) == len(one.bone_names):
+        # Nothing to merge: stacking the columns again would only copy them.
+        return list(one.bone_names), one.frames, one.rotations, one.scales, one.locations
     names: list[str] = []
     cols: dict[str, tuple[FloatArray, FloatArray, FloatArray]] = {}
     for sol in solutions:

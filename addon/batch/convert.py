@@ -34,7 +34,7 @@ from ...stc_core.dloa.classify import AUTO, MODES
 from ...stc_core.io.shot_json import write_shot_file
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
 from ...stc_core.shot.model import Shot
-from ...stc_core.solve import display_strokes, load_shot, merge_solutions
+from ...stc_core.solve import Solution, display_strokes, load_shot
 from ..bridge import compat, gpencil_io
 from ..errors import ConvertError, PreviewError, PreviewRenderError, WorkerError
 from ..preview import solution as solution_preview
@@ -322,6 +322,35 @@ def convert_here(
         prefs.use_scripts_auto_execute = auto_exec
 
 
+def _keys_only(sol: Solution) -> Solution:
+    """*sol* with only what keying it reads: the DLOA samples, the twist and the
+    matcher's per-frame evidence become zero-frame arrays.
+
+    At 4000 frames × 256 bones they are about 0.4 GiB that only a preview reads;
+    :func:`_convert_here` frees them before Blender's keys are made.
+    """
+
+    def none(a: np.ndarray) -> np.ndarray:
+        # A fresh empty array: a slice would keep the whole buffer alive.
+        return np.empty((0, *a.shape[1:]), dtype=a.dtype)
+
+    m = sol.match
+    match = replace(
+        m,
+        rotations=none(m.rotations),
+        scales=none(m.scales),
+        locations=none(m.locations),
+        target_lengths=none(m.target_lengths),
+        lengths=none(m.lengths),
+        stretch=none(m.stretch),
+        theta=none(m.theta),
+        degenerate=none(m.degenerate),
+        _line_pose3=(),
+        _line_heads=(),
+    )
+    return replace(sol, dloa_points=none(sol.dloa_points), twist=none(sol.twist), match=match)
+
+
 def _convert_here(
     input_path: str | Path,
     output_path: str | Path,
@@ -352,8 +381,12 @@ def _convert_here(
     frames = options.frames or model.frame_range or (scene.frame_start, scene.frame_end)
     settings = {"mode": options.mode, "stretch": options.stretch, "volume": options.volume}
     sols = solve(model, arm, options.line, camera=camera, frames=frames, scene=scene, **settings)
-    sol = sols[0]
-    names = merge_solutions(sols)[0]
+    # The keyed bones in merge_solutions' order, without merging the channels here too.
+    names = list(dict.fromkeys(n for s in sols for n in s.bone_names))
+    kind, line_root = sols[0].kind, sols[0].line_root_world
+    preview_sol = sols[0] if options.previews else None
+    if preview_sol is None:
+        sols = [_keys_only(s) for s in sols]
 
     # Everything is validated and solved: now change the (opened, unsaved) file.
     action = write_solutions(
@@ -369,11 +402,13 @@ def _convert_here(
     if camera is not None:
         # Camera strokes are shown on the plane through the body line's root.
         eye = np.array(camera.matrix_world.translation, dtype=np.float64)
-        depth = float((sol.line_root_world - eye) @ view.forward)
+        depth = float((line_root - eye) @ view.forward)
     gpencil_io.write_stroke_file_object(scene, sf, camera=camera, depth=depth)
     if camera is not None:
         scene.camera = camera
     _apply_timing(scene, frames, options.fps or model.fps)
+    # Blender holds the keys now; saving needs about as much again, so free ours first.
+    del sols
 
     save_atomic(out)
 
@@ -381,7 +416,7 @@ def _convert_here(
         input=str(src),
         output=str(out),
         ok=True,
-        kind=sol.kind,
+        kind=kind,
         frames=[int(frames[0]), int(frames[1])],
         bones=list(names),
         keys=sum(len(fc.keyframe_points) for fc in compat.action_fcurves(action)),
@@ -391,8 +426,9 @@ def _convert_here(
     try:
         for p in options.previews:
             written.append(p)
+            assert preview_sol is not None  # kept whole when previews are asked for
             try:
-                solution_preview.write_solution_preview(scene, arm, sol, view, p, sf)
+                solution_preview.write_solution_preview(scene, arm, preview_sol, view, p, sf)
             except PreviewError as exc:
                 # The path was checked above: what fails now is our own data.
                 raise PreviewRenderError(f"{p}: preview of {src} failed: {exc}") from exc
