@@ -136,6 +136,36 @@ def child_peer(rig: str, stroke: str, frames: int, out: str) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=out)
 
 
+def child_floor(rig: str, curves: int, frames: int, out: str) -> None:
+    """Child: Blender alone holding and saving as many keys as ``stc convert`` writes.
+
+    Opens the rig, adds *curves* F-curves of *frames* keys each with ``add`` +
+    ``foreach_set`` (no solve, no arrays of ours kept) and saves a copy: the
+    memory that ``import bpy``, the keys and the save need whoever writes them.
+    """
+    import bpy
+    import numpy as np
+    from space_time_sketch.addon.bridge import compat
+
+    bpy.ops.wm.open_mainfile(filepath=rig, load_ui=False, use_scripts=False)
+    ob = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    act = bpy.data.actions.new("floor")
+    slot = act.slots.new(id_type="OBJECT", name=ob.name)
+    ob.animation_data_create()
+    ob.animation_data.action = act
+    ob.animation_data.action_slot = slot
+    make = compat.fcurve_maker(compat.ensure_channelbag(act, slot))
+    co = np.empty((frames, 2), dtype=np.float32)
+    co[:, 0] = np.arange(1, frames + 1)
+    for i in range(curves):
+        co[:, 1] = np.sin(np.arange(frames) * (0.01 + 1e-4 * i))  # real motion, not constants
+        fc = make(f'["p{i}"]', 0, None)
+        fc.keyframe_points.add(frames)
+        fc.keyframe_points.foreach_set("co", co.reshape(-1))
+        fc.update()
+    bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=5)
@@ -145,9 +175,13 @@ def main() -> None:
     ap.add_argument("--memory-bones", type=int, default=256)
     ap.add_argument("--make", nargs=3, help=argparse.SUPPRESS)
     ap.add_argument("--peer", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--floor", nargs=4, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.make:
         child_make(args.make[0], args.make[1], int(args.make[2]))
+        return
+    if args.floor:
+        child_floor(args.floor[0], int(args.floor[1]), int(args.floor[2]), args.floor[3])
         return
     if args.peer:
         child_peer(args.peer[0], args.peer[1], int(args.peer[2]), args.peer[3])
@@ -183,6 +217,15 @@ def main() -> None:
         print(
             f"peak RSS of one stc convert at {args.memory_frames} x {args.memory_bones}: "
             f"{gib:.2f} GiB in {dt:.1f} s (goal <= {GOAL_RSS_GIB} GiB)"
+        )
+        # 4 rotation + 3 scale curves per bone, 3 location curves for the root.
+        curves = 7 * args.memory_bones + 3
+        floor = [sys.executable, str(Path(__file__)), "--floor", str(mrig)]
+        floor += [str(curves), str(args.memory_frames), str(tmp / "f.blend")]
+        _, frss = _run(floor, env)
+        print(
+            f"  Blender alone, same {curves} curves x {args.memory_frames} keys, keyed and saved: "
+            f"{frss / 2**20:.2f} GiB; stc convert / that = {rss / frss:.2f}"
         )
 
 
