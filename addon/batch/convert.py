@@ -235,7 +235,9 @@ def _apply_timing(scene: bpy.types.Scene, frames: tuple[int, int], fps: float | 
         whole = max(1, round(fps))
         scene.render.fps = whole
         scene.render.fps_base = whole / fps
-    scene.frame_set(int(frames[0]))
+    # Only the frame number: Blender evaluates the animation when the file is opened,
+    # so evaluating every bone here (frame_set) would be paid for nothing.
+    scene.frame_current = int(frames[0])
 
 
 def convert_file(
