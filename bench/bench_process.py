@@ -49,8 +49,8 @@ def _env(user_dir: Path, pycache: Path) -> dict[str, str]:
     return env
 
 
-def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, int]:
-    """(wall seconds, peak RSS in KiB) of one child process, which must succeed."""
+def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, int, float]:
+    """(wall seconds, peak RSS in KiB, CPU seconds) of one child process, which must succeed."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert proc.stderr is not None
@@ -62,7 +62,7 @@ def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, int]:
         raise SystemExit(
             f"bench_process: {' '.join(cmd)} failed ({proc.returncode}):\n{err[-2000:]}"
         )
-    return dt, int(usage.ru_maxrss)
+    return dt, int(usage.ru_maxrss), usage.ru_utime + usage.ru_stime
 
 
 def _make_inputs(tmp: Path, bones: int, env: dict[str, str]) -> tuple[Path, Path]:
@@ -198,21 +198,28 @@ def main() -> None:
         _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
         ours_t: list[float] = []
         peer_t: list[float] = []
+        ours_cpu: list[float] = []
+        peer_cpu: list[float] = []
         for _ in range(args.runs):  # alternate, so both see the same machine load
-            ours_t.append(
-                _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)[0]
-            )
-            peer_t.append(_run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)[0])
+            dt, _, cpu = _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
+            ours_t.append(dt)
+            ours_cpu.append(cpu)
+            dt, _, cpu = _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
+            peer_t.append(dt)
+            peer_cpu.append(cpu)
         mo, mp = statistics.median(ours_t), statistics.median(peer_t)
+        co, cp = statistics.median(ours_cpu), statistics.median(peer_cpu)
         print(f"whole process, {args.frames} frames x {args.bones} bones, {args.runs} runs each")
         print(f"  stc convert  median {mo:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in ours_t)})")
         print(f"  peer bake    median {mp:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in peer_t)})")
         print(f"  speed-up     {mp / mo:6.2f}x   (goal >= {GOAL_SPEEDUP}x)")
+        # CPU time (user + system, all threads) is less disturbed by a loaded machine.
+        print(f"  CPU seconds  stc convert {co:.2f}, peer {cp:.2f}: ratio {cp / co:.2f}x")
 
         (tmp / "m").mkdir()
         mrig, mstroke = _make_inputs(tmp / "m", args.memory_bones, env)
         cmd = _ours(mrig, mstroke, args.memory_bones, args.memory_frames, tmp / "m.blend")
-        dt, rss = _run(cmd, env)
+        dt, rss, _ = _run(cmd, env)
         gib = rss / 2**20
         print(
             f"peak RSS of one stc convert at {args.memory_frames} x {args.memory_bones}: "
@@ -222,7 +229,7 @@ def main() -> None:
         curves = 7 * args.memory_bones + 3
         floor = [sys.executable, str(Path(__file__)), "--floor", str(mrig)]
         floor += [str(curves), str(args.memory_frames), str(tmp / "f.blend")]
-        _, frss = _run(floor, env)
+        _, frss, _ = _run(floor, env)
         print(
             f"  Blender alone, same {curves} curves x {args.memory_frames} keys, keyed and saved: "
             f"{frss / 2**20:.2f} GiB; stc convert / that = {rss / frss:.2f}"
