@@ -14,7 +14,8 @@ Both sides are timed from outside as whole processes, alternating, so both pay
 
 Then the peak resident memory of one ``stc convert`` at 4000 frames × 256 bones
 (``--memory-frames``/``--memory-bones``), read from the child's own rusage.
-Prints medians and the ratio; the goals are printed beside the figures.
+Prints medians and the ratio; the goals are printed beside the figures. Both
+sides run with bytecode cached (as installed), after one untimed run each.
 """
 
 from __future__ import annotations
@@ -33,14 +34,23 @@ GOAL_RSS_GIB = 1.2
 HERE = Path(__file__).resolve().parent
 
 
-def _env(user_dir: Path) -> dict[str, str]:
+def _env(user_dir: Path, pycache: Path) -> dict[str, str]:
+    """The children's environment: a private Blender config, and bytecode caching.
+
+    An installed package has its ``.pyc`` files; a session that sets
+    ``PYTHONDONTWRITEBYTECODE`` would make both sides recompile every module on
+    every run, so the bytecode goes to a private cache folder instead (never
+    into the source tree).
+    """
     env = dict(os.environ)
     env["BLENDER_USER_RESOURCES"] = str(user_dir)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = str(pycache)
     return env
 
 
-def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, int]:
-    """(wall seconds, peak RSS in KiB) of one child process, which must succeed."""
+def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, int, float]:
+    """(wall seconds, peak RSS in KiB, CPU seconds) of one child process, which must succeed."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     assert proc.stderr is not None
@@ -52,7 +62,7 @@ def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, int]:
         raise SystemExit(
             f"bench_process: {' '.join(cmd)} failed ({proc.returncode}):\n{err[-2000:]}"
         )
-    return dt, int(usage.ru_maxrss)
+    return dt, int(usage.ru_maxrss), usage.ru_utime + usage.ru_stime
 
 
 def _make_inputs(tmp: Path, bones: int, env: dict[str, str]) -> tuple[Path, Path]:
@@ -126,6 +136,36 @@ def child_peer(rig: str, stroke: str, frames: int, out: str) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=out)
 
 
+def child_floor(rig: str, curves: int, frames: int, out: str) -> None:
+    """Child: Blender alone holding and saving as many keys as ``stc convert`` writes.
+
+    Opens the rig, adds *curves* F-curves of *frames* keys each with ``add`` +
+    ``foreach_set`` (no solve, no arrays of ours kept) and saves a copy: the
+    memory that ``import bpy``, the keys and the save need whoever writes them.
+    """
+    import bpy
+    import numpy as np
+    from space_time_sketch.addon.bridge import compat
+
+    bpy.ops.wm.open_mainfile(filepath=rig, load_ui=False, use_scripts=False)
+    ob = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    act = bpy.data.actions.new("floor")
+    slot = act.slots.new(id_type="OBJECT", name=ob.name)
+    ob.animation_data_create()
+    ob.animation_data.action = act
+    ob.animation_data.action_slot = slot
+    make = compat.fcurve_maker(compat.ensure_channelbag(act, slot))
+    co = np.empty((frames, 2), dtype=np.float32)
+    co[:, 0] = np.arange(1, frames + 1)
+    for i in range(curves):
+        co[:, 1] = np.sin(np.arange(frames) * (0.01 + 1e-4 * i))  # real motion, not constants
+        fc = make(f'["p{i}"]', 0, None)
+        fc.keyframe_points.add(frames)
+        fc.keyframe_points.foreach_set("co", co.reshape(-1))
+        fc.update()
+    bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=5)
@@ -135,9 +175,13 @@ def main() -> None:
     ap.add_argument("--memory-bones", type=int, default=256)
     ap.add_argument("--make", nargs=3, help=argparse.SUPPRESS)
     ap.add_argument("--peer", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--floor", nargs=4, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.make:
         child_make(args.make[0], args.make[1], int(args.make[2]))
+        return
+    if args.floor:
+        child_floor(args.floor[0], int(args.floor[1]), int(args.floor[2]), args.floor[3])
         return
     if args.peer:
         child_peer(args.peer[0], args.peer[1], int(args.peer[2]), args.peer[3])
@@ -147,29 +191,48 @@ def main() -> None:
         tmp = Path(d)
         user = tmp / "user"
         user.mkdir()
-        env = _env(user)
+        env = _env(user, tmp / "pycache")
         rig, stroke = _make_inputs(tmp, args.bones, env)
+        # One untimed run of each fills the bytecode cache.
+        _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
+        _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
         ours_t: list[float] = []
         peer_t: list[float] = []
+        ours_cpu: list[float] = []
+        peer_cpu: list[float] = []
         for _ in range(args.runs):  # alternate, so both see the same machine load
-            ours_t.append(
-                _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)[0]
-            )
-            peer_t.append(_run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)[0])
+            dt, _, cpu = _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
+            ours_t.append(dt)
+            ours_cpu.append(cpu)
+            dt, _, cpu = _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
+            peer_t.append(dt)
+            peer_cpu.append(cpu)
         mo, mp = statistics.median(ours_t), statistics.median(peer_t)
+        co, cp = statistics.median(ours_cpu), statistics.median(peer_cpu)
         print(f"whole process, {args.frames} frames x {args.bones} bones, {args.runs} runs each")
         print(f"  stc convert  median {mo:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in ours_t)})")
         print(f"  peer bake    median {mp:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in peer_t)})")
         print(f"  speed-up     {mp / mo:6.2f}x   (goal >= {GOAL_SPEEDUP}x)")
+        # CPU time (user + system, all threads) is less disturbed by a loaded machine.
+        print(f"  CPU seconds  stc convert {co:.2f}, peer {cp:.2f}: ratio {cp / co:.2f}x")
 
         (tmp / "m").mkdir()
         mrig, mstroke = _make_inputs(tmp / "m", args.memory_bones, env)
         cmd = _ours(mrig, mstroke, args.memory_bones, args.memory_frames, tmp / "m.blend")
-        dt, rss = _run(cmd, env)
+        dt, rss, _ = _run(cmd, env)
         gib = rss / 2**20
         print(
             f"peak RSS of one stc convert at {args.memory_frames} x {args.memory_bones}: "
             f"{gib:.2f} GiB in {dt:.1f} s (goal <= {GOAL_RSS_GIB} GiB)"
+        )
+        # 4 rotation + 3 scale curves per bone, 3 location curves for the root.
+        curves = 7 * args.memory_bones + 3
+        floor = [sys.executable, str(Path(__file__)), "--floor", str(mrig)]
+        floor += [str(curves), str(args.memory_frames), str(tmp / "f.blend")]
+        _, frss, _ = _run(floor, env)
+        print(
+            f"  Blender alone, same {curves} curves x {args.memory_frames} keys, keyed and saved: "
+            f"{frss / 2**20:.2f} GiB; stc convert / that = {rss / frss:.2f}"
         )
 
 
