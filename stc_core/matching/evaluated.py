@@ -28,13 +28,21 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from .._typing import FloatArray
 from ..errors import MatchError
+
+
+def _rotation() -> Any:
+    """SciPy's rotation class, imported when a generated rig is first solved."""
+    from scipy.spatial.transform import Rotation  # lazy: scipy.spatial costs ~0.15 s at start-up
+
+    return Rotation
+
 
 #: Evaluated matrices of the deformation line for control channels:
 #: ``evaluate(frame_index (N,), quaternions (N, R, 4), scales (N, R, 3),
@@ -124,7 +132,7 @@ def channels(
     offsets (N, H, 3) from unknowns x (N, 4R + 3 + 3H)."""
     n = x.shape[0]
     rv = x[:, : 3 * n_rot].reshape(n, n_rot, 3)
-    quat = _to_wxyz(Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(n, n_rot, 4))
+    quat = _to_wxyz(_rotation().from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(n, n_rot, 4))
     quat = np.where(quat[..., :1] < 0.0, -quat, quat)
     ls = x[:, 3 * n_rot : 4 * n_rot]
     scale = np.repeat(np.exp(ls)[..., None], 3, axis=-1)
@@ -158,7 +166,7 @@ def residual(
     re, le = _unit_axes(evaluated)
     rt, lt = _unit_axes(target)
     err = np.swapaxes(re, -1, -2) @ rt
-    rv = Rotation.from_matrix(err.reshape(-1, 3, 3)).as_rotvec().reshape(n, k * 3)
+    rv = _rotation().from_matrix(err.reshape(-1, 3, 3)).as_rotvec().reshape(n, k * 3)
     dl = np.log(np.maximum(lt, 1e-300) / np.maximum(le, 1e-300))
     dh = (target[:, top, :3, 3] - evaluated[:, top, :3, 3]) / scale_len
     return np.concatenate([rv, dl, dh], axis=1)
@@ -283,7 +291,7 @@ def solve_evaluated(
             c = j // 3
             d = np.zeros(3)
             d[j % 3] = h
-            rot = Rotation.from_rotvec(x0[3 * c : 3 * c + 3]) * Rotation.from_rotvec(d)
+            rot = _rotation().from_rotvec(x0[3 * c : 3 * c + 3]) * _rotation().from_rotvec(d)
             xp[3 * c : 3 * c + 3] = rot.as_rotvec()
         else:
             xp[j] += h
@@ -336,8 +344,8 @@ def solve_evaluated(
         x = best_x.copy()
         r = best_r * alpha[:, None]
         dx = np.einsum("fdk,fk->fd", pinv_pose, r[:, : 4 * k])
-        cur = Rotation.from_rotvec(x[:, :n_rv].reshape(-1, 3))
-        step_rot = Rotation.from_rotvec(dx[:, :n_rv].reshape(-1, 3))
+        cur = _rotation().from_rotvec(x[:, :n_rv].reshape(-1, 3))
+        step_rot = _rotation().from_rotvec(dx[:, :n_rv].reshape(-1, 3))
         x[:, :n_rv] = (cur * step_rot).as_rotvec().reshape(f, -1)
         x[:, pose_dofs[n_rv:]] += dx[:, n_rv : pose_dofs.size]
         x[:, helper_dofs] += dx[:, pose_dofs.size :]

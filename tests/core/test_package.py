@@ -148,3 +148,16 @@ def test_readme_tree_names_every_sub_package() -> None:
         for init in (ROOT / d).rglob("__init__.py")
     )
     assert sorted(listed) == packages
+
+
+def test_core_public_api_names_resolve_to_their_stage_modules() -> None:
+    """Every name in ``stc_core.__all__`` resolves, eagerly or on first use, to a stage module."""
+    import space_time_sketch.stc_core as core
+
+    for name in core.__all__:
+        obj = getattr(core, name)
+        module = getattr(obj, "__module__", None)
+        if module is not None:
+            assert module.startswith("space_time_sketch.stc_core."), (name, module)
+    with pytest.raises(AttributeError, match="no attribute"):
+        _ = core.not_a_name  # type: ignore[attr-defined]
