@@ -8,7 +8,7 @@ else that escapes is an internal error (``stc`` exits 1, see :mod:`.batch.cli`).
 
 from __future__ import annotations
 
-from ..stc_core.errors import StcError
+from ..stc_core.errors import DloaError, KeyFitError, MatchError, ShotError, StcError, StrokeError
 
 
 class UsageError(StcError):
@@ -61,3 +61,43 @@ class PreviewRenderError(RuntimeError):
 
 class WorkerError(RuntimeError):
     """A worker process ended or answered in a way the protocol does not allow."""
+
+
+#: Input errors whose message is their only argument, by class name: a worker
+#: process's error is raised again in the parent as the same class.
+_BY_NAME: dict[str, type[StcError]] = {
+    cls.__name__: cls
+    for cls in (
+        StrokeError,
+        DloaError,
+        MatchError,
+        ShotError,
+        KeyFitError,
+        UsageError,
+        ConvertError,
+        BakeError,
+        ViewError,
+        GreasePencilError,
+        KeyWriteError,
+        SketchError,
+        PreviewError,
+        GifError,
+        DemoRigError,
+    )
+}
+
+
+def input_error(type_name: str, message: str) -> StcError:
+    """The input error named *type_name* with *message*, else a :class:`ConvertError`.
+
+    Errors built from several fields (a file and a field, a row and a column) and
+    unknown names come back as :class:`ConvertError` with the same message.
+
+    Examples
+    --------
+    >>> type(input_error("MatchError", "body line a:b: no such bone")).__name__
+    'MatchError'
+    >>> input_error("StrokeFileError", "f.json: points: missing")
+    ConvertError('f.json: points: missing')
+    """
+    return _BY_NAME.get(type_name, ConvertError)(message)

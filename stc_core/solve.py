@@ -533,6 +533,27 @@ def merge_solutions(
     return names, solutions[0].frames, rot, scl, loc
 
 
+def scale_only_bones(solutions: Sequence[Solution]) -> tuple[str, ...]:
+    """The keyed bones of :func:`merge_solutions` that get scale keys alone.
+
+    A line matched on the rig's own bones keys its body-line bones in full; the
+    children :func:`keyed_bones` adds only compensate a stretched parent (§6) and
+    are keyed on scale. A line solved on its controls (:func:`solve_controls`)
+    keys every bone it names in full: the controls, helpers and placement bone
+    carry the evaluated solve's channels, and none of them is on the deformation
+    line it was matched on. A bone any line keys in full is keyed in full.
+    """
+    full: set[str] = set()
+    keyed: list[str] = []
+    for sol in solutions:
+        keyed += sol.bone_names
+        if sol.control_line is not None:
+            full.update(sol.bone_names)
+        else:
+            full.update(sol.match.bone_names[i] for i in sol.body_line.bones)
+    return tuple(dict.fromkeys(n for n in keyed if n not in full))
+
+
 def load_shot(path: str | Path) -> Shot:
     """A shot from a file: ``.json`` (``stc-shot`` or ``stc-stroke``), ``.inkml`` or ``.svg``."""
     p = Path(path)

@@ -33,6 +33,7 @@ from ...stc_core.solve import (
     Solution,
     load_shot,
     merge_solutions,
+    scale_only_bones,
     solve_controls,
     solve_shot,
 )
@@ -295,17 +296,18 @@ def write_solutions(
     """Key the solved lines of one rig: only their bones, every frame or sparse.
 
     Bones off every line are keyed on scale alone (the compensation §6 gives a
-    child of a stretched bone). ``key_mode="sparse"`` fits Bézier keys whose
-    posed motion stays within :data:`SPARSE_TOLERANCE` of the first line's
-    length of the every-frame motion on every frame.
+    child of a stretched bone); the controls a control line is solved on are
+    keyed in full (:func:`...stc_core.solve.scale_only_bones`).
+    ``key_mode="sparse"`` fits Bézier keys whose posed motion stays within
+    :data:`SPARSE_TOLERANCE` of the first line's length of the every-frame
+    motion on every frame.
     """
     if key_mode not in KEY_MODES:
         raise BakeError(f"keys: unknown key mode {key_mode!r} (choose from {', '.join(KEY_MODES)})")
     if output not in KEY_OUTPUTS:
         raise BakeError(f"output: unknown output {output!r} (choose from {', '.join(KEY_OUTPUTS)})")
     names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
-    on_lines = {sol.match.bone_names[i] for sol in solutions for i in sol.body_line.bones}
-    scale_only = [n for n in names if n not in on_lines]
+    scale_only = scale_only_bones(solutions)
     if key_mode == "sparse":
         rest = rig_io.rest_pose_from_armature(armature_object)
         first = solutions[0]

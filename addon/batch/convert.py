@@ -36,7 +36,7 @@ from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import display_strokes, load_shot, merge_solutions
 from ..bridge import compat, gpencil_io
-from ..errors import ConvertError, PreviewError, PreviewRenderError, WorkerError
+from ..errors import ConvertError, PreviewError, PreviewRenderError, WorkerError, input_error
 from ..preview import solution as solution_preview
 from . import exits, session, worker
 from .bake import solve, view_for, write_solutions
@@ -297,7 +297,7 @@ def _convert_isolated(
         if shot is not None:
             message = message.replace(src, str(input_path))
         if answer.get("class") == "bad input":
-            raise ConvertError(message)
+            raise input_error(str(answer.get("type", "")), message)
         raise WorkerError(f"conversion of {input_path} failed: {message}")
     result = ConvertResult.from_dict(answer["result"])
     result.input = str(input_path)
