@@ -8,6 +8,8 @@ Blender's rules, so the checks measure what Blender shows.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.interpolate import CubicHermiteSpline
@@ -21,9 +23,15 @@ from space_time_sketch.stc_core.keys.fitting import (
     pose_from_channels,
     sparse_channels,
 )
+from space_time_sketch.stc_core.matching.controls import ControlLine
 from space_time_sketch.stc_core.matching.rig import RestPose, rest_pose_from_bones
 from space_time_sketch.stc_core.matching.view import PlaneView
-from space_time_sketch.stc_core.solve import BakeSettings, Solution, solve_stroke_file
+from space_time_sketch.stc_core.solve import (
+    BakeSettings,
+    Solution,
+    scale_only_bones,
+    solve_stroke_file,
+)
 from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE, StrokeFile, StrokeRecord
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 
@@ -98,6 +106,33 @@ def test_compensated_children_are_keyed_on_scale_only() -> None:
     for n in line:
         assert (n, "rotation_quaternion") in props and (n, "scale") in props
     assert all(c.n_keys == sol.frames.shape[0] for c in chans)
+
+
+def test_scale_only_bones_are_the_compensated_children() -> None:
+    rest, sol = solved()
+    line = set(line_names(rest, sol))
+    children = [n for n in sol.bone_names if n not in line]
+    assert children and list(scale_only_bones([sol])) == children
+
+
+def test_controls_of_a_control_line_are_keyed_in_full() -> None:
+    # The controls are off the deformation line the solution was matched on, yet
+    # they carry the evaluated solve's rotations: none of them is scale-only.
+    _, sol = solved()
+    children = scale_only_bones([sol])
+    controls = ("leg", "wing")
+    ctl = dataclasses.replace(
+        sol,
+        bone_names=controls,
+        rotations=sol.rotations[:, :2],
+        scales=sol.scales[:, :2],
+        locations=sol.locations[:, :2],
+        control_line=ControlLine(("leg", "wing"), controls, sol.body_line, None),
+    )
+    assert scale_only_bones([ctl]) == ()
+    # A bone some line keys in full is keyed in full in the merged keys.
+    assert set(scale_only_bones([sol, ctl])) == set(children) - set(controls)
+    assert set(children) - set(controls)
 
 
 # -- fitting ---------------------------------------------------------------------------------
