@@ -649,6 +649,27 @@ def posed_rig(rest: RestPose, solutions: Sequence[Solution]) -> FloatArray:
     return pose_matrices(rest, rotations, scales, locations)
 
 
+def scale_only_bones(solutions: Sequence[Solution]) -> tuple[str, ...]:
+    """The keyed bones of :func:`merge_solutions` that get scale keys alone.
+
+    A line matched on the rig's own bones keys its body-line bones in full; the
+    children :func:`keyed_bones` adds only compensate a stretched parent (§6) and
+    are keyed on scale. A line solved on its controls (:func:`solve_controls`)
+    keys every bone it names in full: the controls, helpers and placement bone
+    carry the evaluated solve's channels, and none of them is on the deformation
+    line it was matched on. A bone any line keys in full is keyed in full.
+    """
+    full: set[str] = set()
+    keyed: list[str] = []
+    for sol in solutions:
+        keyed += sol.bone_names
+        if sol.control_line is not None:
+            full.update(sol.bone_names)
+        else:
+            full.update(sol.match.bone_names[i] for i in sol.body_line.bones)
+    return tuple(dict.fromkeys(n for n in keyed if n not in full))
+
+
 def load_shot(path: str | Path) -> Shot:
     """A shot from a file: ``.json`` (``stc-shot`` or ``stc-stroke``), ``.inkml`` or ``.svg``."""
     p = Path(path)
@@ -699,14 +720,13 @@ def key_channels(
 ) -> tuple[Channel, ...]:
     """The F-Curve channels that key *solutions* on one rig: every frame, or sparse.
 
-    Only the lines' bones are keyed in full; other bones of the merged solution
-    are keyed on scale alone (the compensation §6 gives a child of a stretched
-    bone). ``"sparse"`` fits Bézier keys whose posed motion stays within
+    The lines' bones (a control line: its controls) are keyed in full; other
+    bones of the merged solution are keyed on scale alone (the compensation §6
+    gives a child of a stretched bone, :func:`scale_only_bones`). ``"sparse"`` fits Bézier keys whose posed motion stays within
     :data:`SPARSE_TOLERANCE` of the first line's length of the every-frame motion.
     """
     names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
-    on_lines = {sol.match.bone_names[i] for sol in solutions for i in sol.body_line.bones}
-    scale_only = [n for n in names if n not in on_lines]
+    scale_only = scale_only_bones(solutions)
     if key_mode == "sparse":
         length = float(rest.lengths[list(solutions[0].body_line.bones)].sum())
         return sparse_channels(

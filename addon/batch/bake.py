@@ -302,9 +302,11 @@ def write_solutions(
     """Key the solved lines of one rig: only their bones, every frame or sparse.
 
     Bones off every line are keyed on scale alone (the compensation §6 gives a
-    child of a stretched bone). ``key_mode="sparse"`` fits Bézier keys whose
-    posed motion stays within :data:`...stc_core.solve.SPARSE_TOLERANCE` of the first line's
-    length of the every-frame motion on every frame.
+    child of a stretched bone); the controls a control line is solved on are
+    keyed in full (:func:`...stc_core.solve.scale_only_bones`).
+    ``key_mode="sparse"`` fits Bézier keys whose posed motion stays within
+    :data:`...stc_core.solve.SPARSE_TOLERANCE` of the first line's length of the
+    every-frame motion on every frame.
     """
     if key_mode not in KEY_MODES:
         raise BakeError(f"keys: unknown key mode {key_mode!r} (choose from {', '.join(KEY_MODES)})")
