@@ -722,8 +722,9 @@ def key_channels(
 
     The lines' bones (a control line: its controls) are keyed in full; other
     bones of the merged solution are keyed on scale alone (the compensation §6
-    gives a child of a stretched bone, :func:`scale_only_bones`). ``"sparse"`` fits Bézier keys whose posed motion stays within
-    :data:`SPARSE_TOLERANCE` of the first line's length of the every-frame motion.
+    gives a child of a stretched bone, :func:`scale_only_bones`). ``"sparse"``
+    fits Bézier keys whose posed motion stays within :data:`SPARSE_TOLERANCE` of
+    the first line's length of the every-frame motion.
     """
     names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
     scale_only = scale_only_bones(solutions)
