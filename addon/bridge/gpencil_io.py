@@ -71,7 +71,7 @@ def _find_layer(gp_ob: Any, layer: str | None) -> Any:
     return found
 
 
-def _find_drawing(layer: Any, frame: int | None) -> tuple[Any, int] | None:
+def drawing_at(layer: Any, frame: int | None) -> tuple[Any, int] | None:
     """The drawing shown at *frame* (None: the scene's current frame), or None."""
     fr = layer.current_frame() if frame is None else layer.get_frame_at(int(frame))
     if fr is None:
@@ -164,7 +164,7 @@ def read_strokes(
     """
     _check_gp_object(gp_ob)
     ly = _find_layer(gp_ob, layer)
-    found = _find_drawing(ly, frame)
+    found = drawing_at(ly, frame)
     if found is None:
         return []
     drawing, frame_number = found
@@ -226,7 +226,7 @@ def mark_seen(
     """
     _check_gp_object(gp_ob)
     ly = _find_layer(gp_ob, layer)
-    found = _find_drawing(ly, frame)
+    found = drawing_at(ly, frame)
     if found is None:
         return 0
     drawing = found[0]

@@ -127,14 +127,6 @@ def gp_layer(canvas: Canvas) -> GPLayer:
     return layer
 
 
-def drawing_at(layer: GPLayer, frame: int | None) -> tuple[GPDrawing, int] | None:
-    """The drawing shown at *frame* (default the current one) and its keyframe number."""
-    fr = layer.current_frame() if frame is None else layer.get_frame_at(int(frame))
-    if fr is None:
-        return None
-    return fr.drawing, int(fr.frame_number)
-
-
 def curve_ints(drawing: GPDrawing, name: str) -> NDArray[np.int32]:
     """Per-curve INT attribute *name* of a drawing (zeros where it is absent)."""
     n = drawing.attributes.domain_size("CURVE")
@@ -172,7 +164,7 @@ def read_canvas(
     :func:`gpencil_io.read_strokes`).
     """
     layer = gp_layer(canvas)
-    found = drawing_at(layer, frame)
+    found = gpencil_io.drawing_at(layer, frame)
     if found is None:
         return None
     drawing, fnum = found

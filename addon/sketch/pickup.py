@@ -18,7 +18,6 @@ from .canvas import (
     ID_ATTRIBUTE,
     canvas_of,
     curve_ints,
-    drawing_at,
     gp_layer,
     primary_canvas,
     read_canvas,
@@ -138,7 +137,7 @@ def _remove_ref(scene: bpy.types.Scene, shot: STC_Shot, index: int) -> None:
     ref = shot.strokes[index]
     try:
         canvas = canvas_of(scene, shot, ref)
-        found = drawing_at(gp_layer(canvas), ref.gp_frame)
+        found = gpencil_io.drawing_at(gp_layer(canvas), ref.gp_frame)
     except StcError:
         found = None
     if found is not None:
