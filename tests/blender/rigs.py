@@ -82,6 +82,20 @@ def straight_chain_specs(n: int = 12, length: float = 0.25) -> list[BoneSpec]:
     return specs
 
 
+def spine_specs(n: int, length: float, height: float = 1.0) -> list[BoneSpec]:
+    """*n* connected bones ``spine.000``… along +X at *height* (a body for wings to hang off)."""
+    return [
+        BoneSpec(
+            f"spine.{i:03d}",
+            (i * length, 0.0, height),
+            ((i + 1) * length, 0.0, height),
+            parent=None if i == 0 else f"spine.{i - 1:03d}",
+            connect=i > 0,
+        )
+        for i in range(n)
+    ]
+
+
 def offset_chain_specs() -> list[BoneSpec]:
     """A bent chain where every other bone is disconnected and offset from its parent's tail."""
     specs: list[BoneSpec] = []

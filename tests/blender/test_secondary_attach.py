@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
-from rigs import BoneSpec, build_rig, front_ortho_camera
+from rigs import BoneSpec, build_rig, front_ortho_camera, spine_specs
 from space_time_sketch.addon.batch.bake import bake, solve
 from space_time_sketch.addon.bridge.view_io import camera_view
 from space_time_sketch.stc_core.shot.keys import Keyframe
@@ -32,16 +32,7 @@ TOL = 1e-4 * BODY
 
 
 def _winged_rig(scene: bpy.types.Scene, parented: bool) -> bpy.types.Object:
-    specs = [
-        BoneSpec(
-            f"spine.{i:03d}",
-            (i * BONE, 0.0, 1.0),
-            ((i + 1) * BONE, 0.0, 1.0),
-            parent=None if i == 0 else f"spine.{i - 1:03d}",
-            connect=i > 0,
-        )
-        for i in range(N_SPINE)
-    ]
+    specs = spine_specs(N_SPINE, BONE)
     specs += [
         BoneSpec(
             "wing.L",

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 import bpy
 import numpy as np
 import pytest
-from rigs import BoneSpec, build_rig
+from rigs import BoneSpec, build_rig, spine_specs
 from space_time_sketch.addon.batch.bake import bake, solve
 from space_time_sketch.stc_core.shot.keys import Keyframe
 from space_time_sketch.stc_core.shot.model import Shot, StcBase
@@ -39,16 +39,7 @@ ROOT_TOL = 1e-4 * BODY
 
 
 def _winged_rig(scene: bpy.types.Scene) -> bpy.types.Object:
-    specs = [
-        BoneSpec(
-            f"spine.{i:03d}",
-            (i * BONE, 0.0, 1.0),
-            ((i + 1) * BONE, 0.0, 1.0),
-            parent=None if i == 0 else f"spine.{i - 1:03d}",
-            connect=i > 0,
-        )
-        for i in range(N_SPINE)
-    ]
+    specs = spine_specs(N_SPINE, BONE)
     for side, y in (("L", 1.0), ("R", -1.0)):
         specs += [
             BoneSpec(
