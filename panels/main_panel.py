@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..addon.sketch import shots
+from ..addon.sketch import shots, timing
 from ..addon.sketch.properties import (
     STC_Binding,
     STC_Can,
@@ -209,6 +209,8 @@ class STC_PT_shot(bpy.types.Panel):
         row.prop(shot, "play_as_drawn", text="", icon="TIME")
         col.prop(shot, "mode")
         col.prop(shot, "retime")
+        if timing.time_fcurve(shot) is not None:
+            col.label(text=f"Shape it: '{timing.TIME_PROPERTY}' in the Graph Editor", icon="GRAPH")
         col.prop(shot, "parameterisation")
         row = col.row(align=True)
         row.prop(shot, "stretch", toggle=True)

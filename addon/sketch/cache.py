@@ -15,9 +15,18 @@ from ...stc_core.matching.view import View
 from ...stc_core.solve import Solution
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
+from . import timing
 from .properties import STC_Shot
 
-__all__ = ["CacheEntry", "Solved", "cached", "clear_cache", "signature", "store"]
+__all__ = [
+    "CacheEntry",
+    "Solved",
+    "cached",
+    "clear_cache",
+    "signature",
+    "store",
+    "timing_changed",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,6 +46,7 @@ class CacheEntry:
     solved: tuple[Solved, ...]
     stroke_file: StrokeFile
     skipped: tuple[tuple[int, str], ...] = ()
+    timing: tuple[Hashable, ...] = ()
 
     @property
     def stc(self) -> Stroke | None:
@@ -94,7 +104,7 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
         shot.parameterisation,
         shot.play_as_drawn,
         shot.stretch,
-        shot.retime,
+        timing.fingerprint(shot),
         shot.volume,
         shot.frame_start,
         shot.frame_end,
@@ -130,4 +140,12 @@ def store(
     *skipped*: strokes left out of it, by uid, with the reason.
     """
     left_out = tuple(sorted((skipped or {}).items()))
-    _cache[(scene.name, shot.uid)] = CacheEntry(signature(shot), tuple(solved), sf, left_out)
+    _cache[(scene.name, shot.uid)] = CacheEntry(
+        signature(shot), tuple(solved), sf, left_out, timing.fingerprint(shot)
+    )
+
+
+def timing_changed(scene: bpy.types.Scene, shot: STC_Shot) -> bool:
+    """True if the shot was solved and its time curve was edited since (in the Graph Editor)."""
+    entry = _cache.get((scene.name, shot.uid))
+    return entry is not None and entry.timing != timing.fingerprint(shot)

@@ -9,6 +9,9 @@ unseen stroke is not picked up again. The picked-up stroke becomes the shot's
 next role (``scene.stc.next_role``), the shot is re-solved and its keys
 rewritten, and an undo step is pushed.
 
+A shot's time curve edited in the Graph Editor (:mod:`.timing`) re-solves the
+shot on the next tick, as a key line's dragged marker moves its key.
+
 ``load_post``, ``undo_post`` and ``redo_post`` drop the cached solves (they
 describe data that no longer exists) and solve again, without writing keys, so
 the overlay shows the reopened or restored shot.
@@ -28,7 +31,7 @@ from ..bridge import gpencil_io
 from . import cache, markers, pickup, solving
 from .properties import STC_Shot
 
-__all__ = ["DRAW_OPERATOR", "last_draw_stroke", "process_new_strokes"]
+__all__ = ["DRAW_OPERATOR", "last_draw_stroke", "process_new_strokes", "retimed_shots"]
 
 #: The Draw tool's operator: registered in ``WindowManager.operators`` when a stroke ends.
 DRAW_OPERATOR = "GREASE_PENCIL_OT_brush_stroke"
@@ -135,12 +138,30 @@ def _follow_timer() -> None:
     return None
 
 
+def retimed_shots(scene: bpy.types.Scene) -> list[STC_Shot]:
+    """The solved shots of *scene* whose time curve was edited since their last solve."""
+    if not hasattr(scene, "stc"):
+        return []
+    return [s for s in scene.stc.shots if s.strokes and cache.timing_changed(scene, s)]
+
+
+def _retime_timer() -> None:
+    scene = bpy.context.scene
+    if scene is not None:
+        for shot in retimed_shots(scene):
+            solving.resolve_shot(scene, shot)
+    return None
+
+
 @persistent
 def _on_depsgraph(scene: bpy.types.Scene, depsgraph: bpy.types.Depsgraph) -> None:
     global _handled_stroke
     # A key line's marker was dragged: move the key (on the next tick, not inside the handler).
     if markers.markers_moved(scene) and not bpy.app.timers.is_registered(_follow_timer):
         bpy.app.timers.register(_follow_timer, first_interval=0.0)
+    # A time curve edited in the Graph Editor: re-solve its shot, on the next tick.
+    if retimed_shots(scene) and not bpy.app.timers.is_registered(_retime_timer):
+        bpy.app.timers.register(_retime_timer, first_interval=0.0)
     if not _watched_data(scene):
         return
     stroke = last_draw_stroke()
@@ -193,7 +214,7 @@ def unregister() -> None:
         lst = getattr(bpy.app.handlers, name)
         while fn in lst:
             lst.remove(fn)
-    for timer in (_timer, _follow_timer):
+    for timer in (_timer, _follow_timer, _retime_timer):
         if bpy.app.timers.is_registered(timer):
             bpy.app.timers.unregister(timer)
     cache.clear_cache()

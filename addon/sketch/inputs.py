@@ -17,7 +17,7 @@ import bpy
 from ...stc_core.matching.view import View
 from ...stc_core.shot.build import StrokeParams
 from ...stc_core.shot.keys import Keyframe
-from ...stc_core.shot.retime import RETIME_PRESETS, retime_stroke
+from ...stc_core.shot.retime import TimeCurve, retime_stroke
 from ...stc_core.shot.secondary import SecondaryLine
 from ...stc_core.strokes.record import Plane, StrokeFile, StrokeRecord
 from ...stc_core.strokes.roles import ROLE_SPECS, TIMED_ROLES
@@ -26,6 +26,7 @@ from ..bridge import view_io
 from ..errors import SketchError
 from .canvas import shot_strokes
 from .properties import STC_Shot, STC_StrokeRef
+from .timing import time_curve
 
 __all__ = [
     "NEW_STROKE",
@@ -103,11 +104,11 @@ def _stroke_of(strokes: dict[int, Stroke], shot: STC_Shot, ref: STC_StrokeRef) -
     return stroke
 
 
-def _retimed(stroke: Stroke, preset: str) -> Stroke:
+def _retimed(stroke: Stroke, curve: TimeCurve | None) -> Stroke:
     """The space-time curve with its sample times passed through the shot's time curve."""
-    if stroke.times is None or preset == RETIME_PRESETS[0]:
+    if stroke.times is None or curve is None or curve.plays_as_drawn:
         return stroke
-    points, times = retime_stroke(stroke.points, stroke.times, preset)
+    points, times = retime_stroke(stroke.points, stroke.times, curve)
     return Stroke(points, times=times, label=stroke.label)
 
 
@@ -133,6 +134,8 @@ def shot_stroke_file(
     """
     skipped = {} if skipped is None else skipped
     strokes = shot_strokes(scene, shot) if strokes is None else strokes
+    # The animator's time curve (an F-curve), read at every frame before the solve.
+    curve = time_curve(shot)
     records: list[StrokeRecord] = []
     for ref in shot.strokes:
         if (
@@ -144,11 +147,11 @@ def shot_stroke_file(
         time = key_time(shot, ref.frame) if ref.role in TIMED_ROLES else None
         stroke = _stroke_of(strokes, shot, ref)
         if ref.role == "stc":
-            stroke = _retimed(stroke, shot.retime)
+            stroke = _retimed(stroke, curve)
         records.append(_record(stroke, ref.role, time, record_name(ref)))
     if extra is not None and extra.role != "secondary":
         time = key_time(shot, extra.frame) if extra.role in TIMED_ROLES else None
-        stroke = _retimed(extra.stroke, shot.retime) if extra.role == "stc" else extra.stroke
+        stroke = _retimed(extra.stroke, curve) if extra.role == "stc" else extra.stroke
         records.append(_record(stroke, extra.role, time, NEW_STROKE))
     if not records:
         if skipped:

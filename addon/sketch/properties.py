@@ -19,12 +19,14 @@ attributes' Python types to the type checker (Blender builds them at run time).
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 import bpy
 
 from ...stc_core.dloa.classify import AUTO, MODE_SPECS
+from ...stc_core.errors import StcError
 from ...stc_core.shot.layer import LAYER_KINDS
 from ...stc_core.shot.retime import RETIME_PRESETS
 from ...stc_core.strokes.roles import ROLE_SPECS, ROLES
@@ -113,6 +115,15 @@ def _changed(self: Any, context: bpy.types.Context) -> None:
     """A motion input changed: hand the shot to the function given to :func:`attach`."""
     for fn in _on_motion_change:
         fn(self.id_data, _shot_of(self))
+
+
+def _retime_changed(self: Any, context: bpy.types.Context) -> None:
+    """A timing preset was chosen: write it as the shot's time curve, then re-solve."""
+    from . import timing  # lazy: timing reads the shot's properties defined here
+
+    with contextlib.suppress(StcError):  # no sketch or frame range: the solve says why
+        timing.write_preset(self, self.retime)
+    _changed(self, context)
 
 
 class STC_StrokeRef(bpy.types.PropertyGroup):
@@ -309,10 +320,18 @@ class STC_Shot(bpy.types.PropertyGroup):
     )
     retime: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="Timing",
-        description="Time curve from shot time to the curve's drawing time, applied before solving",
+        description="Write this preset as the shot's time curve (the sketch's 'Stroke Time' "
+        "F-curve: edit it in the Graph Editor), read before solving",
         items=RETIME_ITEMS,
         default=RETIME_PRESETS[0],
-        update=_changed,
+        update=_retime_changed,
+    )
+    timing_frames: bpy.props.IntVectorProperty(  # type: ignore[valid-type]
+        name="Timing Frames",
+        size=2,
+        default=(0, 0),
+        description="Frame range the time curve's keys were written for",
+        options={"HIDDEN"},
     )
     volume: bpy.props.BoolProperty(  # type: ignore[valid-type]
         name="Keep Volume", default=True, update=_changed
@@ -353,6 +372,7 @@ class STC_Shot(bpy.types.PropertyGroup):
         mode: str  # type: ignore[no-redef]
         stretch: bool  # type: ignore[no-redef]
         retime: str  # type: ignore[no-redef]
+        timing_frames: Sequence[int]  # type: ignore[no-redef]
         volume: bool  # type: ignore[no-redef]
         key_mode: str  # type: ignore[no-redef]
         blend_type: str  # type: ignore[no-redef]

@@ -17,6 +17,7 @@ import contextlib
 import dataclasses
 import functools
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import bpy
 
@@ -39,6 +40,7 @@ from .canvas import shot_strokes, shot_view
 from .inputs import NewStroke, secondary_lines, shot_stroke_file, skipped_text, stroke_params
 from .markers import place_markers
 from .properties import STC_Shot
+from .timing import follow_frame_range
 
 __all__ = [
     "bake_settings",
@@ -48,6 +50,7 @@ __all__ = [
     "is_suspended",
     "key_frame_from_curve",
     "on_motion_change",
+    "progress",
     "refresh_cache",
     "resolve_shot",
     "solve_sketch",
@@ -76,6 +79,36 @@ def is_suspended() -> bool:
     return _suspend_depth > 0
 
 
+# -- progress of a bake --------------------------------------------------------------
+def _window_manager() -> Any:
+    """The window manager whose progress cursor shows a bake (None without a window)."""
+    return bpy.context.window_manager
+
+
+@contextlib.contextmanager
+def progress(total: int) -> Iterator[Callable[[], None]]:
+    """``wm.progress_begin``/``update``/``end`` around a bake of *total* steps.
+
+    Yields a function to call after each step. The progress is ended however the
+    block exits, an error included, so the cursor never stays a counter.
+    """
+    wm = _window_manager()
+    if wm is None:
+        yield lambda: None
+        return
+    done = [0]
+
+    def step() -> None:
+        done[0] += 1
+        wm.progress_update(min(done[0], total))
+
+    wm.progress_begin(0, max(total, 1))
+    try:
+        yield step
+    finally:
+        wm.progress_end()
+
+
 # -- solving -----------------------------------------------------------------------
 def binding_id(shot: STC_Shot) -> str:
     """The ``keys`` binding id of the actions a shot writes (one action per armature)."""
@@ -98,6 +131,7 @@ def solve_sketch(
     shot: STC_Shot,
     extra: NewStroke | None = None,
     skipped: dict[int, str] | None = None,
+    step: Callable[[], None] | None = None,
 ) -> tuple[list[Solved], StrokeFile]:
     """Solve every body line of *shot* (see :func:`.inputs.shot_stroke_file` for *extra*).
 
@@ -112,7 +146,7 @@ def solve_sketch(
     when the hierarchy does not carry it (:func:`stc_core.solve.carried_by_hierarchy`).
     Nothing is written. Raises :class:`StcError` subclasses. A stroke that cannot
     be read is left out, its uid and the reason put in *skipped*: it affects only
-    itself.
+    itself. *step* is called after each body line is matched (a bake's progress).
     """
     if not shot.bindings:
         raise SketchError(f"{shot.name}: no body line: add a binding")
@@ -159,6 +193,8 @@ def solve_sketch(
         sol = solve.match_line(evaluated, PRIMARY, rest, bones, screen, settings)
         sol = dataclasses.replace(sol, dloa_points=sol.dloa_points / scale)
         solved.append(Solved(b.armature, sol, view))
+        if step is not None:
+            step()
     assert first is not None  # there is at least one binding
     for target in targets:
         rest = check_body_line(target.armature, *target.bones)
@@ -183,6 +219,8 @@ def solve_sketch(
             parent_pose=parent_pose,
         )
         solved.append(Solved(target.armature, sol, target.view))
+        if step is not None:
+            step()
     return solved, sf
 
 
@@ -233,38 +271,28 @@ def resolve_shot(
     as a warning. Returns success.
     """
     skipped: dict[int, str] = {}
+    # One step per body line solved, one per armature keyed.
+    lines = len(shot.bindings) + len(shot.secondaries)
     try:
-        if shot.play_as_drawn:
-            end = drawn_frame_end(scene, shot)
-            if end != shot.frame_end:
-                with suspended():
-                    shot.frame_end = end
-                reuse = False  # a cached solve is for the old frame range
-        entry = cached(scene, shot) if reuse else None
-        if entry is not None:
-            solved, sf = list(entry.solved), entry.stroke_file
-            skipped.update(entry.skipped)
-        else:
-            solved, sf = solve_sketch(scene, shot, skipped=skipped)
-        covered: list[str] = []
-        by_armature: dict[str, list[solve.Solution]] = {}
-        obs: dict[str, bpy.types.Object] = {}
-        for item in solved:
-            by_armature.setdefault(item.armature.name, []).append(item.solution)
-            obs[item.armature.name] = item.armature
-        for name, sols in by_armature.items():
-            ob = obs[name]
-            rest = rig_io.rest_pose_from_armature(ob)
-            channels = solve.key_channels(rest, sols, shot.key_mode)
-            shot_strips.write_shot_strip(
-                ob,
-                channels,
-                binding=binding_id(shot),
-                action_name=f"STC {shot.name}",
-                track_name=f"STC: {shot.name}",
-                blend_type=shot.blend_type,
-            )
-            covered.extend(_covered_by_active_action(ob, solve.merge_solutions(sols)[0]))
+        with progress(lines + len(_armatures(shot))) as step:
+            if shot.play_as_drawn:
+                end = drawn_frame_end(scene, shot)
+                if end != shot.frame_end:
+                    with suspended():
+                        shot.frame_end = end
+                    reuse = False  # a cached solve is for the old frame range
+            # The time curve's keys follow a changed frame range (the read stretches alike).
+            with suspended():
+                follow_frame_range(shot)
+            entry = cached(scene, shot) if reuse else None
+            if entry is not None:
+                solved, sf = list(entry.solved), entry.stroke_file
+                skipped.update(entry.skipped)
+                for _ in range(lines):
+                    step()
+            else:
+                solved, sf = solve_sketch(scene, shot, skipped=skipped, step=step)
+            covered = _write_keys(shot, solved, step)
     except StcError as exc:
         forget(scene, shot)
         with suspended():
@@ -287,6 +315,31 @@ def resolve_shot(
     if left_out and report is not None:
         report({"WARNING"}, f"{shot.name}: {left_out}")
     return True
+
+
+def _write_keys(shot: STC_Shot, solved: list[Solved], step: Callable[[], None]) -> list[str]:
+    """Rewrite the shot's strip on each solved armature; what the animator's action covers."""
+    covered: list[str] = []
+    by_armature: dict[str, list[solve.Solution]] = {}
+    obs: dict[str, bpy.types.Object] = {}
+    for item in solved:
+        by_armature.setdefault(item.armature.name, []).append(item.solution)
+        obs[item.armature.name] = item.armature
+    for name, sols in by_armature.items():
+        ob = obs[name]
+        rest = rig_io.rest_pose_from_armature(ob)
+        channels = solve.key_channels(rest, sols, shot.key_mode)
+        shot_strips.write_shot_strip(
+            ob,
+            channels,
+            binding=binding_id(shot),
+            action_name=f"STC {shot.name}",
+            track_name=f"STC: {shot.name}",
+            blend_type=shot.blend_type,
+        )
+        covered.extend(_covered_by_active_action(ob, solve.merge_solutions(sols)[0]))
+        step()
+    return covered
 
 
 def _covered_by_active_action(ob: bpy.types.Object, bones: list[str]) -> list[str]:

@@ -8,7 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from space_time_sketch.stc_core.errors import StcError
 from space_time_sketch.stc_core.shot.retime import (
+    PRESET_HANDLES,
     RETIME_PRESETS,
+    TimeCurve,
     retime_samples,
     retime_stroke,
     stroke_time,
@@ -79,3 +81,52 @@ def test_retimed_stroke_shows_at_each_shot_time_the_point_drawn_at_its_stroke_ti
 def test_retimed_stroke_refuses_mismatched_times() -> None:
     with pytest.raises(StcError, match="do not match"):
         retime_stroke(np.zeros((3, 2)), np.arange(4.0), "ease_in")
+
+
+# -- the animator's time curve, sampled at the shot's frames ---------------------------
+FRAMES = np.arange(1.0, 49.0)
+
+
+def _bezier(h1: float, h2: float, s: np.ndarray) -> np.ndarray:
+    """One cubic Bézier segment from 0 to 1 with handles h1, h2 (x evenly spaced)."""
+    return 3 * s * (1 - s) ** 2 * h1 + 3 * s**2 * (1 - s) * h2 + s**3
+
+
+@pytest.mark.parametrize("preset", RETIME_PRESETS)
+def test_preset_handles_draw_the_preset_exactly(preset: str) -> None:
+    s = np.linspace(0.0, 1.0, 201)
+    np.testing.assert_allclose(
+        _bezier(*PRESET_HANDLES[preset], s), stroke_time(s, preset), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("preset", RETIME_PRESETS)
+def test_a_sampled_preset_retimes_as_the_preset(preset: str) -> None:
+    pts = np.c_[np.linspace(0.0, 1.0, 120), np.sin(np.linspace(0.0, 3.0, 120))]
+    t = np.cumsum(np.r_[0.0, np.full(119, 1 / 120)])
+    want_p, want_t = retime_stroke(pts, t, preset)
+    got_p, got_t = retime_stroke(pts, t, TimeCurve.preset(preset, FRAMES))
+    np.testing.assert_allclose(got_t, want_t, atol=1e-12)
+    # Linear between frames: within the preset's curvature over one frame (1/47)².
+    np.testing.assert_allclose(got_p, want_p, atol=2e-3)
+
+
+@pytest.mark.parametrize(
+    ("times", "match"),
+    [
+        (np.r_[np.linspace(0, 0.6, 24), np.linspace(0.5, 1, 24)], "goes back .* frame 24 .* 25"),
+        (np.r_[np.linspace(0, 1.2, 48)], r"reaches stroke time 1\.\d+ at frame"),
+        (np.r_[np.linspace(-0.1, 1, 48)], "reaches stroke time -0.1 at frame 1"),
+        (np.r_[np.full(47, 0.5), np.nan], "no value at frame 48"),
+    ],
+)
+def test_a_bad_time_curve_is_refused_naming_the_frame(times: np.ndarray, match: str) -> None:
+    with pytest.raises(StcError, match=match):
+        TimeCurve(FRAMES, times)
+
+
+def test_a_time_curve_needs_increasing_frames() -> None:
+    with pytest.raises(StcError, match="two or more increasing frames"):
+        TimeCurve([1.0], [0.0])
+    with pytest.raises(StcError, match="two or more increasing frames"):
+        TimeCurve([1.0, 1.0], [0.0, 1.0])
