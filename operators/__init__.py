@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import bpy
 
-from . import import_strokes, sketch
+from . import import_strokes, pick_body_line, sketch
 
-CLASSES: tuple[type, ...] = (import_strokes.STC_OT_import_strokes, *sketch.CLASSES)
+CLASSES: tuple[type, ...] = (
+    import_strokes.STC_OT_import_strokes,
+    *sketch.CLASSES,
+    *pick_body_line.CLASSES,
+)
 
 
 def _menu_import(self: bpy.types.Menu, context: bpy.types.Context) -> None:

@@ -383,8 +383,59 @@ class STC_OT_remove_binding(bpy.types.Operator):
         return {"FINISHED"}
 
 
+_AXIS_ITEMS = (
+    ("VIEW", "Current View", "Facing the 3D viewport (Right view without one)"),
+    ("RIGHT", "Right", "Facing the Right view"),
+    ("LEFT", "Left", "Facing the Left view"),
+    ("FRONT", "Front", "Facing the Front view"),
+    ("TOP", "Top", "Facing the Top view"),
+)
+
+
+def _secondary_bones(
+    context: bpy.types.Context, armature: str, from_bone: str, to_bone: str
+) -> tuple[bpy.types.Object, tuple[str, str]]:
+    """A new secondary line's own bones: given by name, else the selected pose bones.
+
+    Never the New Shot picker's From/To: a secondary line is not the shot's body line.
+    """
+    if from_bone or to_bone:
+        ob = bpy.data.objects.get(armature) if armature else context.active_object
+        if ob is None or ob.type != "ARMATURE":
+            raise SketchError(f"no armature named {armature!r} for the secondary line")
+        return ob, (from_bone, to_bone)
+    ob = context.active_object
+    if (
+        ob is not None
+        and ob.type == "ARMATURE"
+        and any(compat.bone_select_get(ob, pb.name) for pb in ob.pose.bones)
+    ):
+        return ob, body_lines.body_line_from_selection(ob)
+    raise SketchError(
+        "choose the secondary line's bones: select them in pose mode, or click them "
+        "(Add Secondary Line from the panel)"
+    )
+
+
+def add_secondary_line(
+    context: bpy.types.Context,
+    arm: bpy.types.Object,
+    line: tuple[str, str],
+    axis: str,
+    view_rotation: object | None,
+) -> str:
+    """Add a secondary line to the active shot; the message for the status bar."""
+    shot = _polled_shot(context)
+    if axis == "VIEW":
+        axis = "RIGHT"
+    sec = shots.add_secondary(
+        context.scene, shot, arm, line, view_rotation=view_rotation, axis=axis
+    )
+    return f"{sec.name}: {line[0]} -> {line[1]}; draw its key lines, then Use Secondary Key"
+
+
 class STC_OT_add_secondary(bpy.types.Operator):
-    """Add a secondary body line (the picker's, or the selected bones) keyed from another view"""
+    """Add a secondary body line keyed from another view: the selected bones, else click them"""
 
     bl_idname = "stc.add_secondary"
     bl_label = "Add Secondary Line"
@@ -392,38 +443,48 @@ class STC_OT_add_secondary(bpy.types.Operator):
 
     axis: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="Plane",
-        items=(
-            ("VIEW", "Current View", "Facing the 3D viewport (Right view without one)"),
-            ("RIGHT", "Right", "Facing the Right view"),
-            ("LEFT", "Left", "Facing the Left view"),
-            ("FRONT", "Front", "Facing the Front view"),
-            ("TOP", "Top", "Facing the Top view"),
-        ),
+        items=_AXIS_ITEMS,
         default="VIEW",
         # Each call says what it means: a button never inherits the last call's choice.
         options={"SKIP_SAVE"},
+    )
+    armature: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="Armature",
+        description="Armature of the line (default the active one)",
+        options={"SKIP_SAVE"},
+    )
+    from_bone: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="From", description="First bone of the line", options={"SKIP_SAVE"}
+    )
+    to_bone: bpy.props.StringProperty(  # type: ignore[valid-type]
+        name="To", description="Last bone of the line", options={"SKIP_SAVE"}
     )
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
         return _shot(context) is not None and context.mode in {"OBJECT", "POSE"}
 
-    def execute(self, context: bpy.types.Context) -> set[str]:
-        shot = _polled_shot(context)
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         try:
-            arm, line = _armature_and_line(context)
-            rotation = None
-            axis = self.axis
-            if axis == "VIEW":
-                rotation = getattr(context.region_data, "view_rotation", None)
-                axis = "RIGHT"
-            sec = shots.add_secondary(
-                context.scene, shot, arm, line, view_rotation=rotation, axis=axis
+            _secondary_bones(context, self.armature, self.from_bone, self.to_bone)
+        except StcError:
+            # Nothing selected: the animator clicks the line's first and last bone.
+            return bpy.ops.stc.pick_body_line(  # type: ignore[no-any-return]
+                "INVOKE_DEFAULT", target="NEW_SECONDARY", axis=self.axis
+            )
+        return self.execute(context)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            arm, line = _secondary_bones(context, self.armature, self.from_bone, self.to_bone)
+            rotation = getattr(context.region_data, "view_rotation", None)
+            text = add_secondary_line(
+                context, arm, line, self.axis, rotation if self.axis == "VIEW" else None
             )
         except StcError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"{sec.name}: draw its key lines, then Use Last Stroke (Secondary)")
+        self.report({"INFO"}, text)
         return {"FINISHED"}
 
 

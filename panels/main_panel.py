@@ -135,6 +135,16 @@ class STC_UL_cans(bpy.types.UIList):
         row.prop(item, "angle", text="")
 
 
+def _bone_fields(layout: bpy.types.UILayout, owner: object, target: str) -> None:
+    """Armature, From and To of one body line (*owner*'s own), and the button to click them."""
+    layout.prop(owner, "armature")
+    arm = getattr(owner, "armature", None)
+    if arm is not None:
+        layout.prop_search(owner, "from_bone", arm.data, "bones", text="From")
+        layout.prop_search(owner, "to_bone", arm.data, "bones", text="To")
+    layout.operator("stc.pick_body_line", text="Click Bones", icon="EYEDROPPER").target = target
+
+
 class STC_PT_main(bpy.types.Panel):
     bl_label = "Space-Time Sketch"
     bl_idname = "STC_PT_main"
@@ -149,11 +159,8 @@ class STC_PT_main(bpy.types.Panel):
             layout.operator("stc.import_strokes", icon="IMPORT")
             return
         box = layout.box()
-        box.label(text="Body Line", icon="BONE_DATA")
-        box.prop(st, "armature")
-        if st.armature is not None:
-            box.prop_search(st, "from_bone", st.armature.data, "bones", text="From")
-            box.prop_search(st, "to_bone", st.armature.data, "bones", text="To")
+        box.label(text="Body Line of a New Shot", icon="BONE_DATA")
+        _bone_fields(box, st, "NEW_SHOT")
         box.operator("stc.bones_from_selection", icon="RESTRICT_SELECT_OFF")
         row = box.row(align=True)
         row.operator("stc.new_shot", text="New Shot (Camera)", icon="CAMERA_DATA").view = "CAMERA"
@@ -233,6 +240,9 @@ class STC_PT_shot(bpy.types.Panel):
         sub = row.column(align=True)
         sub.operator("stc.add_binding", icon="ADD", text="")
         sub.operator("stc.remove_binding", icon="REMOVE", text="")
+        if 0 <= shot.binding_index < len(shot.bindings):
+            # This shot's own body line: editing it never changes another shot or line.
+            _bone_fields(layout.box(), shot.bindings[shot.binding_index], "SHOT")
 
         layout.label(text="Secondary lines (keyed from another view)")
         row = layout.row()
@@ -244,6 +254,7 @@ class STC_PT_shot(bpy.types.Panel):
         sub.operator("stc.remove_secondary", icon="REMOVE", text="")
         if 0 <= shot.secondary_index < len(shot.secondaries):
             sec = shot.secondaries[shot.secondary_index]
+            _bone_fields(layout.box(), sec, "SECONDARY")
             row = layout.row(align=True)
             row.prop(sec, "snap", toggle=True)
             row.operator(

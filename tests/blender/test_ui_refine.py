@@ -206,10 +206,9 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
 
     wing = straight_chain(scene, n=4, name="Wing")
     wing.location = (0.3, 0.0, 0.5)
-    st.armature = wing
-    st.from_bone, st.to_bone = wing.data.bones[0].name, wing.data.bones[-1].name
+    bones = {"from_bone": wing.data.bones[0].name, "to_bone": wing.data.bones[-1].name}
     with ctx(scene, wing):
-        assert bpy.ops.stc.add_secondary(axis="RIGHT") == {"FINISHED"}
+        assert bpy.ops.stc.add_secondary(axis="RIGHT", armature=wing.name, **bones) == {"FINISHED"}
     sec = shot.secondaries[0]
     np.testing.assert_allclose(np.cross(sec.plane_u, sec.plane_v), [1.0, 0.0, 0.0], atol=1e-9)
     canvas = secondary_canvas(shot, sec)

@@ -26,11 +26,9 @@ def _wing_line(scene: bpy.types.Scene, shot: Any, axis: str) -> Any:
     """A four-bone chain at x = 0.3 as a secondary line keyed from *axis*, with two keys."""
     wing = straight_chain(scene, n=4, name="Wing")
     wing.location = (0.3, 0.0, 0.5)
-    st = scene.stc
-    st.armature = wing
-    st.from_bone, st.to_bone = wing.data.bones[0].name, wing.data.bones[-1].name
+    bones = {"from_bone": wing.data.bones[0].name, "to_bone": wing.data.bones[-1].name}
     with ctx(scene, wing):
-        assert bpy.ops.stc.add_secondary(axis=axis) == {"FINISHED"}
+        assert bpy.ops.stc.add_secondary(axis=axis, armature=wing.name, **bones) == {"FINISHED"}
     sec = shot.secondaries[-1]
     canvas = secondary_canvas(shot, sec)
     for frame, bend in ((1, -0.3), (48, 0.3)):

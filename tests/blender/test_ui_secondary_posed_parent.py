@@ -45,9 +45,10 @@ def test_panel_wing_on_the_posed_spine_follows_its_dloa(
     draw_into_shot(scene, shot, *arc_stroke_2d())
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}, shot.status
-    st.from_bone, st.to_bone = "wing", "wing_tip"
     with ctx(scene, arm):
-        assert bpy.ops.stc.add_secondary(axis="RIGHT") == {"FINISHED"}
+        assert bpy.ops.stc.add_secondary(
+            axis="RIGHT", armature=arm.name, from_bone="wing", to_bone="wing_tip"
+        ) == {"FINISHED"}
     sec = shot.secondaries[-1]
     canvas = secondary_canvas(shot, sec)
     o, u, v = (np.array(x) for x in (sec.plane_origin, sec.plane_u, sec.plane_v))
