@@ -158,7 +158,7 @@ class STC_OT_draw(bpy.types.Operator):
         sketch = shot.sketch
         assert sketch is not None  # poll
         if sketch.name not in context.view_layer.objects:
-            self.report({"ERROR"}, f"{sketch.name}: not in the current view layer")
+            self.report({"ERROR"}, f"{shot.name}: its drawing is not in the current view layer")
             return {"CANCELLED"}
         area, rv3d = _view3d_of(context)
         if shots.is_drawing(context, shot):
@@ -247,8 +247,7 @@ class STC_OT_use_last_stroke(bpy.types.Operator):
             return {"CANCELLED"}
         if not solving.resolve_shot(scene, shot, self.report, reuse=True):
             return {"CANCELLED"}
-        what = {"stc": "space-time curve", "wave": "wave"}.get(role, f"{role} at frame {ref.frame}")
-        self.report({"INFO"}, f"{shot.name}: {what}; {shot.status}")
+        self.report({"INFO"}, f"{shot.name}: {inputs.stroke_name(shot, ref)}; {shot.status}")
         return {"FINISHED"}
 
 
@@ -312,8 +311,9 @@ class STC_OT_clear(bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         shot = _polled_shot(context)
-        n = solving.clear_keys(shot)
-        self.report({"INFO"}, f"{shot.name}: cleared keys on {n} armature(s)")
+        names = [ob.name for ob in solving.shot_armatures(shot)]
+        solving.clear_keys(shot)
+        self.report({"INFO"}, f"{shot.name}: cleared its keys on {', '.join(names) or 'no rig'}")
         return {"FINISHED"}
 
 
@@ -637,7 +637,10 @@ class STC_OT_place_can(bpy.types.Operator):
         if not solving.resolve_shot(context.scene, shot, self.report):
             _set_cans(shot, before)  # the solve said why; nothing changes
             return {"CANCELLED"}
-        self.report({"INFO"}, f"{shot.name}: can at u = {self.u:.3f} ({len(cans)} on the curve)")
+        self.report(
+            {"INFO"},
+            f"{shot.name}: twist can {100 * self.u:.0f}% along the curve ({len(cans)} on it)",
+        )
         return {"FINISHED"}
 
 

@@ -9,6 +9,7 @@ sketch, seen orthographically on its plane.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +19,7 @@ from numpy.typing import NDArray
 
 from ...stc_core.errors import StcError
 from ...stc_core.matching.view import View
-from ...stc_core.strokes.stroke import Stroke
+from ...stc_core.strokes.stroke import ERR_TIMES_DECREASE, Stroke
 from ..bridge import compat, gpencil_io, view_io
 from ..errors import SketchError
 from .properties import STC_SecondaryLine, STC_Shot, STC_StrokeRef
@@ -98,7 +99,7 @@ def primary_canvas(scene: bpy.types.Scene, shot: STC_Shot) -> Canvas:
 def secondary_canvas(shot: STC_Shot, sec: STC_SecondaryLine) -> Canvas:
     """A secondary line's sketch, seen orthographically on its plane."""
     view = view_io.plane_view(sec.plane_origin, sec.plane_u, sec.plane_v)
-    return Canvas(sec.sketch, sec.layer, view, f"{shot.name}/{sec.name}")
+    return Canvas(sec.sketch, sec.layer, view, sec.name)
 
 
 def secondary_of(shot: STC_Shot, name: str) -> STC_SecondaryLine:
@@ -120,10 +121,12 @@ def gp_layer(canvas: Canvas) -> GPLayer:
     """The canvas's GP layer; a missing sketch object or layer is refused by name."""
     ob = canvas.sketch
     if ob is None or ob.type != compat.GP_OBJECT_TYPE:
-        raise SketchError(f"{canvas.label}: its sketch object is missing")
+        raise SketchError(f"{canvas.label}: its drawing object is missing")
     layer = ob.data.layers.get(canvas.layer)
     if layer is None:
-        raise SketchError(f"{canvas.label}: sketch {ob.name!r} has no layer {canvas.layer!r}")
+        raise SketchError(
+            f"{canvas.label}: its drawing has no Grease Pencil layer {canvas.layer!r} any more"
+        )
     return layer
 
 
@@ -145,6 +148,18 @@ def set_curve_id(drawing: GPDrawing, index: int, uid: int) -> None:
     ids = curve_ints(drawing, ID_ATTRIBUTE)
     ids[index] = uid
     attr.data.foreach_set("value", ids)
+
+
+#: Why a drawn stroke cannot be read, in the animator's words, by the core's reason.
+_READABLE_REASONS = {ERR_TIMES_DECREASE: "its timing goes back and forth"}
+
+
+def unreadable_reason(exc: Exception) -> str:
+    """Why a stroke cannot be read, without its label or the raw sample values."""
+    reason = str(exc).rsplit(": ", 1)[-1]
+    # "sample times decrease (0.075 -> 0.016)": the numbers say nothing to an animator.
+    reason = re.sub(r"\s*\([^()]*\)$", "", reason)
+    return _READABLE_REASONS.get(reason, reason)
 
 
 def _curve_index(label: str) -> int:
@@ -195,7 +210,7 @@ def _canvas_strokes(
                 out[int(ids[i])] = stroke
         for i, exc in errors:
             if ids[i] > 0:
-                skipped[int(ids[i])] = str(exc).rsplit(": ", 1)[-1]
+                skipped[int(ids[i])] = unreadable_reason(exc)
     return out
 
 

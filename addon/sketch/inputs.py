@@ -9,6 +9,7 @@ as if it were, to try it before anything changes.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ __all__ = [
     "secondary_lines",
     "shot_stroke_file",
     "skipped_text",
+    "stroke_name",
     "stroke_params",
 ]
 
@@ -86,22 +88,37 @@ def key_time(shot: STC_Shot, frame: int) -> float:
     return (frame - start) / (end - start)
 
 
+def stroke_name(shot: STC_Shot, ref: STC_StrokeRef) -> str:
+    """A stroke of the shot in the animator's words: what it is, its order, its frame.
+
+    E.g. ``"the space-time curve"``, ``"key line 2 at frame 20"``, ``"wave 1"``,
+    ``"key 1 of Shot 1 Secondary 1 at frame 12"``: never its id or the sketch's layer.
+    """
+    if ref.role == "stc":
+        return "the space-time curve"
+    same = [r for r in shot.strokes if r.role == ref.role and r.line == ref.line]
+    n = next((i for i, r in enumerate(same, 1) if r.uid == ref.uid), len(same) + 1)
+    spec = ROLE_SPECS.get(ref.role)
+    what = spec.label.lower() if spec is not None else ref.role
+    what = f"key {n} of {ref.line}" if ref.role == "secondary" else f"{what} {n}"
+    return f"{what} at frame {ref.frame}" if ref.role in TIMED_ROLES else what
+
+
 def skipped_text(shot: STC_Shot, skipped: Mapping[int, str]) -> str:
     """What was left out of a solve, in the animator's words: which strokes and why."""
-    parts = []
-    for ref in shot.strokes:
-        if ref.uid in skipped:
-            what = ROLE_SPECS[ref.role].label.lower() if ref.role in ROLE_SPECS else ref.role
-            at = f" at frame {ref.frame}" if ref.role in TIMED_ROLES else ""
-            parts.append(f"skipped the {what}{at} ({skipped[ref.uid]})")
-    return "; ".join(parts)
+    return "; ".join(
+        f"skipped {stroke_name(shot, ref)} ({skipped[ref.uid]})"
+        for ref in shot.strokes
+        if ref.uid in skipped
+    )
 
 
 def _stroke_of(strokes: dict[int, Stroke], shot: STC_Shot, ref: STC_StrokeRef) -> Stroke:
     stroke = strokes.get(ref.uid)
     if stroke is None:
-        raise SketchError(f"{shot.name}: stroke {ref.uid} ({ref.role}) was deleted from the sketch")
-    return stroke
+        raise SketchError(f"{shot.name}: {stroke_name(shot, ref)} was deleted from the drawing")
+    # Named as the animator knows it, for any error the solve raises about it.
+    return dataclasses.replace(stroke, label=f"{shot.name}, {stroke_name(shot, ref)}")
 
 
 def _retimed(stroke: Stroke, curve: TimeCurve | None) -> Stroke:

@@ -6,6 +6,8 @@ its curve is tagged with a new stroke id and a :class:`STC_StrokeRef` is added.
 
 from __future__ import annotations
 
+import dataclasses
+
 import bpy
 import numpy as np
 
@@ -23,6 +25,7 @@ from .canvas import (
     read_canvas,
     secondary_canvas,
     set_curve_id,
+    unreadable_reason,
 )
 from .inputs import NewStroke, key_time
 from .markers import place_markers
@@ -66,6 +69,7 @@ def pick_up_stroke(
         solve with it; nothing is changed then.
     """
     if role not in ROLES:
+        # A script's mistake (the buttons only offer these): the table's names.
         raise SketchError(f"stroke role {role!r} cannot be sketched here (use {', '.join(ROLES)})")
     line = ""
     if role == "secondary":
@@ -81,14 +85,16 @@ def pick_up_stroke(
     last_bad = max(errors, key=lambda e: e[0], default=None)
     if got is not None and last_bad is not None and (not got[0] or got[0][-1][0] < last_bad[0]):
         # The newest stroke is the one meant; an older unreadable one does not block it.
-        reason = str(last_bad[1]).rsplit(": ", 1)[-1]
+        reason = unreadable_reason(last_bad[1])
         raise SketchError(f"{canvas.label}: the last stroke cannot be used ({reason})")
     if got is None or not got[0]:
         raise SketchError(
-            f"{canvas.label}: no new stroke on {canvas.sketch.name!r} at this frame: draw one first"
+            f"{canvas.label}: no new stroke at frame {scene.frame_current}: draw one first"
         )
     pairs, drawing, fnum = got
     index, stroke = pairs[-1]
+    # Named as the animator knows it, for any error the check raises about it.
+    stroke = dataclasses.replace(stroke, label=f"{canvas.label}, the new stroke")
     if stroke.n_points < MIN_STROKE_POINTS or not stroke.curve("arc_length").length > 0:
         raise SketchError(
             f"{canvas.label}: the last stroke is too short ({stroke.n_points} distinct points)"
@@ -156,7 +162,7 @@ def _remove_ref(scene: bpy.types.Scene, shot: STC_Shot, index: int) -> None:
 def remove_stroke(scene: bpy.types.Scene, shot: STC_Shot, index: int) -> None:
     """Remove stroke *index* from the shot and its curve from the sketch."""
     if not 0 <= index < len(shot.strokes):
-        raise SketchError(f"{shot.name}: no stroke {index}")
+        raise SketchError(f"{shot.name}: it has {len(shot.strokes)} strokes, no stroke {index + 1}")
     with suspended():
         _remove_ref(scene, shot, index)
     place_markers(scene, shot)

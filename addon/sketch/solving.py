@@ -49,10 +49,12 @@ __all__ = [
     "drawn_frame_end",
     "is_suspended",
     "key_frame_from_curve",
+    "kind_label",
     "on_motion_change",
     "progress",
     "refresh_cache",
     "resolve_shot",
+    "shot_armatures",
     "solve_sketch",
     "suspended",
 ]
@@ -149,7 +151,7 @@ def solve_sketch(
     itself. *step* is called after each body line is matched (a bake's progress).
     """
     if not shot.bindings:
-        raise SketchError(f"{shot.name}: no body line: add a binding")
+        raise SketchError(f"{shot.name}: no body line: add one under Driven Body Lines")
     skipped = {} if skipped is None else skipped
     strokes = shot_strokes(scene, shot, skipped)
     sf = shot_stroke_file(scene, shot, extra, strokes, skipped)
@@ -274,7 +276,7 @@ def resolve_shot(
     # One step per body line solved, one per armature keyed.
     lines = len(shot.bindings) + len(shot.secondaries)
     try:
-        with progress(lines + len(_armatures(shot))) as step:
+        with progress(lines + len(shot_armatures(shot))) as step:
             if shot.play_as_drawn:
                 end = drawn_frame_end(scene, shot)
                 if end != shot.frame_end:
@@ -305,7 +307,7 @@ def resolve_shot(
     left_out = skipped_text(shot, skipped)
     with suspended():
         shot.kind = solved[0].solution.kind
-        shot.status = f"{shot.kind}: keyed {len(solved)} body line(s)"
+        shot.status = f"{kind_label(shot.kind)}: keyed {_count(len(solved), 'body line')}"
         if left_out:
             shot.status += f"; {left_out}"
         if covered:
@@ -315,6 +317,16 @@ def resolve_shot(
     if left_out and report is not None:
         report({"WARNING"}, f"{shot.name}: {left_out}")
     return True
+
+
+def kind_label(kind: str) -> str:
+    """What the solve made of the strokes, as the panel's Mode menu names it."""
+    spec = MODE_SPECS.get(kind)
+    return spec.label if spec is not None else kind.replace("_", " ").capitalize()
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" if n == 1 else f"{n} {what}s"
 
 
 def _write_keys(shot: STC_Shot, solved: list[Solved], step: Callable[[], None]) -> list[str]:
@@ -391,7 +403,8 @@ def refresh_cache(scene: bpy.types.Scene) -> int:
 
 
 # -- clearing ---------------------------------------------------------------------------
-def _armatures(shot: STC_Shot) -> list[bpy.types.Object]:
+def shot_armatures(shot: STC_Shot) -> list[bpy.types.Object]:
+    """The armatures the shot keys: its body lines' and secondary lines', each once."""
     obs = [b.armature for b in shot.bindings] + [s.armature for s in shot.secondaries]
     out: list[bpy.types.Object] = []
     for ob in obs:
@@ -408,7 +421,7 @@ def clear_keys(shot: STC_Shot) -> int:
     """
     bid = binding_id(shot)
     done = 0
-    for ob in _armatures(shot):
+    for ob in shot_armatures(shot):
         if shot_strips.remove_shot_strips(ob, bid):
             done += 1
             continue

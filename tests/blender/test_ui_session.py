@@ -205,8 +205,8 @@ def test_a_broken_stroke_is_skipped_and_named_and_the_shot_keeps_working(
     _set_times(shot.sketch, curve, bad.astype(np.float32))
     with ctx(scene):
         assert bpy.ops.stc.bake() == {"FINISHED"}
-    assert "skipped the key line at frame 20" in shot.status
-    assert "sample times decrease" in shot.status
+    assert "skipped key line 1 at frame 20" in shot.status
+    assert "its timing goes back and forth" in shot.status
     # Without the broken key line the shot is the path it was.
     for p, v in before.items():
         np.testing.assert_allclose(pose_key_values(arm)[p], v, atol=1e-5)
@@ -214,7 +214,7 @@ def test_a_broken_stroke_is_skipped_and_named_and_the_shot_keeps_working(
     draw_into_shot(scene, shot, *arc_stroke_2d(seed=3))
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
-    assert "skipped the key line at frame 20" in shot.status
+    assert "skipped key line 1 at frame 20" in shot.status
 
 
 def test_an_unreadable_last_stroke_is_refused_by_name(
