@@ -64,16 +64,24 @@ class CacheEntry:
 
 
 _cache: dict[tuple[str, int], CacheEntry] = {}
+#: The time curve each shot's last solve failed with (by the same key).
+_failed_timing: dict[tuple[str, int], tuple[Hashable, ...]] = {}
 
 
 def clear_cache() -> None:
     """Forget every cached solution (after undo, redo or loading a file)."""
     _cache.clear()
+    _failed_timing.clear()
 
 
 def forget(scene: bpy.types.Scene, shot: STC_Shot) -> None:
-    """Drop the cached solve of one shot."""
+    """Drop the cached solve of one shot (its solve failed, or it was deleted).
+
+    The time curve it failed with is kept: editing that curve re-solves the shot
+    (see :func:`timing_changed`).
+    """
     _cache.pop((scene.name, shot.uid), None)
+    _failed_timing[(scene.name, shot.uid)] = timing.fingerprint(shot)
 
 
 def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
@@ -140,12 +148,19 @@ def store(
     *skipped*: strokes left out of it, by uid, with the reason.
     """
     left_out = tuple(sorted((skipped or {}).items()))
+    _failed_timing.pop((scene.name, shot.uid), None)
     _cache[(scene.name, shot.uid)] = CacheEntry(
         signature(shot), tuple(solved), sf, left_out, timing.fingerprint(shot)
     )
 
 
 def timing_changed(scene: bpy.types.Scene, shot: STC_Shot) -> bool:
-    """True if the shot was solved and its time curve was edited since (in the Graph Editor)."""
-    entry = _cache.get((scene.name, shot.uid))
-    return entry is not None and entry.timing != timing.fingerprint(shot)
+    """True if the shot's time curve was edited (in the Graph Editor) since its last solve.
+
+    Since its last successful solve, or since a failed one: a curve refused
+    (going back, say) and then mended re-solves the shot too.
+    """
+    key = (scene.name, shot.uid)
+    entry = _cache.get(key)
+    seen = entry.timing if entry is not None else _failed_timing.get(key)
+    return seen is not None and seen != timing.fingerprint(shot)

@@ -125,6 +125,15 @@ def test_a_curve_that_goes_back_is_refused_naming_the_frame(
     assert "never go back" in shot.status and "Graph Editor" in shot.status
     for p, v in before.items():  # nothing was written
         np.testing.assert_allclose(pose_key_values(arm)[p], v)
+    # Mended in the Graph Editor (the key going back deleted): the shot re-solves.
+    fc.keyframe_points.remove(fc.keyframe_points[2])
+    fc.update()
+    shot.sketch.update_tag()
+    bpy.context.view_layer.update()
+    assert bpy.app.timers.is_registered(handlers._retime_timer)
+    bpy.app.timers.unregister(handlers._retime_timer)
+    handlers._retime_timer()
+    assert "keyed" in shot.status, shot.status
 
 
 def test_the_curve_stretches_with_the_shot(empty_scene: bpy.types.Scene, registered: None) -> None:
