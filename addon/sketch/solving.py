@@ -8,6 +8,10 @@ each bound armature, played by the shot's NLA strip over its frame range
 (:mod:`..bridge.shot_strips`): shots on one rig compose and the animator's
 active action keeps playing. The solve is then cached for the overlay.
 
+The space-time curve is retimed by the shot's time curve (:mod:`.timing`) before
+the solve; a bake shows its progress (:func:`progress`: one step per body line
+solved and per armature keyed), ended on an error too.
+
 Within :func:`suspended`, property edits do not re-solve (batch edits).
 """
 
