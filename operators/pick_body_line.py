@@ -62,7 +62,8 @@ class STC_OT_pick_body_line(bpy.types.Operator):
 
     bl_idname = "stc.pick_body_line"
     bl_label = "Pick Body Line"
-    bl_options: ClassVar[set[str]] = {"REGISTER", "UNDO"}
+    # Undo, but no redo panel: redoing would run exec, which has no clicks to replay.
+    bl_options: ClassVar[set[str]] = {"UNDO"}
 
     target: bpy.props.EnumProperty(  # type: ignore[valid-type]
         name="For",
@@ -173,6 +174,15 @@ class STC_OT_pick_body_line(bpy.types.Operator):
         self._say(context, prompt)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        # Run without a mouse (a script, or no window events): there is nothing to click.
+        self.report(
+            {"ERROR"},
+            "Pick Body Line needs clicks in the 3D viewport: run it from its button "
+            "(or set From/To by name)",
+        )
+        return {"CANCELLED"}
 
     def cancel(self, context: bpy.types.Context) -> None:
         self._say(context, None)

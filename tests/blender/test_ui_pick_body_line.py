@@ -205,3 +205,15 @@ def test_the_last_bone_must_be_on_the_first_bones_rig(
         # A bone of the other rig is not a bone of this line: the pick keeps waiting.
         assert op.modal(bpy.context, _click_on(arm, "bone.005", region, rv3d)) == {"RUNNING_MODAL"}
         assert op.reports[-1] == ("WARNING", "No bone there: click a bone of Wing (Esc to cancel)")
+
+
+def test_without_a_mouse_the_pick_says_it_needs_clicks(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    win, area, region, _rv3d = _view()
+    # From a script there is no event to invoke with: Blender runs exec, which says why.
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        with pytest.raises(RuntimeError, match="needs clicks in the 3D viewport"):
+            bpy.ops.stc.pick_body_line("INVOKE_DEFAULT", target="NEW_SHOT")
+        with pytest.raises(RuntimeError, match="needs clicks in the 3D viewport"):
+            bpy.ops.stc.pick_body_line(target="NEW_SHOT")
