@@ -468,10 +468,13 @@ class STC_OT_add_secondary(bpy.types.Operator):
         try:
             _secondary_bones(context, self.armature, self.from_bone, self.to_bone)
         except StcError:
-            # Nothing selected: the animator clicks the line's first and last bone.
-            return bpy.ops.stc.pick_body_line(  # type: ignore[no-any-return]
-                "INVOKE_DEFAULT", target="NEW_SECONDARY", axis=self.axis
-            )
+            # Nothing selected: the animator clicks the line's first and last bone. The
+            # pick adds the line and pushes its own undo step; this call changed nothing.
+            try:
+                bpy.ops.stc.pick_body_line("INVOKE_DEFAULT", target="NEW_SECONDARY", axis=self.axis)
+            except RuntimeError as exc:  # the pick could not start: it said why
+                self.report({"ERROR"}, str(exc).removeprefix("Error: ").strip())
+            return {"CANCELLED"}
         return self.execute(context)
 
     def execute(self, context: bpy.types.Context) -> set[str]:

@@ -13,6 +13,7 @@ from rigs import straight_chain
 from space_time_sketch.addon.bridge import compat
 from space_time_sketch.addon.sketch import cache, shots
 from space_time_sketch.operators.pick_body_line import STC_OT_pick_body_line
+from space_time_sketch.operators.sketch import STC_OT_add_secondary
 from test_ui_support import arc_stroke_2d, ctx, draw_into_shot, pose_key_values, scene_with_rig
 
 
@@ -217,3 +218,21 @@ def test_without_a_mouse_the_pick_says_it_needs_clicks(
             bpy.ops.stc.pick_body_line("INVOKE_DEFAULT", target="NEW_SHOT")
         with pytest.raises(RuntimeError, match="needs clicks in the 3D viewport"):
             bpy.ops.stc.pick_body_line(target="NEW_SHOT")
+
+
+def test_add_secondary_with_nothing_selected_hands_over_to_the_pick(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _solved_shot(scene)
+    for pb in arm.pose.bones:
+        compat.bone_select_set(arm, pb.name, False)
+    op = SimpleNamespace(axis="RIGHT", armature="", from_bone="", to_bone="", reports=[])
+    op.report = lambda kind, text: op.reports.append(text)
+    win, area, region, _rv3d = _view()
+    with bpy.context.temp_override(window=win, area=area, region=region, scene=scene):
+        result = STC_OT_add_secondary.invoke(op, bpy.context, _event("LEFTMOUSE"))
+    # Headless there is no event for the pick to start with: it says so, nothing is added.
+    assert result == {"CANCELLED"}
+    assert op.reports and "needs clicks in the 3D viewport" in op.reports[-1]
+    assert len(shot.secondaries) == 0
