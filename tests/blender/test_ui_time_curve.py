@@ -196,3 +196,28 @@ def test_a_failing_bake_ends_its_progress(
         bpy.ops.stc.bake()
     assert [c[0] for c in wm.calls] == ["begin", "end"]
     assert "no bone named 'no such bone'" in shot.status
+
+
+def test_a_shaped_time_curve_is_kept_in_the_file(
+    empty_scene: bpy.types.Scene, registered: None, tmp_path: Any
+) -> None:
+    scene = empty_scene
+    arm, shot = _shot(scene)
+    shot.retime = "ease_in"
+    _set_handles(timing.time_fcurve(shot), "ease_out", shot.frame_start, shot.frame_end)
+    with ctx(scene):
+        assert bpy.ops.stc.bake() == {"FINISHED"}
+    shaped, rig = pose_key_values(arm), arm.name
+    path = tmp_path / "timed.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
+    scene = bpy.context.scene
+    shot, arm = scene.stc.shots[0], bpy.data.objects[rig]
+    frames = np.arange(shot.frame_start, shot.frame_end + 1)
+    s = (frames - frames[0]) / (frames[-1] - frames[0])
+    fc = timing.time_fcurve(shot)
+    np.testing.assert_allclose(_values(fc, frames), stroke_time(s, "ease_out"), atol=FCURVE_ATOL)
+    with ctx(scene):
+        assert bpy.ops.stc.bake() == {"FINISHED"}
+    for p, v in shaped.items():
+        np.testing.assert_allclose(pose_key_values(arm)[p], v, atol=1e-5)
