@@ -62,7 +62,11 @@ class STC_UL_strokes(bpy.types.UIList):
     ) -> None:
         row = layout.row(align=True)
         label = item.bl_rna.properties["role"].enum_items[item.role].name
-        row.label(text=f"{label} {item.uid}", icon=ROLE_ICONS.get(item.role, "DOT"))
+        # Counted as the animator counts them (Key Line 2), never by the stroke's id.
+        strokes = getattr(data, "strokes", ())
+        n = sum(1 for r in list(strokes)[: index + 1] if r.role == item.role) or 1
+        text = label if item.role == "stc" else f"{label} {n}"
+        row.label(text=text, icon=ROLE_ICONS.get(item.role, "DOT"))
         if item.role in TIMED_ROLES:
             row.prop(item, "frame", text="")
         if item.role == "twist":

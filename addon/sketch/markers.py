@@ -1,8 +1,9 @@
 """Key lines as timeline markers: one marker per key line, at its frame; dragging it moves the key.
 
-A marker is named ``"<shot> key <uid>"`` (the key line's stroke id keeps the
-name unique when strokes come and go). :func:`place_markers` puts the markers
-of a shot where its key lines are, adding and removing as needed;
+A marker is named as the animator counts key lines, ``"<shot> key line <n>"``
+(the n-th key line of the shot; renumbered when one is removed).
+:func:`place_markers` puts the markers of a shot where its key lines are,
+adding and removing as needed;
 :func:`follow_markers` reads them back: a marker the animator dragged sets its
 key line's frame, which re-solves the shot as any frame edit does.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import bpy
 
-from .properties import STC_Shot
+from .properties import STC_Shot, STC_StrokeRef
 
 __all__ = ["follow_markers", "marker_name", "markers_moved", "place_markers"]
 
@@ -19,19 +20,29 @@ __all__ = ["follow_markers", "marker_name", "markers_moved", "place_markers"]
 MARKED_ROLES = ("key",)
 
 
-def marker_name(shot: STC_Shot, uid: int) -> str:
-    """The marker name of key line *uid* of *shot*."""
-    return f"{shot.name} key {uid}"
+def marker_name(shot: STC_Shot, ref: STC_StrokeRef) -> str:
+    """The marker name of key line *ref* of *shot*: by its order among the shot's key lines."""
+    keys = [r.uid for r in shot.strokes if r.role == ref.role]
+    n = keys.index(ref.uid) + 1 if ref.uid in keys else len(keys) + 1
+    return f"{_prefix(shot)}{n}"
+
+
+def _prefix(shot: STC_Shot) -> str:
+    return f"{shot.name} key line "
 
 
 def _ours(scene: bpy.types.Scene, shot: STC_Shot) -> dict[str, bpy.types.TimelineMarker]:
-    prefix = f"{shot.name} key "
-    return {m.name: m for m in scene.timeline_markers if m.name.startswith(prefix)}
+    prefix = _prefix(shot)
+    return {
+        m.name: m
+        for m in scene.timeline_markers
+        if m.name.startswith(prefix) and m.name[len(prefix) :].isdigit()
+    }
 
 
 def place_markers(scene: bpy.types.Scene, shot: STC_Shot) -> None:
     """Markers at the frames of *shot*'s key lines: added, moved or removed to match."""
-    want = {marker_name(shot, r.uid): r.frame for r in shot.strokes if r.role in MARKED_ROLES}
+    want = {marker_name(shot, r): r.frame for r in shot.strokes if r.role in MARKED_ROLES}
     have = _ours(scene, shot)
     for name, marker in have.items():
         if name not in want:
@@ -51,7 +62,7 @@ def markers_moved(scene: bpy.types.Scene) -> bool:
     for shot in scene.stc.shots:
         have = _ours(scene, shot)
         for ref in shot.strokes:
-            marker = have.get(marker_name(shot, ref.uid))
+            marker = have.get(marker_name(shot, ref))
             if ref.role in MARKED_ROLES and marker is not None and marker.frame != ref.frame:
                 return True
     return False
@@ -69,7 +80,7 @@ def follow_markers(scene: bpy.types.Scene) -> int:
     for shot in scene.stc.shots:
         have = _ours(scene, shot)
         for ref in shot.strokes:
-            marker = have.get(marker_name(shot, ref.uid))
+            marker = have.get(marker_name(shot, ref))
             if ref.role not in MARKED_ROLES or marker is None or marker.frame == ref.frame:
                 continue
             if shot.frame_start <= marker.frame <= shot.frame_end:

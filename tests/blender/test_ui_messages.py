@@ -41,6 +41,32 @@ def _press(scene: bpy.types.Scene, op: str, **kwargs: object) -> None:
         fn(**kwargs)
 
 
+class _Row:
+    """Records the labels a list row draws."""
+
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+
+    def row(self, **kwargs: object) -> _Row:
+        return self
+
+    def label(self, text: str = "", **kwargs: object) -> None:
+        self.texts.append(text)
+
+    def prop(self, *args: object, **kwargs: object) -> None:
+        pass
+
+
+def _stroke_rows(shot: object) -> list[str]:
+    """The strokes list's rows as the panel draws them."""
+    from space_time_sketch.panels.main_panel import STC_UL_strokes
+
+    row = _Row()
+    for i, ref in enumerate(shot.strokes):  # type: ignore[attr-defined]
+        STC_UL_strokes.draw_item(None, bpy.context, row, shot, ref, 0, shot, "stroke_index", i)
+    return row.texts
+
+
 def test_the_main_buttons_speak_the_animators_words(
     empty_scene: bpy.types.Scene, registered: None, capfd: pytest.CaptureFixture[str]
 ) -> None:
@@ -84,6 +110,8 @@ def test_the_main_buttons_speak_the_animators_words(
         to_bone="bone.003",
     )
     _press(scene, "use_last_stroke", role="secondary")  # nothing drawn on its plane
+    rows = _stroke_rows(shot)
+    assert rows == ["Space-Time Curve", "Key Line 1", "Key Line 2"], rows
     shot.stroke_index = 1
     _press(scene, "remove_stroke")
     statuses.append(shot.status)

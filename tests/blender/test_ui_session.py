@@ -634,7 +634,8 @@ def test_key_lines_are_timeline_markers_that_move_the_key_when_dragged(
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="key") == {"FINISHED"}
     ref = shot.strokes[-1]
-    name = markers.marker_name(shot, ref.uid)
+    name = markers.marker_name(shot, ref)
+    assert name == "Shot 1 key line 1"  # as the animator counts key lines, not an id
     marker = scene.timeline_markers.get(name)
     assert marker is not None and marker.frame == 20
     before = pose_key_values(arm)
