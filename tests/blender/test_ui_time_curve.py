@@ -221,3 +221,19 @@ def test_a_shaped_time_curve_is_kept_in_the_file(
         assert bpy.ops.stc.bake() == {"FINISHED"}
     for p, v in shaped.items():
         np.testing.assert_allclose(pose_key_values(arm)[p], v, atol=1e-5)
+
+
+def test_a_shot_from_before_time_curves_plays_its_preset(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    scene = empty_scene
+    arm, shot = _shot(scene)
+    shot.retime = "ease_in"
+    with_curve = pose_key_values(arm)
+    # A file saved before shots had a time curve: the preset, and no F-curve.
+    shot.sketch.animation_data_clear()
+    assert timing.time_fcurve(shot) is None
+    with ctx(scene):
+        assert bpy.ops.stc.bake() == {"FINISHED"}
+    for p, v in with_curve.items():
+        np.testing.assert_allclose(pose_key_values(arm)[p], v, atol=1e-4)
