@@ -280,6 +280,22 @@ def _sample(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray
     return np.asarray(lo + (np.take(values, idx + 1, axis=1) - lo) * w, dtype=np.float64)
 
 
+def _sample_rows(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray:
+    """:func:`_sample` of (F, S, D) samples, laid out component-major: (D, N, F).
+
+    One transposing copy of the samples, then whole contiguous rows are gathered and
+    blended: at 1000 frames this is several times cheaper than gathering (F, N, D)."""
+    idx = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, s_grid.shape[0] - 2)
+    w = ((s - s_grid[idx]) / (s_grid[idx + 1] - s_grid[idx]))[:, None]
+    rows = np.ascontiguousarray(values.transpose(2, 1, 0))  # (D, S, F)
+    lo = rows[:, idx]
+    hi = rows[:, idx + 1]
+    hi -= lo
+    hi *= w
+    hi += lo
+    return hi
+
+
 # -- small vectorised linear algebra -------------------------------------------------
 #
 # Inside the solve, vectors are stored component-major, shape (3, F), and 3×3
@@ -509,40 +525,65 @@ def _line_targets(
     """Step 1: cast the DLOA onto the plane through the top bone's rest head, facing the
     view, and take ``z(s, t)`` at the path joints' ``s_k`` (and γ for step 4)."""
     s = line.s_values(rest, view)
-    z_world = view.unproject_to_plane(_sample(pts, sg, s), line.plane_point(rest))
     winv = _world_inverse(rest)
-    if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
-        z = z_world + winv[:3, 3]
+    if view.eye is None:
+        z_k = _ortho_joint_targets(view, _sample_rows(pts, sg, s), line.plane_point(rest), winv)
     else:
-        z = z_world @ winv[:3, :3].T + winv[:3, 3]
-    z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
+        z_world = view.unproject_to_plane(_sample(pts, sg, s), line.plane_point(rest))
+        if np.array_equal(winv[:3, :3], np.eye(3)):  # the usual unrotated, unscaled object
+            z = z_world + winv[:3, 3]
+        else:
+            z = z_world @ winv[:3, :3].T + winv[:3, 3]
+        z_k = np.ascontiguousarray(z.transpose(1, 2, 0))
     seg = z_k[1:] - z_k[:-1]
     seg_len = np.sqrt(np.einsum("kif,kif->kf", seg, seg))
     line_scale = float(seg_len.sum(axis=0).max())
     tiny = seg_len <= 1e-9 * max(line_scale, 1e-12)
     twist = None
     if tw is not None:
-        twist = _twist_rotations(line, _sample(tw[:, :, None], sg, s)[:, :, 0])
+        twist = _twist_rotations(line, _sample_rows(tw[:, :, None], sg, s)[0])
     return _Targets(s, z_k, seg, seg_len, tiny, twist)
+
+
+def _ortho_joint_targets(
+    view: View, ab: FloatArray, plane_point: FloatArray, winv: FloatArray
+) -> FloatArray:
+    """The joints' targets (N, 3, F) in armature space from drawing points ``ab``
+    (2, N, F) for an orthographic view.
+
+    Casting along a fixed direction onto a plane, then ``matrix_world⁻¹``, is affine
+    in ``(a, b)``: ``z = z₀ + a (z₁₀ - z₀) + b (z₀₁ - z₀)`` from the cast of three
+    points, so each component is two multiply-adds over contiguous rows."""
+    corners = view.unproject_to_plane(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), plane_point)
+    corners = corners @ winv[:3, :3].T + winv[:3, 3]
+    z0, du, dv = corners[0], corners[1] - corners[0], corners[2] - corners[0]
+    out = np.empty((ab.shape[1], 3, ab.shape[2]))
+    for i in range(3):
+        row = np.multiply(ab[0], du[i], out=out[:, i])
+        row += ab[1] * dv[i]
+        row += z0[i]
+    return out
 
 
 def _twist_rotations(line: BodyLine, gamma: FloatArray) -> FloatArray:
     """Step 4: ``Δγ_i = γ(σ_i) - γ(σ_parent)`` as (K, 2, 2, F) rotations of (x, z).
 
-    ``gamma`` (F, K+1) is γ at the joints; ``σ_i`` is the s of bone i's tail (the top
+    ``gamma`` (K+1, F) is γ at the joints; ``σ_i`` is the s of bone i's tail (the top
     bone gets ``γ(σ_top)``). Twist turns about the stroke's direction, so bones the path
     runs tail -> head turn by ``-Δγ_i`` about their own +Y.
     """
     k_count, top = line.n_bones, line.top
-    signs = line.directions.astype(np.float64)
+    signs = line.directions.astype(np.float64)[:, None]
     tails_s = np.array([line.tail_s_index(k) for k in range(k_count)])
     parent_k = np.array([k - 1 if k > top else k + 1 for k in range(k_count)])
     parent_k[top] = top
-    is_top = np.arange(k_count) == top
-    d_gamma = signs * (gamma[:, tails_s] - np.where(is_top, 0.0, gamma[:, tails_s[parent_k]]))
-    rot = np.empty((k_count, 2, 2, gamma.shape[0]))
-    np.cos(d_gamma.T, out=rot[:, 0, 0])
-    np.sin(d_gamma.T, out=rot[:, 1, 0])
+    d_gamma = gamma[tails_s]
+    d_gamma -= gamma[tails_s[parent_k]]
+    d_gamma[top] = gamma[tails_s[top]]
+    d_gamma *= signs
+    rot = np.empty((k_count, 2, 2, gamma.shape[1]))
+    np.cos(d_gamma, out=rot[:, 0, 0])
+    np.sin(d_gamma, out=rot[:, 1, 0])
     np.negative(rot[:, 1, 0], out=rot[:, 0, 1])
     rot[:, 1, 1] = rot[:, 0, 0]
     return rot
