@@ -157,7 +157,7 @@ def save_atomic(out: Path) -> None:
     """
     tmp = _temp_path(out)
     try:
-        bpy.ops.wm.save_as_mainfile(filepath=str(tmp), check_existing=False, copy=True)
+        compat.save_copy(str(tmp))
         os.replace(tmp, out)
     finally:
         if tmp.exists():
@@ -440,6 +440,8 @@ def _convert_here(
     if preview_sol is None:
         sols = [_keys_only(s) for s in sols]
 
+    # Before the keys: a camera view evaluates the depsgraph, which would copy them.
+    view = view_for(model, scene, camera)
     # Everything is validated and solved: now change the (opened, unsaved) file.
     action = write_solutions(
         arm,
@@ -449,7 +451,6 @@ def _convert_here(
         action_name=f"STC {model.name or src.stem}",
         binding=f"{options.line[0]}:{options.line[1]}",
     )
-    view = view_for(model, scene, camera)
     depth = None
     if camera is not None:
         # Camera strokes are shown on the plane through the body line's root.

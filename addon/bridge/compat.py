@@ -15,6 +15,7 @@ Grease Pencil v3 data type         ``bpy.types.GreasePencilv3``    ``bpy.types.G
 ``ChannelbagFCurves.new``          no ``group_name`` argument ``group_name`` accepted
 legacy ``Action.fcurves``          present                    removed
 bone selection flag                ``Bone.select``            ``PoseBone.select``
+``_bpy.ops.call``                  present (also 5.0)         removed in 5.3
 =================================  =========================  ==========================
 
 On 4.5 ``bpy.data.grease_pencils`` / ``bpy.types.GreasePencil`` still exist but
@@ -41,6 +42,7 @@ __all__ = [
     "gp_data_type",
     "is_gp_data",
     "new_fcurve",
+    "save_copy",
 ]
 
 #: ``Object.type`` of a Grease Pencil v3 object (4.5 legacy GP objects are ``'GPENCIL'``).
@@ -159,3 +161,33 @@ def bone_select_get(ob: bpy.types.Object, bone_name: str) -> bool:
 def bone_select_set(ob: bpy.types.Object, bone_name: str, value: bool) -> None:
     """Select or deselect bone *bone_name* of armature object *ob*."""
     _select_owner(ob, bone_name).select = bool(value)
+
+
+# -- saving ------------------------------------------------------------------------
+def save_copy(filepath: str) -> None:
+    """Save the open file as a copy at *filepath* without evaluating the depsgraph first.
+
+    ``bpy.ops`` updates the view layer before (and after) every operator: with keys
+    just written, that evaluates a copy of the whole action, which doubles the memory
+    the keys take (0.48 GiB more at 4000 frames × 1795 F-curves) and the file never
+    needs it, as a .blend holds the original data only. Up to 5.0 the operator is
+    called as ``bpy.ops`` calls it, minus that update; 5.3's ``bpy.ops`` has no such
+    entry point, so there the evaluation stays.
+
+    Raises
+    ------
+    RuntimeError
+        As ``bpy.ops.wm.save_as_mainfile`` does, on an error report.
+    """
+    kwargs = {"filepath": filepath, "check_existing": False, "copy": True}
+    try:
+        from _bpy import ops as _ops  # lazy: Blender's own module, present only in Blender
+    except ImportError:
+        _ops = None
+    call = getattr(_ops, "call", None)
+    if call is None:
+        bpy.ops.wm.save_as_mainfile(**kwargs)
+        return
+    result = call("wm.save_as_mainfile", kwargs)
+    if "FINISHED" not in result:
+        raise RuntimeError(f"saving {filepath} ended {sorted(result)}")

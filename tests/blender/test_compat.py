@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import bpy
 import numpy as np
 import pytest
@@ -105,3 +107,56 @@ def test_bone_selection_unknown_bone(empty_scene: bpy.types.Scene) -> None:
     ob = straight_chain(empty_scene, n=2)
     with pytest.raises(MatchError, match="no bone named 'ghost'"):
         compat.bone_select_get(ob, "ghost")
+
+
+def _keyed_object() -> tuple[bpy.types.Object, bpy.types.Action]:
+    """An object in the scene with a new action of 50 keys assigned (the depsgraph is
+    tagged to re-evaluate it, as after the key writer)."""
+    ob = bpy.data.objects.new("Keyed", None)
+    bpy.context.scene.collection.objects.link(ob)
+    act = bpy.data.actions.new("Keys")
+    slot = act.slots.new(id_type="OBJECT", name=ob.name)
+    ob.animation_data_create()
+    ob.animation_data.action = act
+    ob.animation_data.action_slot = slot
+    fc = compat.new_fcurve(compat.ensure_channelbag(act, slot), "location", 0)
+    fc.keyframe_points.add(50)
+    fc.keyframe_points.foreach_set("co", np.c_[np.arange(1, 51), np.arange(50)].ravel())
+    fc.update()
+    return ob, act
+
+
+def test_save_copy_writes_the_keys_without_evaluating(
+    empty_scene: bpy.types.Scene, tmp_path: Path
+) -> None:
+    """The copy holds the assigned action and its keys; up to 5.0 saving it evaluates no
+    depsgraph (no evaluated copy of the keys: what made a save need as much memory
+    again as the keys, issue 15), while ``bpy.ops`` saving does."""
+    evaluations: list[int] = []
+
+    def count(*_args: object) -> None:
+        evaluations.append(1)
+
+    bpy.app.handlers.depsgraph_update_post.append(count)
+    try:
+        _keyed_object()
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "ops.blend"), copy=True)
+        assert evaluations, "bpy.ops saving evaluates the tagged depsgraph"
+        evaluations.clear()
+        ob, act = _keyed_object()
+        out = tmp_path / "copy.blend"
+        compat.save_copy(str(out))
+        from _bpy import ops as _ops  # lazy: only to know which entry point exists
+
+        if hasattr(_ops, "call"):
+            assert evaluations == []
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(count)
+    with bpy.data.libraries.load(str(out)) as (src, dst):
+        assert ob.name in src.objects and act.name in src.actions
+        dst.actions = [act.name]
+    loaded = dst.actions[0]
+    assert loaded is not None and loaded != act  # appended from the file
+    curves = list(compat.action_fcurves(loaded))
+    assert len(curves) == 1 and len(curves[0].keyframe_points) == 50
+    assert curves[0].keyframe_points[49].co[1] == pytest.approx(49.0, abs=1e-6)
