@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._typing import FloatArray
+from ._typing import FloatArray, IntArray
 from .dloa.classify import AUTO, MODE_SPECS, MODES, Classification
 from .dloa.surface import PLAY_AS_DRAWN, Dloa, drawn_frame_range, frames_to_t
 from .errors import DloaError, MatchError
@@ -99,11 +99,17 @@ class Solution:
     locations: FloatArray
     line_root_world: FloatArray
     match: MatchResult = field(repr=False)
-    #: Armature-space matrices of the body line's bones as matched, (F, K, 4, 4).
-    line_pose: FloatArray | None = field(default=None, repr=False)
+    #: The line pose when it is not the matcher's own (matched frame by frame); None:
+    #: ``match.line_pose``, assembled only when read (keying never reads it).
+    _line_pose: FloatArray | None = field(default=None, repr=False)
     #: On a rig with controls: the picked line and how the evaluated pose was solved.
     control_line: ControlLine | None = field(default=None, repr=False)
     evaluated: EvaluatedSolution | None = field(default=None, repr=False)
+
+    @property
+    def line_pose(self) -> FloatArray:
+        """Armature-space matrices of the body line's bones as matched, (F, K, 4, 4)."""
+        return self._line_pose if self._line_pose is not None else self.match.line_pose
 
 
 def frame_grid(settings: BakeSettings, n_bones: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -335,6 +341,14 @@ def _match_per_frame(
     return result, np.concatenate([p.line_pose for p in parts])
 
 
+def _keyed_columns(channels: FloatArray, idx: IntArray) -> FloatArray:
+    """The keyed bones' columns of (F, B, C) *channels*: the (read-only) array itself
+    when every bone is keyed in rig order, not a copy of it."""
+    if idx.shape[0] == channels.shape[1] and np.array_equal(idx, np.arange(idx.shape[0])):
+        return channels
+    return np.asarray(channels[:, idx], dtype=np.float64)
+
+
 def match_line(
     evaluated: EvaluatedShot,
     name: str,
@@ -365,7 +379,7 @@ def match_line(
     options = MatchOptions(stretch=settings.stretch, volume=settings.volume, place_root=place_root)
     if moving is None or (moving.worlds is None and moving.views is None):
         result = match_body_line(rest, line, view, points, s_grid, twist, options, parent_pose)
-        line_pose = result.line_pose
+        line_pose: FloatArray | None = None
     else:
         n = frames.shape[0]
         if (moving.worlds is not None and len(moving.worlds) != n) or (
@@ -391,12 +405,12 @@ def match_line(
         dloa_points=points,
         twist=twist,
         bone_names=keyed,
-        rotations=np.asarray(result.rotations[:, idx], dtype=np.float64),
-        scales=np.asarray(result.scales[:, idx], dtype=np.float64),
-        locations=np.asarray(result.locations[:, idx], dtype=np.float64),
+        rotations=_keyed_columns(result.rotations, idx),
+        scales=_keyed_columns(result.scales, idx),
+        locations=_keyed_columns(result.locations, idx),
         line_root_world=line.plane_point(rest),
         match=result,
-        line_pose=line_pose,
+        _line_pose=line_pose,
     )
 
 
@@ -534,7 +548,7 @@ def solve_controls(
     helpers in ``control_line`` order. *base* gives the channels (rotation, scale,
     location) each control had before; what the solve does not set keeps them.
     """
-    if sol.line_pose is None:
+    if sol.line_pose.shape[0] != sol.frames.shape[0]:
         raise MatchError("solve_controls: the solution has no matched line pose")
     line = control_line.deform_line
     place = control_line.placement is not None and sol.match.root_placed
