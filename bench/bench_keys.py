@@ -21,7 +21,7 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-ben
 
 import bpy
 from space_time_sketch.addon.batch import demo, demo_rig
-from space_time_sketch.addon.batch.cli import _blender_stdout_to_stderr
+from space_time_sketch.addon.batch.capture import BlenderLog
 from space_time_sketch.addon.batch.convert import ConvertOptions, ConvertResult, convert_file
 from space_time_sketch.stc_core.io._common import package_data_path
 
@@ -46,7 +46,7 @@ def convert_demo(out: Path) -> tuple[int, list[tuple[str, ConvertResult, int, Co
 
 
 def main() -> int:
-    with tempfile.TemporaryDirectory() as tmp, _blender_stdout_to_stderr():
+    with tempfile.TemporaryDirectory() as tmp, BlenderLog():
         rig_size, rows = convert_demo(Path(tmp))
     print(f"bpy {bpy.app.version_string}; demo rig {rig_size / 1024:.0f} KiB")
     print(

@@ -13,7 +13,10 @@ Both sides are timed from outside as whole processes, alternating, so both pay
   ``bpy.ops.nla.bake(visual_keying=True)`` and saves (``bench_convert.peer_bake``).
 
 Then the peak resident memory of one ``stc convert`` at 4000 frames × 256 bones
-(``--memory-frames``/``--memory-bones``), read from the child's own rusage.
+(``--memory-frames``/``--memory-bones``), read from the child's own rusage, beside
+Blender alone keying and saving as many keys, saved as ``stc convert`` saves and
+through ``bpy.ops`` (which first evaluates a copy of every key: that copy, about as
+big as the keys, is what a save used to add).
 Prints medians and the ratio; the goals are printed beside the figures. Both
 sides run with bytecode cached (as installed), after one untimed run each.
 """
@@ -136,12 +139,15 @@ def child_peer(rig: str, stroke: str, frames: int, out: str) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=out)
 
 
-def child_floor(rig: str, curves: int, frames: int, out: str) -> None:
+def child_floor(rig: str, curves: int, frames: int, out: str, evaluate: bool = False) -> None:
     """Child: Blender alone holding and saving as many keys as ``stc convert`` writes.
 
     Opens the rig, adds *curves* F-curves of *frames* keys each with ``add`` +
     ``foreach_set`` (no solve, no arrays of ours kept) and saves a copy: the
     memory that ``import bpy``, the keys and the save need whoever writes them.
+    Saved as ``stc convert`` saves (:func:`compat.save_copy`, no depsgraph
+    evaluation first) unless *evaluate*: then through ``bpy.ops``, whose view
+    layer update evaluates a copy of the whole action first.
     """
     import bpy
     import numpy as np
@@ -163,7 +169,10 @@ def child_floor(rig: str, curves: int, frames: int, out: str) -> None:
         fc.keyframe_points.add(frames)
         fc.keyframe_points.foreach_set("co", co.reshape(-1))
         fc.update()
-    bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+    if evaluate:
+        bpy.ops.wm.save_as_mainfile(filepath=out, check_existing=False, copy=True)
+    else:
+        compat.save_copy(out)
 
 
 def main() -> None:
@@ -173,16 +182,20 @@ def main() -> None:
     ap.add_argument("--bones", type=int, default=128)
     ap.add_argument("--memory-frames", type=int, default=4000)
     ap.add_argument("--memory-bones", type=int, default=256)
+    ap.add_argument("--memory-only", action="store_true", help="only the peak memory figures")
     ap.add_argument("--make", nargs=3, help=argparse.SUPPRESS)
     ap.add_argument("--peer", nargs=4, help=argparse.SUPPRESS)
     ap.add_argument("--floor", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--floor-evaluated", nargs=4, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.make:
         child_make(args.make[0], args.make[1], int(args.make[2]))
         return
-    if args.floor:
-        child_floor(args.floor[0], int(args.floor[1]), int(args.floor[2]), args.floor[3])
-        return
+    for floor_args, evaluate in ((args.floor, False), (args.floor_evaluated, True)):
+        if floor_args:
+            rig_, curves_, frames_, out_ = floor_args
+            child_floor(rig_, int(curves_), int(frames_), out_, evaluate)
+            return
     if args.peer:
         child_peer(args.peer[0], args.peer[1], int(args.peer[2]), args.peer[3])
         return
@@ -192,48 +205,63 @@ def main() -> None:
         user = tmp / "user"
         user.mkdir()
         env = _env(user, tmp / "pycache")
-        rig, stroke = _make_inputs(tmp, args.bones, env)
-        # One untimed run of each fills the bytecode cache.
-        _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
-        _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
-        ours_t: list[float] = []
-        peer_t: list[float] = []
-        ours_cpu: list[float] = []
-        peer_cpu: list[float] = []
-        for _ in range(args.runs):  # alternate, so both see the same machine load
-            dt, _, cpu = _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
-            ours_t.append(dt)
-            ours_cpu.append(cpu)
-            dt, _, cpu = _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
-            peer_t.append(dt)
-            peer_cpu.append(cpu)
-        mo, mp = statistics.median(ours_t), statistics.median(peer_t)
-        co, cp = statistics.median(ours_cpu), statistics.median(peer_cpu)
-        print(f"whole process, {args.frames} frames x {args.bones} bones, {args.runs} runs each")
-        print(f"  stc convert  median {mo:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in ours_t)})")
-        print(f"  peer bake    median {mp:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in peer_t)})")
-        print(f"  speed-up     {mp / mo:6.2f}x   (goal >= {GOAL_SPEEDUP}x)")
-        # CPU time (user + system, all threads) is less disturbed by a loaded machine.
-        print(f"  CPU seconds  stc convert {co:.2f}, peer {cp:.2f}: ratio {cp / co:.2f}x")
+        if not args.memory_only:
+            _speed(tmp, env, args)
+        _memory(tmp, env, args)
 
-        (tmp / "m").mkdir()
-        mrig, mstroke = _make_inputs(tmp / "m", args.memory_bones, env)
-        cmd = _ours(mrig, mstroke, args.memory_bones, args.memory_frames, tmp / "m.blend")
-        dt, rss, _ = _run(cmd, env)
-        gib = rss / 2**20
-        print(
-            f"peak RSS of one stc convert at {args.memory_frames} x {args.memory_bones}: "
-            f"{gib:.2f} GiB in {dt:.1f} s (goal <= {GOAL_RSS_GIB} GiB)"
-        )
-        # 4 rotation + 3 scale curves per bone, 3 location curves for the root.
-        curves = 7 * args.memory_bones + 3
-        floor = [sys.executable, str(Path(__file__)), "--floor", str(mrig)]
-        floor += [str(curves), str(args.memory_frames), str(tmp / "f.blend")]
-        _, frss, _ = _run(floor, env)
-        print(
-            f"  Blender alone, same {curves} curves x {args.memory_frames} keys, keyed and saved: "
-            f"{frss / 2**20:.2f} GiB; stc convert / that = {rss / frss:.2f}"
-        )
+
+def _speed(tmp: Path, env: dict[str, str], args: argparse.Namespace) -> None:
+    """Whole processes, alternating: ours against the peer's bake."""
+    rig, stroke = _make_inputs(tmp, args.bones, env)
+    # One untimed run of each fills the bytecode cache.
+    _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
+    _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
+    ours_t: list[float] = []
+    peer_t: list[float] = []
+    ours_cpu: list[float] = []
+    peer_cpu: list[float] = []
+    for _ in range(args.runs):  # alternate, so both see the same machine load
+        dt, _, cpu = _run(_ours(rig, stroke, args.bones, args.frames, tmp / "o.blend"), env)
+        ours_t.append(dt)
+        ours_cpu.append(cpu)
+        dt, _, cpu = _run(_peer(rig, stroke, args.frames, tmp / "p.blend"), env)
+        peer_t.append(dt)
+        peer_cpu.append(cpu)
+    mo, mp = statistics.median(ours_t), statistics.median(peer_t)
+    co, cp = statistics.median(ours_cpu), statistics.median(peer_cpu)
+    print(f"whole process, {args.frames} frames x {args.bones} bones, {args.runs} runs each")
+    print(f"  stc convert  median {mo:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in ours_t)})")
+    print(f"  peer bake    median {mp:6.2f} s  (runs: {', '.join(f'{t:.2f}' for t in peer_t)})")
+    print(f"  speed-up     {mp / mo:6.2f}x   (goal >= {GOAL_SPEEDUP}x)")
+    # CPU time (user + system, all threads) is less disturbed by a loaded machine.
+    print(f"  CPU seconds  stc convert {co:.2f}, peer {cp:.2f}: ratio {cp / co:.2f}x")
+
+
+def _memory(tmp: Path, env: dict[str, str], args: argparse.Namespace) -> None:
+    """Peak RSS of one large ``stc convert``, beside Blender alone keying and saving."""
+    (tmp / "m").mkdir()
+    mrig, mstroke = _make_inputs(tmp / "m", args.memory_bones, env)
+    cmd = _ours(mrig, mstroke, args.memory_bones, args.memory_frames, tmp / "m.blend")
+    dt, rss, _ = _run(cmd, env)
+    gib = rss / 2**20
+    print(
+        f"peak RSS of one stc convert at {args.memory_frames} x {args.memory_bones}: "
+        f"{gib:.2f} GiB in {dt:.1f} s (goal <= {GOAL_RSS_GIB} GiB)"
+    )
+    # 4 rotation + 3 scale curves per bone, 3 location curves for the root.
+    curves = 7 * args.memory_bones + 3
+    floor_args = [str(mrig), str(curves), str(args.memory_frames), str(tmp / "f.blend")]
+    _, frss, _ = _run([sys.executable, str(Path(__file__)), "--floor", *floor_args], env)
+    print(
+        f"  Blender alone, same {curves} curves x {args.memory_frames} keys, keyed and saved: "
+        f"{frss / 2**20:.2f} GiB; stc convert / that = {rss / frss:.2f}"
+    )
+    evaluated = [sys.executable, str(Path(__file__)), "--floor-evaluated", *floor_args]
+    _, erss, _ = _run(evaluated, env)
+    print(
+        f"  the same saved through bpy.ops (its view layer update evaluates a copy of "
+        f"the keys first): {erss / 2**20:.2f} GiB"
+    )
 
 
 if __name__ == "__main__":

@@ -230,9 +230,10 @@ def _check_channels(ob: bpy.types.Object, channels: Sequence[Channel]) -> None:
     if not channels:
         raise KeyWriteError(f"{ob.name}: no channels to key")
     seen: set[tuple[str, str, int]] = set()
+    bones = set(ob.pose.bones.keys())  # one RNA walk, not a lookup per channel
     for ch in channels:
         where = f"{ob.name}: bone {ch.bone!r} {ch.prop}[{ch.index}]"
-        if ob.pose.bones.get(ch.bone) is None:
+        if ch.bone not in bones:
             raise KeyWriteError(f"{ob.name}: no pose bone named {ch.bone!r}")
         if ch.prop not in CHANNEL_PROPS or not 0 <= ch.index < CHANNEL_PROPS[ch.prop]:
             raise KeyWriteError(f"{where}: not a keyable pose channel")
