@@ -144,8 +144,12 @@ def _here(between: Callable[[], None]) -> Executor:
 
 
 class _Pool:
-    """Requests spread over up to *jobs* workers, started when first needed, kept for the
-    whole batch (rig checks, then shots), stopped by :meth:`close`."""
+    """Requests spread over *jobs* workers, all started with the first requests and kept
+    for the whole batch (rig checks, then shots), stopped by :meth:`close`.
+
+    The first requests are the rig checks, usually one: the other workers import
+    Blender meanwhile instead of after it (*jobs* is at most the number of shots).
+    """
 
     def __init__(self, jobs: int) -> None:
         self.jobs = jobs
@@ -154,7 +158,7 @@ class _Pool:
     def __call__(self, requests: list[dict[str, Any]], done: Callable[[int, Answer], None]) -> None:
         if not requests:
             return
-        while len(self.workers) < min(self.jobs, len(requests)):
+        while len(self.workers) < self.jobs:
             self.workers.append(workers.Worker(one_thread=True))
         todo: queue.Queue[tuple[int, dict[str, Any]]] = queue.Queue()
         for item in enumerate(requests):
@@ -264,7 +268,8 @@ def run_batch(
         else:
             todo.append(i)
 
-    pool = _Pool(settings.jobs) if settings.jobs > 1 else None
+    # Workers all start with the rig checks: no more of them than shots to convert.
+    pool = _Pool(min(settings.jobs, max(1, len(todo)))) if settings.jobs > 1 else None
     run: Executor = pool if pool is not None else _here(between)
     try:
         _run_checked(shots, todo, settings, run, record)
