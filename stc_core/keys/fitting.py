@@ -9,21 +9,25 @@ two keys with the keys' slopes, which is what Blender evaluates for such keys.
 The two handles of a key are collinear (one slope per key), so they are
 written as ``ALIGNED`` handles: ordinary keys in the graph editor.
 
-Keys are chosen per bone (its channels share key frames): the values and slopes
-at the keys are the least-squares fit of every frame, and a segment where some
-channel misses its tolerance gets a key at its worst frame (:func:`fit_keys`).
+The budget is on the joints: every bone's head and tail, posed as Blender poses
+the rig (:func:`..matching.fk.pose_matrices`), stays within ``fraction × body
+length`` of the every-frame motion on every frame (:func:`sparse_channels`).
 Bones are fitted parents first, each to the channels that give its every-frame
-orientation and scale under its parent's *fitted* pose, so fit errors do not
-add up down a chain. The tolerances are tightened until the *evaluated* motion,
-every bone's head and tail posed by :func:`..matching.fk.pose_matrices` as
-Blender poses the rig, stays within ``fraction × body length`` of the
-every-frame motion on every frame. Each fitted quaternion takes the sign of the
-every-frame one, so rotation channels stay sign-continuous.
+pose under its parent's *fitted* pose, so an error is not passed down a chain
+as a rotation of everything below; each bone gets a share of the bound and its
+fit is judged by how far it moves its tail, its sides and the bones that
+follow it rigidly (its lever arm, frame by frame). A bone's rotation, scale and
+location are keyed as three groups; the channels of a group share key frames
+(a key is a whole rotation). Within a group, keys are added where the fit
+misses (:func:`fit_keys`), the values and slopes are the least-squares fit of
+every frame, and keys that are no longer needed are dropped. Each fitted
+quaternion takes the sign of the every-frame one, so rotation channels stay
+sign-continuous.
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +37,7 @@ from .._typing import FloatArray, IntArray
 from ..errors import KeyFitError
 from ..matching import quaternion as quat
 from ..matching.fk import (
+    ParentTransform,
     apply_parent_transform,
     channel_matrices,
     parent_transform,
@@ -45,10 +50,14 @@ from ..matching.rig import RestPose
 CHANNEL_PROPS: dict[str, int] = {"rotation_quaternion": 4, "scale": 3, "location": 3}
 #: Share of the motion bound the fit aims for (float32 keys, Blender's own rounding).
 FIT_MARGIN = 0.9
-#: Tolerance reductions (each by :data:`TIGHTENING`) before keying every frame.
+#: Rounds of tightening (each by :data:`TIGHTENING`) before keying every frame.
 MAX_TIGHTENING = 16
-#: Factor applied to the tolerances when the posed motion misses the bound.
+#: Factor applied to a bone's share of the bound when a joint it moves misses it.
 TIGHTENING = 0.7
+#: Rounds that loosen the bones whose joints keep a margin, once the bound holds.
+RELAX_ROUNDS = 3
+#: A bone is loosened when its joints stay under this share of the bound.
+RELAX_BELOW = 0.6
 #: First tolerance factor tried; the errors along a chain seldom add up in full.
 START_FACTOR = 3.0
 
@@ -227,6 +236,11 @@ def _solve_fit(
     return np.asarray(solveh_banded(ab, aty), dtype=np.float64)
 
 
+#: A fit's error on some frames as a share of the allowed error: the fitted
+#: channels ``(C, N)`` on frame indices ``(N,)`` -> ``(N,)``.
+FrameError = Callable[[FloatArray, IntArray], FloatArray]
+
+
 @dataclass(frozen=True, eq=False)
 class KeyFit:
     """Keys shared by C channels: frame indices (K,), values and slopes (C, K)."""
@@ -237,7 +251,13 @@ class KeyFit:
 
 
 def fit_keys(
-    frames: ArrayLike, values: ArrayLike, tolerances: ArrayLike, start: ArrayLike | None = None
+    frames: ArrayLike,
+    values: ArrayLike,
+    tolerances: ArrayLike,
+    start: ArrayLike | None = None,
+    *,
+    error: FrameError | None = None,
+    prune: bool = False,
 ) -> KeyFit:
     """Few shared keys whose Hermite curves keep each channel within its tolerance.
 
@@ -259,6 +279,15 @@ def fit_keys(
         Largest allowed |fit - sample| per channel, >= 0.
     start : array_like of int, optional
         Frame indices keyed from the start (e.g. a looser fit's keys).
+    error : callable, optional
+        ``error(fit, at) -> (N,)``: the error of the fitted channels ``fit``
+        (C, N) on the frame indices ``at`` (N,), as a share of what is allowed
+        (a frame fails above 1).
+        It replaces the per-channel check against *tolerances* (then unused but
+        for their shape), so a fit can be judged by what it moves, e.g. joints.
+    prune : bool
+        Then try dropping each key in turn (refitting the others), keeping
+        the drop if every frame still fits: fewer keys, more fitting time.
 
     Examples
     --------
@@ -287,13 +316,25 @@ def fit_keys(
     # Error relative to each tolerance; a zero tolerance asks for the samples themselves.
     inv_tol = 1.0 / np.where(tol > 0, tol, np.finfo(np.float64).tiny)
     slopes = np.gradient(y, x, axis=1)
-    while True:
-        knots = np.flatnonzero(keep)
+
+    every = np.arange(n)
+
+    def frame_error(fit: FloatArray, at: IntArray) -> FloatArray:
+        """Error (N,) of the fitted channels (C, N) on frame indices *at*."""
+        if error is None:
+            return np.max(np.abs(fit - y[:, at]) * inv_tol[:, None], axis=0)  # the worst channel
+        return np.asarray(error(fit, at), dtype=np.float64)
+
+    def fitted(knots: IntArray) -> tuple[FloatArray, FloatArray]:
+        """Least-squares (value, slope) pairs (2K, C) on *knots*, and each frame's error."""
         seg, w = _hermite_basis(x, knots)
         coef = _solve_fit(seg, w, y, knots.shape[0], slopes[:, knots])  # (2K, C)
-        cols = 2 * seg[:, None] + np.arange(4)
-        fit = np.einsum("fk,fkc->fc", w, coef[cols])
-        err = np.max(np.abs(fit - y.T) * inv_tol, axis=1)  # (F,): the worst channel
+        fit = np.einsum("fk,fkc->fc", w, coef[2 * seg[:, None] + np.arange(4)])
+        return coef, frame_error(fit.T, every)
+
+    while True:
+        knots = np.flatnonzero(keep)
+        coef, err = fitted(knots)
         bad = err > 1.0
         bad[knots] = False
         cand = np.flatnonzero(bad)
@@ -308,7 +349,54 @@ def fit_keys(
         lo, hi = knots[s_fail], knots[s_fail + 1]
         central = np.abs(2 * worst - lo - hi) <= (hi - lo) // 2
         keep[np.where(central, worst, (lo + hi) // 2)] = True
+    if prune:
+        knots, coef = _prune(x, y, knots, coef, frame_error)
     return KeyFit(knots.astype(np.int64), coef[0::2].T.copy(), coef[1::2].T.copy())
+
+
+def _prune(
+    x: FloatArray,
+    y: FloatArray,
+    knots: IntArray,
+    coef: FloatArray,
+    frame_error: Callable[[FloatArray, IntArray], FloatArray],
+) -> tuple[IntArray, FloatArray]:
+    """Drop each inner key in turn if a local refit still keeps every frame within 1.
+
+    Keys added for one failing segment are often not needed once their
+    neighbours move. Removing key p refits the (value, slope) of the keys
+    between p's second neighbours on each side (held), by least squares on the
+    frames between them: the curve elsewhere does not change, so only those
+    frames are checked.
+    """
+    knots = knots.copy()
+    coef = coef.copy()
+    p = 1
+    while p < knots.shape[0] - 1:
+        a, b = max(p - 2, 0), min(p + 2, knots.shape[0] - 1)
+        local = np.r_[knots[a:p], knots[p + 1 : b + 1]]
+        lo, hi = int(local[0]), int(local[-1])
+        seg, w = _hermite_basis(x[lo : hi + 1], local - lo)
+        # Unknowns: the inner keys' (value, slope); the end keys of the window are held.
+        n_k = local.shape[0]
+        design = np.zeros((hi - lo + 1, 2 * n_k))
+        rows = np.arange(hi - lo + 1)[:, None]
+        np.add.at(design, (rows, 2 * seg[:, None] + np.arange(4)), w)
+        held = np.r_[coef[2 * a : 2 * a + 2], coef[2 * b : 2 * b + 2]]  # (4, C)
+        held_cols = [0, 1, 2 * n_k - 2, 2 * n_k - 1]
+        rhs = y[:, lo : hi + 1].T - design[:, held_cols] @ held
+        free = design[:, 2 : 2 * n_k - 2]
+        sol = np.linalg.lstsq(free, rhs, rcond=None)[0] if free.shape[1] else free.T @ rhs
+        window = np.r_[coef[2 * a : 2 * a + 2], sol, coef[2 * b : 2 * b + 2]]
+        fit = design @ window  # (frames in window, C)
+        err = frame_error(fit.T, np.arange(lo, hi + 1))
+        err[local - lo] = 0.0  # a key's own frame is not re-keyed (as when adding keys)
+        if np.all(err <= 1.0):
+            coef = np.r_[coef[: 2 * a], window, coef[2 * b + 2 :]]
+            knots = np.r_[knots[:p], knots[p + 1 :]]
+        else:
+            p += 1
+    return knots, coef
 
 
 def _inverse3(m: FloatArray) -> FloatArray:
@@ -317,6 +405,20 @@ def _inverse3(m: FloatArray) -> FloatArray:
     adj = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=-1)
     det = np.einsum("...i,...i->...", a, adj[..., :, 0])
     return np.asarray(adj / det[..., None, None], dtype=np.float64)
+
+
+def _rotation_keeping_y(m: FloatArray) -> FloatArray:
+    """The rotations (F, 3, 3) whose Y axis is that of *m*, Z as close as can be.
+
+    A parent's fitted scale that differs a little from its every-frame one
+    leaves its child a wanted matrix with some shear, which no rotation and
+    scale reproduce; keeping the Y axis exact puts the child's tail (its bone
+    axis) where it should be, and leaves the shear to the sides.
+    """
+    y = m[:, :, 1] / np.linalg.norm(m[:, :, 1], axis=1, keepdims=True)
+    z = m[:, :, 2] - np.einsum("fi,fi->f", m[:, :, 2], y)[:, None] * y
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    return np.stack([np.cross(y, z), y, z], axis=2)
 
 
 def bezier_channel(
@@ -411,6 +513,52 @@ def motion_error(
     return float(np.max(np.linalg.norm(a - b, axis=-1)))
 
 
+def _path_shares(rest: RestPose, keyed: Collection[int]) -> FloatArray:
+    """Each bone's share of the error bound: 1 / (keyed bones on its longest root-leaf path).
+
+    A joint's error is the sum of the errors of the keyed bones above it (each
+    bone is fitted under its parent's fitted pose), so shares that sum to at
+    most 1 along every path keep every joint within the bound.
+    """
+    n = rest.n_bones
+    own = np.array([1.0 if i in keyed else 0.0 for i in range(n)])
+    above = own.copy()  # keyed bones from the top of the rig down to the bone
+    for i in range(n):  # parents come before children
+        p = int(rest.parents[i])
+        if p >= 0:
+            above[i] += above[p]
+    below = own.copy()  # keyed bones on the longest path from the bone to a leaf
+    for i in range(n - 1, -1, -1):
+        p = int(rest.parents[i])
+        if p >= 0:
+            below[p] = max(below[p], own[p] + below[i])
+    return 1.0 / np.maximum(above + below - own, 1.0)
+
+
+def _levers(rest: RestPose, turning: Collection[int]) -> FloatArray:
+    """Each bone's lever arm: how far from its head a point it moves rigidly can be.
+
+    A bone moves its own tail and the flesh around it (a bone length away), and
+    every joint of the descendants that do not key their own rotation (bones
+    keyed on scale alone, or not keyed): they cannot undo a rotation error of
+    the bone, so the error moves them by the angle times their distance.
+    """
+    n = rest.n_bones
+    lever = np.asarray(rest.lengths, dtype=np.float64).copy()
+    for d in range(n):
+        # d's head goes with every ancestor up to the first that turns on its own
+        # (inclusive); its tail too, unless d turns on its own.
+        points = [rest.heads[d]] if d in turning else [rest.heads[d], rest.tails[d]]
+        p = int(rest.parents[d])
+        while p >= 0:
+            for pt in points:
+                lever[p] = max(lever[p], float(np.linalg.norm(pt - rest.heads[p])))
+            if p in turning:
+                break
+            p = int(rest.parents[p])
+    return lever
+
+
 def sparse_channels(
     rest: RestPose,
     names: Sequence[str],
@@ -424,6 +572,22 @@ def sparse_channels(
     scale_only: Collection[str] = (),
 ) -> tuple[Channel, ...]:
     """Sparse Bézier keys whose posed motion stays within ``fraction × body_length``.
+
+    Each bone is fitted after its parent, to the channels that give its
+    every-frame orientation and scale *under its parent's fitted pose*, so a
+    parent's error is not passed down as a rotation of the whole chain: a joint
+    is off by the sum of the errors of the bones above it. That sum is bounded
+    by giving each bone a share of the bound (:func:`_path_shares`) and judging
+    each bone's fit by what it moves on every frame: its tail and the ends of
+    its X and Z axes at a bone length from its head, through its parent's
+    fitted pose (so a bone stretched 3× or under a stretched parent counts 3×;
+    a roll or a side scale counts as it moves the flesh around the bone, not
+    as nothing). A bone's rotation, scale and location are keyed as groups with
+    their own key frames (the four quaternion components of a bone share keys,
+    so each key is a whole rotation); the groups split the bone's share.
+    The shares are loosened by :data:`START_FACTOR` and tightened until every
+    bone's head and tail posed by :func:`..matching.fk.pose_matrices` stays
+    within :data:`FIT_MARGIN` of the bound of the every-frame motion.
 
     Parameters
     ----------
@@ -461,30 +625,21 @@ def sparse_channels(
         return reference
     rows, values = _channel_table(names, r, s, loc, scale_only)
     bound = fraction * body_length
-    pose = pose_matrices(rest, *pose_from_channels(rest, reference, f))
+    ref_rot, ref_scl, ref_loc = pose_from_channels(rest, reference, f)
+    pose = pose_matrices(rest, ref_rot, ref_scl, ref_loc)
     heads, tails = pose_heads_tails(rest, pose)
     ref_joints = np.concatenate([heads, tails], axis=1)
-    # Each bone is fitted after its parent, to the channels that give its reference
-    # orientation and scale *under the parent's fitted pose*: a parent's fit error is
-    # not passed down the chain, so a channel error ε moves joints by ~ε times the
-    # bone's own length, and the errors add up to at most ~ε × the keyed length above.
     keyed = {rest.index(n) for n in names}
-    down = np.zeros(rest.n_bones)  # keyed bone lengths from the top of the rig to the tail
-    for i in range(rest.n_bones):
-        p = int(rest.parents[i])
-        down[i] = (down[p] if p >= 0 else 0.0) + (rest.lengths[i] if i in keyed else 0.0)
-    extent = max(float(down.max()), 1e-12)
-    tol = np.empty(len(rows))
-    for c, (_, prop, _) in enumerate(rows):
-        tol[c] = 0.5 * bound if prop == "location" else bound / extent
+    share = _path_shares(rest, keyed)
+    levers = _levers(rest, {rest.index(n) for n in names if n not in scale_only})
     by_bone: dict[int, list[int]] = {}
     for c, (b, _, _) in enumerate(rows):
         by_bone.setdefault(b, []).append(c)
     # Parents first (rig order), so a bone's parent is fitted before it.
     bone_order = sorted(by_bone, key=lambda b: rest.index(names[b]))
-    ref_rot, ref_scl, _ = pose_from_channels(rest, reference, f)
     ref_chan = np.zeros((f.shape[0], rest.n_bones, 3, 3))
     ref_chan[:] = quat.to_matrix(ref_rot) * ref_scl[..., None, :]
+    n_f = f.shape[0]
 
     def targets(b: int, fit_pose: FloatArray) -> FloatArray:
         """Bone b's channel values (its rows) that reproduce its reference pose."""
@@ -494,15 +649,15 @@ def sparse_channels(
         out = values[cols].copy()
         if p < 0:
             return out
-        fit_ps = parent_transform(rest, i, fit_pose[:, p], f.shape[0]).rotscale[:, :3, :3]
-        ref_ps = parent_transform(rest, i, pose[:, p], f.shape[0]).rotscale[:, :3, :3]
+        fit_ps = parent_transform(rest, i, fit_pose[:, p], n_f).rotscale[:, :3, :3]
+        ref_ps = parent_transform(rest, i, pose[:, p], n_f).rotscale[:, :3, :3]
         # Wanted R @ S, (F, 3, 3). Explicit 3×3 inverses: a stack of tiny LAPACK
         # solves is slow where BLAS threads compete for the cores.
         m = np.einsum(
             "fij,fjk->fik", _inverse3(fit_ps), np.einsum("fij,fjk->fik", ref_ps, ref_chan[:, i])
         )
         scl = np.linalg.norm(m, axis=1)
-        q = quat.from_matrix(m / scl[:, None, :])
+        q = quat.from_matrix(_rotation_keeping_y(m))
         # Same sign as the reference quaternion on every frame: sign-continuous.
         q *= np.where(np.einsum("fc,fc->f", q, ref_rot[:, i]) < 0, -1.0, 1.0)[:, None]
         for j, c in enumerate(cols):
@@ -513,39 +668,112 @@ def sparse_channels(
                 out[j] = scl[:, comp]
         return out
 
-    previous: dict[int, IntArray] = {}
+    def group_error(
+        b: int,
+        want: FloatArray,
+        cols: list[int],
+        members: list[int],
+        bpt: ParentTransform,
+        budget: float,
+    ) -> FrameError:
+        """How far a fit of bone b's channels *members* (of *cols*) moves it, over *budget*."""
+        i = rest.index(names[b])
+        full = {"rotation_quaternion": ref_rot[:, i].copy(), "scale": ref_scl[:, i].copy()}
+        full["location"] = ref_loc[:, i].copy()
+        for j, c in enumerate(cols):
+            full[rows[c][1]][:, rows[c][2]] = want[j]
+        m_want = quat.to_matrix(full["rotation_quaternion"]) * full["scale"][:, None, :]
+        lever = float(levers[i])
+        ps, pl = bpt.rotscale[:, :3, :3], bpt.loc[:, :3, :3]
+        props = [rows[cols[j]][1] for j in members]
 
-    def build(factor: float) -> tuple[Channel, ...]:
+        def moved(fit: FloatArray, at: IntArray) -> FloatArray:
+            got = {k: v[at] for k, v in full.items()}
+            for k, j in enumerate(members):
+                got[props[k]][:, rows[cols[j]][2]] = fit[k]
+            out = np.zeros(at.shape[0])
+            if "location" in props:
+                d = np.einsum("fij,fj->fi", pl[at], got["location"] - full["location"][at])
+                out += np.linalg.norm(d, axis=1)
+            if "rotation_quaternion" in props or "scale" in props:
+                m = quat.to_matrix(got["rotation_quaternion"]) * got["scale"][:, None, :]
+                d = np.einsum("fij,fjk->fik", ps[at], m - m_want[at])
+                out += lever * np.max(np.linalg.norm(d, axis=1), axis=1)
+            return out / budget
+
+        return moved
+
+    previous: dict[tuple[int, str], IntArray] = {}
+
+    def build(factors: FloatArray) -> tuple[Channel, ...]:
         out: list[Channel | None] = [None] * len(rows)
         # A keyed bone's parent is keyed too, or has no keyed bone above it (then its
         # fitted pose is its reference pose): the fitted poses follow bone by bone.
         fit_pose = pose.copy()
         for b in bone_order:
             cols = by_bone[b]
-            # A bone's channels share their key frames: one column of keys per bone.
-            # A tighter fit starts from the looser one's keys.
-            fit = fit_keys(f, targets(b, fit_pose), tol[cols] * factor, previous.get(b))
-            previous[b] = fit.indices
-            kf = f[fit.indices]
-            mine = []
-            for j, c in enumerate(cols):
-                _, prop, comp = rows[c]
-                mine.append(bezier_channel(names[b], prop, comp, kf, fit.values[j], fit.slopes[j]))
-                out[c] = mine[-1]
             i = rest.index(names[b])
             p = int(rest.parents[i])
+            bpt = parent_transform(rest, i, fit_pose[:, p] if p >= 0 else None, n_f)
+            want = targets(b, fit_pose)
+            groups: dict[str, list[int]] = {}
+            for j, c in enumerate(cols):
+                groups.setdefault(rows[c][1], []).append(j)
+            factor = float(factors[i])
+            # The groups' errors add up: each gets an equal part of the bone's share.
+            budget = factor * share[i] * bound / len(groups)
+            mine: list[Channel] = []
+            for prop, members in groups.items():
+                key = (b, prop)
+                zero = np.zeros(len(members))
+                if factor > 0.0:
+                    moved = group_error(b, want, cols, members, bpt, budget)
+                    start = previous.get(key)
+                    fit = fit_keys(f, want[members], zero, start, error=moved, prune=True)
+                else:  # the last resort: a key on every frame
+                    fit = fit_keys(f, want[members], zero)
+                previous[key] = fit.indices
+                kf = f[fit.indices]
+                for k, j in enumerate(members):
+                    _, prop_j, comp = rows[cols[j]]
+                    ch = bezier_channel(names[b], prop_j, comp, kf, fit.values[k], fit.slopes[k])
+                    out[cols[j]] = ch
+                    mine.append(ch)
             rot_b, scl_b, loc_b = (a[:, i] for a in pose_from_channels(rest, mine, f))
             chan = channel_matrices(rot_b, scl_b, loc_b, bool(rest.connected[i]))
-            parent = fit_pose[:, p] if p >= 0 else None
-            bpt = parent_transform(rest, i, parent, f.shape[0])
             fit_pose[:, i] = apply_parent_transform(bpt, chan)
         return tuple(ch for ch in out if ch is not None)
 
-    factor = START_FACTOR
-    for _ in range(MAX_TIGHTENING):
-        channels = build(factor)
+    # Tighten only the bones above a joint that misses the bound, and loosen those
+    # whose joints all keep a wide margin: each bone's share settles on its own.
+    factors = np.full(rest.n_bones, START_FACTOR)
+    n_j = rest.n_bones
+    best: tuple[Channel, ...] | None = None
+    best_keys = 0
+    relaxed = 0
+    for _ in range(MAX_TIGHTENING + RELAX_ROUNDS):
+        channels = build(factors)
         got = _joints(rest, *pose_from_channels(rest, channels, f))
-        if float(np.max(np.linalg.norm(got - ref_joints, axis=-1))) <= FIT_MARGIN * bound:
-            return channels
-        factor *= TIGHTENING
-    return build(0.0)
+        worst = np.max(np.linalg.norm(got - ref_joints, axis=-1), axis=0) / bound  # (2B,)
+        # Each bone's worst joint error among the joints it moves (its tail, the
+        # heads and tails below it); a head is moved by the bones strictly above.
+        below = np.zeros(rest.n_bones)
+        for j in range(2 * n_j):
+            b = int(j % n_j)
+            a = b if j >= n_j else int(rest.parents[b])
+            while a >= 0:
+                below[a] = max(below[a], worst[j])
+                a = int(rest.parents[a])
+        n_keys = sum(ch.n_keys for ch in channels)
+        if worst.max() <= FIT_MARGIN:
+            if best is None or n_keys < best_keys:
+                best, best_keys = channels, n_keys
+            if relaxed >= RELAX_ROUNDS:
+                break
+            relaxed += 1
+            factors[below < RELAX_BELOW * FIT_MARGIN] /= TIGHTENING
+        else:
+            factors[below > FIT_MARGIN] *= TIGHTENING
+    if best is not None:
+        return best
+    return build(np.zeros(rest.n_bones))
