@@ -716,15 +716,20 @@ as a share of the first body line's rest length."""
 
 
 def key_channels(
-    rest: RestPose, solutions: Sequence[Solution], key_mode: str = "every-frame"
+    rest: RestPose,
+    solutions: Sequence[Solution],
+    key_mode: str = "every-frame",
+    fraction: float = SPARSE_TOLERANCE,
 ) -> tuple[Channel, ...]:
     """The F-Curve channels that key *solutions* on one rig: every frame, or sparse.
 
     The lines' bones (a control line: its controls) are keyed in full; other
     bones of the merged solution are keyed on scale alone (the compensation §6
     gives a child of a stretched bone, :func:`scale_only_bones`). ``"sparse"``
-    fits Bézier keys whose posed motion stays within :data:`SPARSE_TOLERANCE` of
-    the first line's length of the every-frame motion.
+    fits Bézier keys whose posed motion (the keyed bones' own hierarchy, without
+    constraints) stays within *fraction* of the first line's length of the
+    every-frame motion. A control line's deformation bones follow through
+    constraints, so the Blender side checks those (``addon.batch.bake``).
     """
     names, frame_numbers, rotations, scales, locations = merge_solutions(solutions)
     scale_only = scale_only_bones(solutions)
@@ -738,7 +743,7 @@ def key_channels(
             scales,
             locations,
             body_length=length,
-            fraction=SPARSE_TOLERANCE,
+            fraction=fraction,
             scale_only=scale_only,
         )
     return every_frame_channels(

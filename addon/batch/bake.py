@@ -12,8 +12,11 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import bpy
+import numpy as np
 
+from ...stc_core._typing import FloatArray
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
+from ...stc_core.keys.fitting import FIT_MARGIN, Channel, pose_from_channels
 from ...stc_core.matching.body_line import body_line_path
 from ...stc_core.matching.controls import (
     RigGraph,
@@ -27,6 +30,7 @@ from ...stc_core.matching.view import CameraView, PlaneView
 from ...stc_core.shot.build import build_shot
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import (
+    SPARSE_TOLERANCE,
     BakeSettings,
     MovingFrames,
     Solution,
@@ -306,7 +310,8 @@ def write_solutions(
     keyed in full (:func:`...stc_core.solve.scale_only_bones`).
     ``key_mode="sparse"`` fits Bézier keys whose posed motion stays within
     :data:`...stc_core.solve.SPARSE_TOLERANCE` of the first line's length of the
-    every-frame motion on every frame.
+    every-frame motion on every frame; for a control line, the motion of the
+    deformation bones Blender evaluates (:func:`_sparse_on_deform_bones`).
     """
     if key_mode not in KEY_MODES:
         raise BakeError(f"keys: unknown key mode {key_mode!r} (choose from {', '.join(KEY_MODES)})")
@@ -314,6 +319,91 @@ def write_solutions(
         raise BakeError(f"output: unknown output {output!r} (choose from {', '.join(KEY_OUTPUTS)})")
     rest = rig_io.rest_pose_from_armature(armature_object)
     channels = key_channels(rest, solutions, key_mode)
+    if key_mode == "sparse" and any(s.control_line is not None for s in solutions):
+        channels = _sparse_on_deform_bones(armature_object, rest, solutions, channels)
     return keys.write_pose_keys(
         armature_object, channels, action_name=action_name, binding=binding, output=output
     )
+
+
+#: Refits of a control line's sparse keys, tighter each time, before keying every frame.
+DEFORM_REFITS = 6
+
+
+def _deform_joints(
+    evaluator: rig_io.PoseEvaluator,
+    rest: RestPose,
+    sol: Solution,
+    channels: Sequence[Channel],
+    lengths: FloatArray,
+) -> FloatArray:
+    """Heads and tails (F, 2D, 3) of the evaluator's deformation bones under *channels*."""
+    # Keyed channels hold the bones' absolute values; the evaluator takes the
+    # placement's and helpers' locations as offsets from their own.
+    rot, scl, loc = pose_from_channels(rest, channels, sol.frames)
+    ctl = sol.control_line
+    assert ctl is not None
+    names = list(sol.bone_names)
+    controls = [rest.index(n) for n in ctl.controls]
+    f = sol.frames.shape[0]
+    offsets = np.zeros((f, 3))
+    if ctl.placement in names:
+        offsets = loc[:, rest.index(ctl.placement)] - evaluator.base_channels(ctl.placement)[2]
+    helpers = [n for n in names if n in ctl.helpers]
+    helper_off = np.zeros((f, len(helpers), 3))
+    for h, name in enumerate(helpers):
+        helper_off[:, h] = loc[:, rest.index(name)] - evaluator.base_channels(name)[2]
+    mats = evaluator(np.arange(f), rot[:, controls], scl[:, controls], offsets, helper_off)
+    heads = mats[:, :, :3, 3]
+    tails = heads + mats[:, :, :3, 1] * lengths[None, :, None]
+    return np.concatenate([heads, tails], axis=1)
+
+
+def _sparse_on_deform_bones(
+    ob: bpy.types.Object,
+    rest: RestPose,
+    solutions: Sequence[Solution],
+    channels: tuple[Channel, ...],
+) -> tuple[Channel, ...]:
+    """Sparse *channels* refitted until a control line's deformation bones, as Blender
+    evaluates them, stay on the every-frame motion.
+
+    The core fits the controls' own hierarchy; the deformation line follows the
+    controls through constraints (Rigify's tail curl copies each parent's
+    rotation, so an error adds up down the chain), which only Blender's
+    evaluation knows. Each control line's every-frame and sparse channels are
+    evaluated on every frame (:class:`..bridge.rig_io.PoseEvaluator`, which puts
+    the controls back afterwards); while a deformation joint is further than
+    ``FIT_MARGIN × SPARSE_TOLERANCE`` of the body length from its every-frame
+    place, the keys are refitted with the tolerance scaled down by the miss.
+    After :data:`DEFORM_REFITS` refits, every frame is keyed.
+    """
+    dense = key_channels(rest, solutions, "every-frame")
+    scene = bpy.context.scene
+    for sol in solutions:
+        ctl = sol.control_line
+        if ctl is None:
+            continue
+        deform = list(ctl.deform_line.names)
+        lengths = rest.lengths[list(ctl.deform_line.bones)]
+        body = float(lengths.sum())
+        names = list(sol.bone_names)
+        place = ctl.placement if ctl.placement in names else None
+        helpers = [n for n in names if n in ctl.helpers]
+        frames = [int(f) for f in sol.frames]
+        evaluator = rig_io.PoseEvaluator(scene, ob, ctl.controls, place, deform, frames, helpers)
+        try:
+            want = _deform_joints(evaluator, rest, sol, dense, lengths)
+            fraction = SPARSE_TOLERANCE
+            for _ in range(DEFORM_REFITS):
+                got = _deform_joints(evaluator, rest, sol, channels, lengths)
+                worst = float(np.max(np.linalg.norm(got - want, axis=-1))) / body
+                if worst <= FIT_MARGIN * SPARSE_TOLERANCE:
+                    break
+                fraction *= FIT_MARGIN * SPARSE_TOLERANCE / worst
+                channels = key_channels(rest, solutions, "sparse", fraction)
+            else:
+                return dense
+        finally:
+            evaluator.restore()
+    return channels

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicHermiteSpline
 from space_time_sketch.stc_core.errors import KeyFitError
+from space_time_sketch.stc_core.io._common import package_data_path
 from space_time_sketch.stc_core.keys.fitting import (
     bezier_channel,
     evaluate_channel,
@@ -29,7 +30,10 @@ from space_time_sketch.stc_core.matching.view import PlaneView
 from space_time_sketch.stc_core.solve import (
     BakeSettings,
     Solution,
+    key_channels,
+    load_shot,
     scale_only_bones,
+    solve_shot,
     solve_stroke_file,
 )
 from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE, StrokeFile, StrokeRecord
@@ -228,3 +232,39 @@ def test_sparse_keys_bad_input() -> None:
         sparse_channels(rest, names, *args[1:], body_length=1.0)
     with pytest.raises(KeyFitError, match="rotations must have shape"):
         sparse_channels(rest, sol.bone_names, sol.frames, sol.rotations[:, :1], body_length=1.0)
+
+
+# -- squash and stretch: the lamp's hops ------------------------------------------------------
+
+#: The demo lamp's joints (``addon/batch/demo_rig.py``), base to shade.
+LAMP_JOINTS = [
+    (0.0, 0.0, 0.04),
+    (0.0, 0.0, 0.12),
+    (0.14, 0.0, 0.5),
+    (-0.02, 0.0, 0.86),
+    (0.2, 0.0, 0.96),
+]
+#: The issue's goal for sparse keys on the demo shots.
+GOAL_RATIO = 5.0
+
+
+def test_stretched_chain_keeps_few_keys_within_the_bound() -> None:
+    # The lamp's hops stretch its arm to 3x and squash its base: a child's wanted
+    # pose under a parent fitted slightly off in scale has some shear, and the
+    # lever of a rotation error grows with the stretch, frame by frame.
+    names = ["base", "arm", "arm.001", "head"]
+    rest = rest_pose_from_bones(
+        names, [-1, 0, 1, 2], LAMP_JOINTS[:-1], LAMP_JOINTS[1:], connected=[0, 1, 1, 1]
+    )
+    shot = load_shot(package_data_path("strokes", "hops.json"))
+    assert shot.plane is not None and shot.frame_range is not None
+    p = shot.plane
+    view = PlaneView(np.asarray(p.origin), np.asarray(p.u), np.asarray(p.v))
+    sols = solve_shot(shot, rest, ("base", "head"), view, BakeSettings(frames=shot.frame_range))
+    assert float(np.max(sols[0].scales)) > 2.5  # the shot does stretch
+    dense = key_channels(rest, sols, "every-frame")
+    sparse = key_channels(rest, sols, "sparse")
+    body = float(rest.lengths[list(sols[0].body_line.bones)].sum())
+    assert motion_error(rest, dense, sparse, sols[0].frames) <= FRACTION * body
+    ratio = sum(c.n_keys for c in dense) / sum(c.n_keys for c in sparse)
+    assert ratio >= GOAL_RATIO, ratio
