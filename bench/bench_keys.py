@@ -4,10 +4,11 @@ Run::
 
     .venv/bin/python bench/bench_keys.py
 
-Builds the demo dragon, converts each bundled demo shot twice with
-:func:`convert_file` (``key_mode="every-frame"`` and ``"sparse"``) and prints, per
-shot, the keys written, the output file sizes, the ratios and the conversion
-times, all measured in the same run. Not part of the test run.
+Builds the demo dragon and lamp, converts each bundled demo shot (``stc demo``'s:
+the dragon's path, bounce, roll, refined, twist and flight, the lamp's hops) twice
+with :func:`convert_file` (``key_mode="every-frame"`` and ``"sparse"``) and prints,
+per shot, the keys written, the output file sizes, the ratios and the conversion
+times, all measured in the same run, with the load average. Not part of the test run.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from pathlib import Path
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stc-bench-user-"))
 
 import bpy
-from space_time_sketch.addon.batch import demo, demo_rig
-from space_time_sketch.addon.batch.cli import _blender_stdout_to_stderr
+from space_time_sketch.addon.batch import demo, demo_rig, session
+from space_time_sketch.addon.batch.capture import BlenderLog
 from space_time_sketch.addon.batch.convert import ConvertOptions, ConvertResult, convert_file
 from space_time_sketch.stc_core.io._common import package_data_path
 
@@ -29,26 +30,33 @@ from space_time_sketch.stc_core.io._common import package_data_path
 GOAL_RATIO = 5.0
 
 
-def convert_demo(out: Path) -> tuple[int, list[tuple[str, ConvertResult, int, ConvertResult, int]]]:
-    """(rig file size, per shot: name, every-frame result and size, sparse result and size)."""
-    rig = demo.build_demo_rig(out / "rig.blend")
+def convert_demo(
+    out: Path,
+) -> tuple[int, list[tuple[str, ConvertResult, int, ConvertResult, int]]]:
+    """Dragon rig file size; per shot: name, every-frame result and size, sparse ones."""
+    dragon = demo.build_demo_rig(out / demo.RIG_FILE)
+    lamp = demo.build_lamp_rig(out / demo.LAMP_RIG_FILE)
     lines = demo_rig.body_line_ends()
+    plan = [(name, dragon, lines[line]) for name, line in demo.DEMO_SHOTS]
+    plan += [(name, lamp, demo_rig.lamp_body_line()) for name in demo.LAMP_SHOTS]
     rows = []
-    for name, line in demo.DEMO_SHOTS:
+    for name, rig, line in plan:
         src = package_data_path("strokes", name)
         got = []
         for mode in ("every-frame", "sparse"):
             dst = out / f"{Path(name).stem}-{mode}.blend"
-            opts = ConvertOptions(rig=rig, line=lines[line], force=True, key_mode=mode)
+            opts = ConvertOptions(rig=rig, line=line, force=True, key_mode=mode)
             got.append((convert_file(src, dst, opts), dst.stat().st_size))
         rows.append((name, got[0][0], got[0][1], got[1][0], got[1][1]))
-    return rig.stat().st_size, rows
+    return dragon.stat().st_size, rows
 
 
 def main() -> int:
-    with tempfile.TemporaryDirectory() as tmp, _blender_stdout_to_stderr():
+    session.claim()  # this process owns its session: convert in place
+    with tempfile.TemporaryDirectory() as tmp, BlenderLog():
         rig_size, rows = convert_demo(Path(tmp))
-    print(f"bpy {bpy.app.version_string}; demo rig {rig_size / 1024:.0f} KiB")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"bpy {bpy.app.version_string}; dragon rig {rig_size / 1024:.0f} KiB; load {load}")
     print(
         f"{'shot':<14}{'keys every':>11}{'keys sparse':>12}{'ratio':>7}"
         f"{'KiB every':>10}{'KiB sparse':>11}{'s every':>8}{'s sparse':>9}"
@@ -60,7 +68,11 @@ def main() -> int:
             f"{dense.seconds:>8.2f}{sparse.seconds:>9.2f}"
         )
     total = sum(r[1].keys for r in rows) / sum(r[3].keys for r in rows)
-    print(f"all shots: {total:.1f}x fewer keys (goal {GOAL_RATIO:.0f}x)")
+    size = sum(r[2] for r in rows) / sum(r[4] for r in rows)
+    print(
+        f"all shots: {total:.1f}x fewer keys (goal {GOAL_RATIO:.0f}x each), "
+        f"{size:.1f}x smaller files"
+    )
     return 0
 
 

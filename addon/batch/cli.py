@@ -433,7 +433,9 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
     p.add_argument(
         "--camera-pinned",
         action="store_true",
-        help="pin camera strokes to the camera's first frame instead of following it",
+        help="camera strokes: pin the line in the world, where the camera saw it on the "
+        "shot's first frame (the moving camera films it drifting), instead of solving each "
+        "frame through that frame's camera (the line stays where it was drawn on screen)",
     )
     p.add_argument(
         "--frames",
