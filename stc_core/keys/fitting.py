@@ -322,7 +322,8 @@ def fit_keys(
     def frame_error(fit: FloatArray, at: IntArray) -> FloatArray:
         """Error (N,) of the fitted channels (C, N) on frame indices *at*."""
         if error is None:
-            return np.max(np.abs(fit - y[:, at]) * inv_tol[:, None], axis=0)  # the worst channel
+            worst = np.max(np.abs(fit - y[:, at]) * inv_tol[:, None], axis=0)  # the worst channel
+            return np.asarray(worst, dtype=np.float64)
         return np.asarray(error(fit, at), dtype=np.float64)
 
     def fitted(knots: IntArray) -> tuple[FloatArray, FloatArray]:
@@ -532,7 +533,7 @@ def _path_shares(rest: RestPose, keyed: Collection[int]) -> FloatArray:
         p = int(rest.parents[i])
         if p >= 0:
             below[p] = max(below[p], own[p] + below[i])
-    return 1.0 / np.maximum(above + below - own, 1.0)
+    return np.asarray(1.0 / np.maximum(above + below - own, 1.0), dtype=np.float64)
 
 
 def _levers(rest: RestPose, turning: Collection[int]) -> FloatArray:
