@@ -11,7 +11,9 @@ Prints figures; asserts nothing.
   turning below 150°): any detection on them is a false bounce.
 
 Both today's detector and the previous one (bench/legacy_contacts.py, which needed
-the pen to slow down and a 115° turn) are scored in the same run.
+the pen to slow down and a 115° turn) are scored in the same run, on the corpus of
+seed 0 and on the held-out corpus of seed 7 (other resampling times, duplicates,
+noise and similarities; the thresholds were chosen on seeds 0-4).
 """
 
 from __future__ import annotations
@@ -57,7 +59,8 @@ def run(name: str, det: Detector, cases: list[Case], negatives: list[Stroke]) ->
     print(f"\n{name}: {len(cases)} strokes, {tp + fn} contacts, {secs:.2f} s")
     print(f"  precision {tp / max(tp + fp, 1):.4f}  recall {tp / max(tp + fn, 1):.4f}")
     print(f"  (found {tp}, extra {fp}, missed {fn})")
-    print(f"  smooth Omniglot strokes called a bounce: {false_bounces} / {len(negatives)}")
+    if negatives:
+        print(f"  smooth Omniglot strokes called a bounce: {false_bounces} / {len(negatives)}")
     for key, (a, b, c) in sorted(by.items()):
         print(f"    {key:<18} recall {a / max(a + c, 1):.3f}  extra {b:3d}  missed {c:3d}")
 
@@ -73,8 +76,11 @@ def main() -> None:
         ]
     else:
         print(f"(Omniglot data not found at {omniglot_root()}: no negatives)")
-    run("today (geometry)", today, cases, negatives)
-    run("previous (slow pen + 115° turn)", legacy, cases, negatives)
+    held_out = list(corpus(seed=7))
+    run("today (geometry), seed 0", today, cases, negatives)
+    run("today (geometry), held-out seed 7", today, held_out, [])
+    run("previous (slow pen + 115° turn), seed 0", legacy, cases, negatives)
+    run("previous (slow pen + 115° turn), held-out seed 7", legacy, held_out, [])
 
 
 if __name__ == "__main__":

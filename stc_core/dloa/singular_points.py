@@ -7,31 +7,42 @@ hops meet at a corner). It is found from the geometry alone, whatever the pen
 speed; the time the pen spent there (the dwell) is measured for the contact's
 timing (:mod:`.bounce`), as the paper uses it, not to decide.
 
-Every scale is relative to the stroke length, so detection does not change
-with scaling, rotation, irregular sampling, duplicated samples or speed:
+Every scale is relative to the stroke length or to the jitter measured on the
+stroke itself, so detection does not change with scaling, rotation, irregular
+sampling, duplicated samples or speed:
 
-1. resample the polyline at even arc-length steps (duplicates, sampling
+1. the jitter ε is estimated from the samples (:func:`jitter`); samples within
+   ``gather`` × ε of each other become one (their mean), so that where the pen
+   slows jitter cannot scribble; they are smoothed by up to ``sample_smoothing``
+   samples, in proportion to ε over the sample spacing (clean input keeps its
+   corners);
+2. the polyline is resampled at even arc-length steps (duplicates, sampling
    density and pen speed disappear);
-2. Gaussian-smooth the coordinates with σ = ``smoothing`` × length (hand
-   jitter disappears, a cusp stays a sharp turn);
-3. signed turn θ_w between the chords [i - w, i] and [i, i + w],
-   w = ``window`` × length; candidates are peaks of |θ_w| above
-   ``min_turn_deg``, at least ``min_separation`` apart and not within
+3. the signed turn θ_w at each sample is the angle between the least-squares
+   lines of the samples over the arc [i - w, i] and over [i, i + w]. w is
+   ``window`` × length, widened until jitter moves a fitted line's direction
+   by about ``noise_turn_deg`` (ε √(12 h / w) / w, h the sample spacing) and to
+   ``spacing_window`` samples, at most ``max_window`` × length: a turn measured
+   on the scale of the stroke's own noise. Candidates are peaks of |θ_w| above
+   ``min_turn_deg``, at least ``min_separation`` and 2 w apart and not within
    ``end_margin`` of either end;
-4. a candidate is *sharp* when the turn is concentrated: over chords twice as
-   long the turn is at most ``sharpness`` × |θ_w| (a smooth bend turns twice
-   as much over twice the arc, a corner does not);
+4. a candidate is *sharp* when the turn is concentrated and real: over twice
+   the arc the turn is at most ``sharpness`` × |θ_w| (a smooth bend turns twice
+   as much over twice the arc, a corner does not) and at least
+   ``persistence`` × |θ_w| with the same sign (a jitter wiggle cancels out);
 5. it is a *contact* when both flanks — from 1.5 w to half the way to the next
-   comparable candidate or end, at most ``flank`` × length — bend the same way,
-   each by at least ``flank_each`` × |θ_w| and on average by ``flank_ratio`` ×
-   |θ_w|, and the corner turns against them
+   comparable candidate or end, at most ``flank`` × length, on the curve
+   smoothed with σ = ``smoothing`` / ``window`` × w — bend the same way, each by
+   at least ``flank_each`` × |θ_w| and on average at a rate of ``flank_ratio`` ×
+   |θ_w| per arc from the corner to the flank's end, and the corner turns
+   against them
    (hops arching over the ground; an L-shaped corner between straight strokes,
    or an S-bend, is not a contact). A turn of ``reversal_deg`` or more is a
    reversal, whose sign is not measurable: its flanks need only agree;
 6. the tip is the sample farthest from the line through the window's ends.
 
 Time evidence, reported for timing: ``dwell`` is the time the pen spent within
-a distance w/2 of the tip (from entering that disc to leaving it, rests
+a distance ``window``/2 of the tip (from entering that disc to leaving it, rests
 recorded in :attr:`Stroke.dwell` included); ``slow_ratio`` is that time over
 the median of the same measure at samples spread along the stroke. Lengths
 here are those of the smoothed curve, because jitter inflates the raw length
@@ -46,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from .._signal import find_peaks, gaussian_filter1d
-from .._typing import FloatArray
+from .._typing import FloatArray, IntArray
 from ..strokes.stroke import Stroke
 
 
@@ -55,10 +66,16 @@ class SingularParams:
     """Thresholds of singular-point detection; lengths are fractions of the stroke length."""
 
     sample_smoothing: float = 1.5
+    smoothing_jitter: float = 2.0
+    gather: float = 2.0
     smoothing: float = 0.004
     window: float = 0.012
+    noise_turn_deg: float = 3.5
+    spacing_window: float = 5.0
+    max_window: float = 0.1
     min_turn_deg: float = 30.0
     sharpness: float = 1.6
+    persistence: float = 0.5
     flank: float = 0.25
     flank_ratio: float = 0.15
     flank_each: float = 0.03
@@ -164,25 +181,40 @@ def detect_singular_points(
     """
     prm = params or SingularParams()
     u = arc_fractions(stroke)
-    # Per-sample jitter first (σ in samples): it would lengthen the arc between samples
-    # and put its wiggles into the even arc-length resampling.
-    pre = gaussian_filter1d(stroke.points, prm.sample_smoothing, axis=0)
-    pre[[0, -1]] = stroke.points[[0, -1]]
+    eps = jitter(stroke.points)
+    # Samples within a few jitters of each other are one (their mean): where the pen
+    # slows, jitter alone would draw a scribble into the arc-length resampling.
+    group = _gather(stroke.points, prm.gather * eps)
+    starts = np.flatnonzero(np.diff(group, prepend=-1))
+    pts = np.add.reduceat(stroke.points, starts, axis=0)
+    pts /= np.diff(np.append(starts, group.size))[:, None]
+    pts[[0, -1]] = stroke.points[[0, -1]]
+    # Then per-sample jitter, in proportion to it (σ in samples): it would lengthen the
+    # arc between samples; on clean input the smoothing would only round the corners.
+    spacing = float(np.hypot(*np.diff(pts, axis=0).T).mean()) if pts.shape[0] > 1 else 0.0
+    per_step = prm.smoothing_jitter * eps / spacing if spacing > 0 else 0.0
+    sigma_pre = prm.sample_smoothing * min(1.0, per_step)
+    pre = gaussian_filter1d(pts, sigma_pre, axis=0)
+    pre[[0, -1]] = pts[[0, -1]]
     seg = np.hypot(*np.diff(pre, axis=0).T)
     length = float(seg.sum())
     if not length > 0.0:
         return ()
-    v = np.concatenate([[0.0], np.cumsum(seg)]) / length
+    v_pre = np.concatenate([[0.0], np.cumsum(seg)]) / length
+    v = v_pre[group]  # arc fraction of each sample, through its group
     m = int(max(prm.samples, 16))
     x = np.linspace(0.0, 1.0, m)
-    q = np.stack([np.interp(x, v, pre[:, 0]), np.interp(x, v, pre[:, 1])], -1)
+    q_fit = np.stack([np.interp(x, v_pre, pre[:, 0]), np.interp(x, v_pre, pre[:, 1])], -1)
     step = 1.0 / (m - 1)
-    q = gaussian_filter1d(q, max(prm.smoothing / step, 0.5), axis=0)
-    w = max(round(prm.window / step), 1)
+    window = _window(eps / length, pts.shape[0], prm)
+    w = max(round(window / step), 1)
     if m <= 4 * w + 2:
         return ()
-    turn = _signed_turn(q, w)
-    turn2 = _signed_turn(q, 2 * w)
+    # The turn is read on line fits, which average jitter without blurring the corner;
+    # headings of the flanks and the speed on the curve smoothed in proportion to w.
+    q = gaussian_filter1d(q_fit, max(prm.smoothing / prm.window * window / step, 0.5), axis=0)
+    turn = _fit_turn(q_fit, w)
+    turn2 = _fit_turn(q_fit, 2 * w)
     heading = _heading(q, w)
     dq = np.gradient(q, axis=0)
     speed = np.hypot(dq[:, 0], dq[:, 1]) / (step * length)
@@ -192,11 +224,16 @@ def detect_singular_points(
     peaks = find_peaks(
         mag,
         height=np.deg2rad(prm.min_turn_deg),
-        distance=max(round(prm.min_separation / step), 1),
+        distance=max(round(prm.min_separation / step), 2 * w, 1),
     )
-    # Sharp: over twice the arc the turn does not grow (a smooth bend's would double).
-    sharp = [int(k) for k in peaks if abs(turn2[k]) <= prm.sharpness * mag[k]]
+    # Sharp: over twice the arc the turn does not grow much (a smooth bend's would double)
+    # and persists (a jitter wiggle's cancels out; a reversal's sign is not measurable).
+    rev = mag >= np.deg2rad(prm.reversal_deg)
+    same = (np.sign(turn2) == np.sign(turn)) | rev
+    ok = same & (np.abs(turn2) <= prm.sharpness * mag) & (np.abs(turn2) >= prm.persistence * mag)
+    sharp = [int(k) for k in peaks if ok[k]]
     f_max = max(round(prm.flank / step), 3 * w)
+    pre_raw = gaussian_filter1d(stroke.points, sigma_pre, axis=0)  # for the tips
     timed = has_clock(stroke)
     radius = 0.5 * prm.window * smooth_length
     typical = _typical_time_in_ball(stroke, u, radius) if timed and sharp else 0.0
@@ -214,7 +251,10 @@ def detect_singular_points(
         left = _wrap(heading[a] - heading[lo_f])
         right = _wrap(heading[hi_f] - heading[b])
         bend = np.sign(left + right)
-        need = prm.flank_ratio * mag[pk]
+        # What the flanks must bend is a rate: per arc from the corner to the flank's end
+        # (the first 1.5 w are hidden by the chords).
+        span = (a - lo_f + hi_f - b) / max(pk - lo_f + hi_f - pk, 1)
+        need = prm.flank_ratio * mag[pk] * span
         if (
             min(left * bend, right * bend) < prm.flank_each * mag[pk]
             or left * bend + right * bend < 2 * need
@@ -232,7 +272,7 @@ def detect_singular_points(
         if in_win.size == 0:
             in_win = np.array([int(np.argmin(np.abs(v - x[pk])))])
         chord = q[hi] - q[lo]
-        rel = pre[in_win] - 0.5 * (q[lo] + q[hi])
+        rel = pre_raw[in_win] - 0.5 * (q[lo] + q[hi])
         c_len = float(np.hypot(*chord))
         if c_len > 1e-9 * smooth_length:
             dist = np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0]) / c_len
@@ -258,21 +298,115 @@ def detect_singular_points(
     return tuple(out)
 
 
+def jitter(points: FloatArray) -> float:
+    """Estimate of the per-sample jitter ε (standard deviation, drawing units).
+
+    Each sample's distance from the chord of its two neighbours is, for isotropic
+    Gaussian jitter, normal with variance 1.5 ε² (irregular sampling along the curve
+    does not enter), so its mean absolute value is √(2/π) · √1.5 · ε ≈ 0.977 ε. The
+    mean, not the median: on pixel-quantised input most triples are exactly collinear.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> line = np.stack([np.linspace(0, 10, 2001), np.zeros(2001)], -1)
+    >>> round(jitter(line + rng.normal(scale=0.01, size=line.shape)), 3)
+    0.01
+    """
+    a, b, c = points[:-2], points[1:-1], points[2:]
+    chord = c - a
+    rel = b - a
+    n = np.hypot(chord[:, 0], chord[:, 1])
+    ok = n > 0
+    if not np.any(ok):
+        return 0.0
+    d = np.abs(chord[ok, 0] * rel[ok, 1] - chord[ok, 1] * rel[ok, 0]) / n[ok]
+    eps = float(np.mean(d)) / (np.sqrt(2.0 / np.pi) * np.sqrt(1.5))
+    # Coordinates on a grid (pixels) are off by up to half a step: at least step / √12.
+    return float(max(eps, _grid_step(points) / np.sqrt(12.0)))
+
+
+def _grid_step(points: FloatArray) -> float:
+    """The step of the grid the coordinates lie on (0 when they do not).
+
+    The smallest non-zero coordinate step, when nearly every step is a whole multiple of it.
+    """
+    steps = np.abs(np.diff(points, axis=0)).ravel()
+    steps = steps[steps > 0]
+    if steps.size < 8:
+        return 0.0
+    q = float(steps.min())
+    k = steps / q
+    on_grid = np.abs(k - np.round(k)) <= 1e-6 * np.maximum(k, 1.0)
+    return q if np.mean(on_grid) >= 0.95 else 0.0
+
+
+def _window(eps: float, n: int, prm: SingularParams) -> float:
+    """Chord length w (fraction of the stroke) for jitter ``eps`` (a fraction of the
+    stroke) on ``n`` evenly spread samples.
+
+    A line fitted to the N = w / h samples (spacing h) of a chord has a direction error
+    of about ε √(12 / N) / w; w is widened until that is ``noise_turn_deg`` and to
+    ``spacing_window`` samples, from ``window`` up to ``max_window``.
+    """
+    h = 1.0 / max(n - 1, 1)
+    noisy = (eps * np.sqrt(12.0 * h) / np.deg2rad(prm.noise_turn_deg)) ** (2.0 / 3.0)
+    wide = max(noisy, prm.spacing_window * h)
+    return float(np.clip(wide, prm.window, max(prm.max_window, prm.window)))
+
+
+def _gather(points: FloatArray, radius: float) -> IntArray:
+    """Group id of each sample: a group runs on while within ``radius`` of its first sample."""
+    n = points.shape[0]
+    if not radius > 0.0:
+        return np.arange(n)
+    xs, ys = points[:, 0].tolist(), points[:, 1].tolist()
+    r2 = radius * radius
+    ids = [0] * n
+    g, ax, ay = 0, xs[0], ys[0]
+    for i in range(1, n):
+        dx, dy = xs[i] - ax, ys[i] - ay
+        if dx * dx + dy * dy > r2:
+            g, ax, ay = g + 1, xs[i], ys[i]
+        ids[i] = g
+    return np.asarray(ids, dtype=np.int64)
+
+
 def _wrap(a: FloatArray | float) -> float:
     """Angle difference wrapped to (-π, π]."""
     return float(np.angle(np.exp(1j * np.asarray(a))))
 
 
-def _signed_turn(q: FloatArray, w: int) -> FloatArray:
-    """Signed angle from chord [i - w, i] to chord [i, i + w] (0 within w of the ends)."""
+def _fit_turn(q: FloatArray, w: int) -> FloatArray:
+    """Signed angle from the least-squares line of samples [i - w, i] to that of
+    [i, i + w], each oriented along the stroke (0 within w of the ends).
+
+    The lines are the principal axes of the samples, from running sums of their
+    moments, so the cost does not grow with w.
+    """
     m = q.shape[0]
     out = np.zeros(m)
-    if m <= 2 * w:
+    if m <= 2 * w + 1:
         return out
-    a = q[w:-w] - q[: -2 * w]
-    b = q[2 * w :] - q[w:-w]
+    c = q - q.mean(axis=0)
+    x, y = c[:, 0], c[:, 1]
+    sums = [np.concatenate([[0.0], np.cumsum(a)]) for a in (x, y, x * x, x * y, y * y)]
+    n = w + 1
+
+    def direction(start: IntArray) -> FloatArray:
+        sx, sy, sxx, sxy, syy = (a[start + n] - a[start] for a in sums)
+        mx, my = sx / n, sy / n
+        cxx, cxy, cyy = sxx / n - mx * mx, sxy / n - mx * my, syy / n - my * my
+        phi = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
+        d = np.stack([np.cos(phi), np.sin(phi)], -1)
+        # Oriented along the stroke: the way from the first sample to the last.
+        along = np.einsum("kd,kd->k", d, q[start + w] - q[start])
+        return np.asarray(np.where(along[:, None] < 0, -d, d), dtype=np.float64)
+
+    i = np.arange(w, m - w)
+    a, b = direction(i - w), direction(i)
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    out[w:-w] = np.arctan2(cross, np.einsum("kd,kd->k", a, b))
+    out[i] = np.arctan2(cross, np.einsum("kd,kd->k", a, b))
     return out
 
 

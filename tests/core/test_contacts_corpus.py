@@ -24,26 +24,26 @@ def _found(cases: list) -> list[np.ndarray]:  # type: ignore[type-arg]
 
 
 def test_corpus_contacts_are_found_whatever_the_speed() -> None:
+    """Every contact found and nothing else: precision = recall = 1 (the issue's goal)."""
     cases = list(corpus())
     assert len(cases) == 336
     tp, fp, fn = score(_found(cases), cases)
     assert tp + fn == 924
-    assert tp / (tp + fn) >= 0.98  # recall
-    assert tp / (tp + fp) >= 0.99  # precision
+    assert (tp, fp, fn) == (924, 0, 0)
 
 
-def test_noise_free_corpus_is_exact_at_every_speed_and_sampling() -> None:
-    """Without noise, and for turns of 90° or more, every contact is found and nothing else,
-    at constant speed too (the flattest 60° corners are in the overall figures above)."""
-    cases = [c for c in corpus() if c.name.endswith("noise0") and "arc60" not in c.name]
+def test_held_out_corpus_is_exact_too() -> None:
+    """The same corpus drawn with another seed (other resampling times, duplicates, noise
+    and similarity): the thresholds were chosen on seeds 0-4, this one was not looked at."""
+    cases = list(corpus(seed=7))
     tp, fp, fn = score(_found(cases), cases)
-    assert (fp, fn) == (0, 0), (tp, fp, fn)
+    assert (tp, fp, fn) == (924, 0, 0)
 
 
 def test_steady_speed_hops_are_bounces() -> None:
-    """A bounce drawn at a steady pen speed is a bounce, not a path."""
+    """A bounce drawn at a steady pen speed is a bounce, not a path, down to 60° corners."""
     for c in corpus():
-        if "/constant/" in c.name and c.name.endswith("noise0") and "arc60" not in c.name:
+        if "/constant/" in c.name and c.name.endswith("noise0"):
             assert classify(c.stroke).kind == "bounce", c.name
 
 

@@ -9,6 +9,7 @@ from space_time_sketch.stc_core.dloa.singular_points import (
     SingularParams,
     clock,
     detect_singular_points,
+    jitter,
 )
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 from test_dloa_strokes import (
@@ -144,3 +145,18 @@ def test_params_round_trip() -> None:
     assert all(isinstance(v, float) for v in d.values())
     strict = SingularParams(min_turn_deg=179.9)
     assert detect_singular_points(make(cycloid_bounce(2), "noise"), strict) == ()
+
+
+def test_jitter_is_measured_whatever_the_sampling() -> None:
+    """ε of isotropic Gaussian jitter within 10 %, on a curve, at even or random sampling;
+    a clean curve sampled at random has none; pixel coordinates have at least 1/√12."""
+    rng = np.random.default_rng(3)
+    for tau in (np.linspace(0, 1, 3000), np.sort(rng.uniform(0, 1, 3000))):
+        clean = np.stack([10 * tau, np.sin(2 * np.pi * tau)], -1)
+        assert jitter(clean) < 1e-3
+        noisy = clean + rng.normal(scale=0.01, size=clean.shape)
+        assert jitter(noisy) == pytest.approx(0.01, rel=0.1)
+    tau = np.linspace(0, 1, 400)
+    pixels = np.round(np.stack([300 * tau, 40 * np.sin(np.pi * tau)], -1))
+    assert jitter(pixels) >= 1 / np.sqrt(12) - 1e-12
+    assert jitter(pixels + 0.25) == jitter(pixels)  # the grid may be offset
