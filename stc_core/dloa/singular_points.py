@@ -58,7 +58,7 @@ import numpy as np
 
 from .._signal import find_peaks, gaussian_filter1d
 from .._typing import FloatArray, IntArray
-from ..strokes.stroke import Stroke
+from ..strokes.stroke import Stroke, jitter
 
 
 @dataclass(frozen=True)
@@ -296,49 +296,6 @@ def detect_singular_points(
             )
         )
     return tuple(out)
-
-
-def jitter(points: FloatArray) -> float:
-    """Estimate of the per-sample jitter ε (standard deviation, drawing units).
-
-    Each sample's distance from the chord of its two neighbours is, for isotropic
-    Gaussian jitter, normal with variance 1.5 ε² (irregular sampling along the curve
-    does not enter), so its mean absolute value is √(2/π) · √1.5 · ε ≈ 0.977 ε. The
-    mean, not the median: on pixel-quantised input most triples are exactly collinear.
-
-    Examples
-    --------
-    >>> rng = np.random.default_rng(0)
-    >>> line = np.stack([np.linspace(0, 10, 2001), np.zeros(2001)], -1)
-    >>> round(jitter(line + rng.normal(scale=0.01, size=line.shape)), 3)
-    0.01
-    """
-    a, b, c = points[:-2], points[1:-1], points[2:]
-    chord = c - a
-    rel = b - a
-    n = np.hypot(chord[:, 0], chord[:, 1])
-    ok = n > 0
-    if not np.any(ok):
-        return 0.0
-    d = np.abs(chord[ok, 0] * rel[ok, 1] - chord[ok, 1] * rel[ok, 0]) / n[ok]
-    eps = float(np.mean(d)) / (np.sqrt(2.0 / np.pi) * np.sqrt(1.5))
-    # Coordinates on a grid (pixels) are off by up to half a step: at least step / √12.
-    return float(max(eps, _grid_step(points) / np.sqrt(12.0)))
-
-
-def _grid_step(points: FloatArray) -> float:
-    """The step of the grid the coordinates lie on (0 when they do not).
-
-    The smallest non-zero coordinate step, when nearly every step is a whole multiple of it.
-    """
-    steps = np.abs(np.diff(points, axis=0)).ravel()
-    steps = steps[steps > 0]
-    if steps.size < 8:
-        return 0.0
-    q = float(steps.min())
-    k = steps / q
-    on_grid = np.abs(k - np.round(k)) <= 1e-6 * np.maximum(k, 1.0)
-    return q if np.mean(on_grid) >= 0.95 else 0.0
 
 
 def _window(eps: float, n: int, prm: SingularParams) -> float:

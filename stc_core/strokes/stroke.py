@@ -28,12 +28,15 @@ time window — a Gaussian in time applied to the pen's
 path p(t) (linear between samples), of σ = :data:`SPEED_WINDOW` sampling
 periods (the median time between samples: jitter is per sample, so the window
 counts samples, and drawing the same stroke slower or faster gives the same
-curve). The path is point-reflected at both ends, so the first and last
-samples stay where they are and a pen moving at constant velocity is not
-changed. Changes of speed slower than a few σ are kept (a stroke drawn at 1,
-then 3 units/s stretches 3×); per-sample jitter is averaged out. Strokes
-without times have no pen path in time and are used as sampled, and so is
-the ``arc_length`` parameterisation, which has no speed to estimate.
+curve), widened when the pen moves little between samples compared with its
+jitter (measured on the stroke, :func:`jitter`) until jitter alone changes the
+speed by about :data:`SPEED_NOISE`, up to :data:`SPEED_WINDOW_MAX` times.
+The path is point-reflected at both ends, so the first and last samples stay
+where they are and a pen moving at constant velocity is not changed. Changes of
+speed slower than a few σ are kept (a stroke drawn at 1, then 3 units/s
+stretches 3×); per-sample jitter is averaged out. Strokes without times have
+no pen path in time and are used as sampled, and so is the ``arc_length``
+parameterisation, which has no speed to estimate.
 :attr:`Stroke.points` always holds the samples as drawn.
 """
 
@@ -55,7 +58,12 @@ PARAMETERISATIONS: tuple[Parameterisation, ...] = ("uniform", "time", "arc_lengt
 
 SPEED_WINDOW = 6.0
 """σ, in sampling periods, of the time window over which :meth:`Stroke.curve` estimates pen
-positions and speed (module docstring): 50 ms on a 120 Hz tablet."""
+positions and speed (module docstring): 50 ms on a 120 Hz tablet, at least."""
+SPEED_NOISE = 0.01
+"""Relative error of the estimated speed that the stroke's own jitter may cause: the time
+window is widened until jitter alone moves the speed by about this fraction."""
+SPEED_WINDOW_MAX = 4.0
+"""The widest time window, as a multiple of :data:`SPEED_WINDOW` sampling periods."""
 _GRID_PER_SIGMA = 16
 _MAX_GRID = 1 << 24
 
@@ -297,6 +305,49 @@ class Stroke:
         return _time_filtered(self.times, self.dwell, self.points, SPEED_WINDOW)
 
 
+def jitter(points: FloatArray) -> float:
+    """Estimate of the per-sample jitter ε (standard deviation, drawing units).
+
+    Each sample's distance from the chord of its two neighbours is, for isotropic
+    Gaussian jitter, normal with variance 1.5 ε² (irregular sampling along the curve
+    does not enter), so its mean absolute value is √(2/π) · √1.5 · ε ≈ 0.977 ε. The
+    mean, not the median: on pixel-quantised input most triples are exactly collinear.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> line = np.stack([np.linspace(0, 10, 2001), np.zeros(2001)], -1)
+    >>> round(jitter(line + rng.normal(scale=0.01, size=line.shape)), 3)
+    0.01
+    """
+    a, b, c = points[:-2], points[1:-1], points[2:]
+    chord = c - a
+    rel = b - a
+    n = np.hypot(chord[:, 0], chord[:, 1])
+    ok = n > 0
+    if not np.any(ok):
+        return 0.0
+    d = np.abs(chord[ok, 0] * rel[ok, 1] - chord[ok, 1] * rel[ok, 0]) / n[ok]
+    eps = float(np.mean(d)) / (np.sqrt(2.0 / np.pi) * np.sqrt(1.5))
+    # Coordinates on a grid (pixels) are off by up to half a step: at least step / √12.
+    return float(max(eps, _grid_step(points) / np.sqrt(12.0)))
+
+
+def _grid_step(points: FloatArray) -> float:
+    """The step of the grid the coordinates lie on (0 when they do not).
+
+    The smallest non-zero coordinate step, when nearly every step is a whole multiple of it.
+    """
+    steps = np.abs(np.diff(points, axis=0)).ravel()
+    steps = steps[steps > 0]
+    if steps.size < 8:
+        return 0.0
+    q = float(steps.min())
+    k = steps / q
+    on_grid = np.abs(k - np.round(k)) <= 1e-6 * np.maximum(k, 1.0)
+    return q if np.mean(on_grid) >= 0.95 else 0.0
+
+
 def _arc_fractions(points: FloatArray) -> FloatArray:
     """Cumulative chord length of a polyline over its total, from 0 to 1."""
     seg = np.hypot(*np.diff(points, axis=0).T)
@@ -335,7 +386,18 @@ def _time_filtered(
     gaps = moving[moving > 0]
     if gaps.size == 0:
         return points
-    sigma = periods * float(np.median(gaps))
+    period = float(np.median(gaps))
+    sigma = periods * period
+    # Slow pens move less than they jitter between samples: widen the window until jitter
+    # alone moves the speed by SPEED_NOISE (a derivative of a Gaussian of σ on white
+    # jitter ε every Δ has an error of ε √Δ / (2 π^¼ σ^1.5)).
+    eps = jitter(points)
+    k = max(round(periods), 1)
+    chords = np.hypot(*(points[k:] - points[:-k]).T).sum() / k if points.shape[0] > k else 0.0
+    speed = chords / float(moving[moving > 0].sum())
+    if eps > 0.0 and speed > 0.0:
+        wide = (eps * np.sqrt(period) / (2 * np.pi**0.25 * SPEED_NOISE * speed)) ** (2 / 3)
+        sigma = min(max(sigma, wide), SPEED_WINDOW_MAX * sigma)
     # Work in units of σ from the first sample, so re-timing at another rate changes nothing.
     times, dwell, moving = (times - times[0]) / sigma, dwell / sigma, moving / sigma
     sigma = 1.0

@@ -1,8 +1,9 @@
 """Pen jitter and drawing speed (stc_core/strokes/stroke.py), measured through the matcher.
 
-A path stroke drawn at 120 Hz, 300 px/s, with 1 px = 0.01 drawing units, drives a
-four-bone chain of 150 px. The frame-to-frame change of every bone's length scale
-(l_i(t) / rest length, paper §6) is what a viewer sees as squash-and-stretch noise.
+A path stroke drawn at 60 or 120 Hz, 150 or 300 px/s, with 1 px = 0.01 drawing units,
+drives a four-bone chain of 150 px (or a 50 px body). The frame-to-frame change of every
+bone's length scale (l_i(t) / rest length, paper §6) is what a viewer sees as
+squash-and-stretch noise.
 """
 
 from __future__ import annotations
@@ -29,11 +30,13 @@ def _chain() -> RestPose:
     return make_chain_rest_pose(j)
 
 
-def _drawn(speeds: tuple[float, float], seconds: float) -> tuple[np.ndarray, np.ndarray]:
+def _drawn(
+    speeds: tuple[float, float], seconds: float, hz: float = HZ
+) -> tuple[np.ndarray, np.ndarray]:
     """A gentle wave drawn at speeds[0] for the first half of the time, speeds[1] after."""
-    t = np.arange(int(seconds * HZ) + 1) / HZ
+    t = np.arange(int(seconds * hz) + 1) / hz
     v = np.where(t < 0.5 * seconds, speeds[0], speeds[1])
-    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) / HZ)])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) / hz)])
     return np.stack([s, 0.4 * np.sin(2 * np.pi * s / 4.0)], -1), t
 
 
@@ -57,19 +60,40 @@ def _max_step(scales: np.ndarray) -> float:
     return float(np.max(np.abs(np.diff(scales, axis=0))))
 
 
-def test_jitter_of_2px_does_not_make_bones_flicker() -> None:
-    pts, t = _drawn((3.0, 3.0), 2.0)
-    clean = _max_step(_length_scales(pts, t, 48))
+# (pen speed px/s, sampling Hz, frames, body length, seconds). The first is a 120 Hz tablet
+# at 300 px/s; the second the issue's set-up as read from its figures: a 50 px body whose
+# clean stroke changes a bone's scale by 0.005 a frame, drawn at 150 px/s; then a 60 Hz
+# mouse, and a slow 4 s stroke under the whole 150 px chain.
+SETUPS = [
+    (300.0, 120.0, 48, None, 2.0),
+    (150.0, 120.0, 48, 0.5, 2.0),
+    (150.0, 60.0, 48, 0.5, 2.0),
+    (150.0, 120.0, 96, None, 4.0),
+]
+
+
+@pytest.mark.parametrize(("px_per_s", "hz", "frames", "body", "seconds"), SETUPS)
+def test_jitter_of_2px_does_not_make_bones_flicker(
+    px_per_s: float, hz: float, frames: int, body: float | None, seconds: float
+) -> None:
+    """2 px of random jitter per sample: every bone's frame-to-frame scale change within 3×
+    that of the clean stroke (the issue's bound)."""
+    speed = px_per_s * PX
+    pts, t = _drawn((speed, speed), seconds, hz)
+    clean = _max_step(_length_scales(pts, t, frames, body))
     rng = np.random.default_rng(0)
     for _ in range(5):
         noisy = pts + rng.normal(scale=2 * PX, size=pts.shape)
-        jittered = _max_step(_length_scales(noisy, t, 48))
+        jittered = _max_step(_length_scales(noisy, t, frames, body))
         assert jittered <= 3.0 * clean, (jittered, clean)
 
 
-def test_a_real_change_of_pen_speed_still_stretches() -> None:
-    """Drawn at 1, then 3 units/s: the body is 3x as long in the fast half (within 5 %)."""
+@pytest.mark.parametrize("jitter_px", [0.0, 2.0])
+def test_a_real_change_of_pen_speed_still_stretches(jitter_px: float) -> None:
+    """Drawn at 1, then 3 units/s: the body is 3x as long in the fast half (within 5 %),
+    with or without 2 px of jitter."""
     pts, t = _drawn((1.0, 3.0), 6.0)
+    pts = pts + np.random.default_rng(2).normal(scale=jitter_px * PX, size=pts.shape)
     scales = _length_scales(pts, t, 144, body_length=0.5).mean(axis=1)
     slow, fast = scales[20:52].mean(), scales[92:124].mean()
     assert fast / slow == pytest.approx(3.0, rel=0.05)
