@@ -10,9 +10,12 @@ from numpy.testing import assert_allclose
 from space_time_sketch.stc_core.dloa.path import PathFollowingDloa
 from space_time_sketch.stc_core.errors import ShotError, StrokeFileError
 from space_time_sketch.stc_core.io.shot_json import dumps_shot_json, loads_shot_json
+from space_time_sketch.stc_core.matching.rig import make_chain_rest_pose
+from space_time_sketch.stc_core.matching.view import PlaneView
 from space_time_sketch.stc_core.shot.keys import Keyframe
 from space_time_sketch.stc_core.shot.model import KeyframedBase, Shot, StcBase
 from space_time_sketch.stc_core.shot.twist import TwistCan, TwistLayer
+from space_time_sketch.stc_core.solve import BakeSettings, solve_shot
 from space_time_sketch.stc_core.strokes.record import Plane
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 
@@ -116,3 +119,52 @@ def test_cans_along_the_curve_need_a_path_following_base() -> None:
     shot = Shot(keys, (TwistLayer((TwistCan(None, 1.0, u=0.5),)),), plane=FRONT)
     with pytest.raises(ShotError, match=r"path-following STC base.*keyframed"):
         shot.evaluate()
+
+
+def _posed_twist(cans: tuple[TwistCan, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t per frame, s of each bone's tail, twist of each posed bone about the body line).
+
+    The twist is read on the posed bones: the angle about a bone's posed Y axis from its X
+    axis without cans to its X axis with them (X with its shear towards Y taken out).
+    """
+    joints = np.zeros((9, 3))
+    joints[:, 2] = np.linspace(0.0, 1.5, 9)
+    rig = make_chain_rest_pose(joints)
+    view = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])
+    poses = []
+    for layers in ((), (TwistLayer(cans),)):
+        (sol,) = solve_shot(
+            Shot(StcBase(_stc(), "path", b=B), layers, plane=FRONT),
+            rig,
+            (rig.names[0], rig.names[-1]),
+            view,
+            BakeSettings(frames=(1, 49)),
+        )
+        assert sol.line_pose is not None
+        poses.append(sol.line_pose[..., :3, :2])
+    (flat, twisted) = poses
+    y = twisted[..., 1] / np.linalg.norm(twisted[..., 1], axis=-1, keepdims=True)
+    assert_allclose(flat[..., 1] / np.linalg.norm(flat[..., 1], axis=-1, keepdims=True), y)
+
+    def across(x: np.ndarray) -> np.ndarray:
+        x = x - np.einsum("fkd,fkd->fk", x, y)[..., None] * y
+        return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+    x0, x1 = across(flat[..., 0]), across(twisted[..., 0])
+    angle = np.arctan2(
+        np.einsum("fkd,fkd->fk", np.cross(x0, x1), y), np.einsum("fkd,fkd->fk", x0, x1)
+    )
+    tails = sol.body_line.s_values(rig, view)[[sol.body_line.tail_s_index(k) for k in range(8)]]
+    return sol.t, tails, angle
+
+
+def test_posed_bones_twist_as_the_cans_say_at_their_space_time_place() -> None:
+    """γ measured on the posed bones: 0 where the window has not reached the can at u = 0.4,
+    1.5 past the can at u = 0.6, in between as the cans interpolate in u, with the can's u at
+    the s where the window passes it (w(s, t) = t (1 - b) + s b): it varies along the body."""
+    t, tails, angle = _posed_twist((TwistCan(None, 0.0, u=0.4), TwistCan(None, 1.5, u=0.6)))
+    w = t[:, None] * (1 - B) + tails[None, :] * B
+    assert_allclose(angle, 1.5 * np.clip((w - 0.4) / 0.2, 0.0, 1.0), atol=1e-9)
+    mid = int(np.argmin(np.abs(t - 0.5)))  # both cans on the body at once
+    assert np.ptp(angle[mid]) == pytest.approx(1.5, abs=1e-9)
+    assert np.all(np.diff(angle[mid]) >= -1e-12)
