@@ -115,7 +115,8 @@ class STC_UL_secondaries(bpy.types.UIList):
 
 
 class STC_UL_cans(bpy.types.UIList):
-    """A shot's twist cans on the space-time curve: where each sits, and its editable twist."""
+    """A shot's twist cans on the space-time curve: where each sits (u) and its twist, both
+    editable in the list."""
 
     bl_idname = "STC_UL_cans"
 
@@ -130,8 +131,10 @@ class STC_UL_cans(bpy.types.UIList):
         active_propname: str,
         index: int = 0,
     ) -> None:
+        # Both editable in place: moving a can along the curve re-solves like placing it.
         row = layout.row(align=True)
-        row.label(text=f"u = {item.u:.3f}", icon=ROLE_ICONS["twist"])
+        row.label(text="", icon=ROLE_ICONS["twist"])
+        row.prop(item, "u", text="u", slider=True)
         row.prop(item, "angle", text="")
 
 

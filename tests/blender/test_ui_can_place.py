@@ -142,3 +142,52 @@ def test_place_can_is_started_from_the_viewport_keymap(
     with pytest.raises(StcError, match="from the 3D viewport"):
         can_u_at(context, shot, (0.5 * w, 0.5 * h))
     assert len(shot.cans) == 0
+
+
+class _Row:
+    """A layout row that records the properties drawn into it."""
+
+    def __init__(self) -> None:
+        self.props: list[tuple[object, str]] = []
+
+    def row(self, **kwargs: object) -> _Row:
+        return self
+
+    def label(self, **kwargs: object) -> None:
+        pass
+
+    def prop(self, data: Any, name: str, **kwargs: object) -> None:
+        assert name in data.bl_rna.properties, name
+        self.props.append((data, name))
+
+
+def test_a_can_is_moved_and_turned_in_the_list_and_the_shot_re_solves(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    """The cans list shows u and the twist as fields; editing u moves the can along the
+    curve: the solve is then that of a can placed there (no placing again)."""
+    from space_time_sketch.panels.main_panel import STC_UL_cans
+
+    _arm, _cam, shot = stc_shot(empty_scene)
+    with ctx(empty_scene):
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.45, angle=0.0) == {"FINISHED"}
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.55, angle=1.5) == {"FINISHED"}
+    row = _Row()
+    can = shot.cans[1]
+    STC_UL_cans.draw_item(None, bpy.context, row, shot, can, 0, shot, "can_index")
+    assert [name for data, name in row.props if data == can] == ["u", "angle"]
+    before = cache.cached(empty_scene, shot).solutions[0].twist.copy()
+    can.u = 0.75  # as the list's field sets it
+    moved = cache.cached(empty_scene, shot).solutions[0].twist
+    assert np.abs(moved - before).max() > 0.1  # re-solved
+    can.angle = 0.5
+    turned = cache.cached(empty_scene, shot).solutions[0].twist
+    assert turned.max() == pytest.approx(0.5, abs=1e-6)
+    # The same as placing the cans there from the start.
+    turned = turned.copy()
+    shot.cans.clear()
+    with ctx(empty_scene):
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.45, angle=0.0) == {"FINISHED"}
+        assert bpy.ops.stc.place_can("EXEC_DEFAULT", u=0.75, angle=0.5) == {"FINISHED"}
+    placed = cache.cached(empty_scene, shot).solutions[0].twist
+    np.testing.assert_allclose(placed, turned, atol=1e-9)
