@@ -61,6 +61,12 @@ SUPPORTED_CONSTRAINTS: frozenset[str] = frozenset(
 )
 #: Influence below which a constraint is treated as off.
 INFLUENCE_EPS = 1e-6
+#: Constraints that only aim their owner at the target (turn it, do not carry it):
+#: a control that reaches a deformation bone only through one of these moves
+#: that bone's tail, it does not drive the bone (a neck stretches the chest's tip).
+AIM_CONSTRAINTS: frozenset[str] = frozenset(
+    {"STRETCH_TO", "DAMPED_TRACK", "TRACK_TO", "LOCKED_TRACK"}
+)
 
 
 @dataclass(frozen=True)
@@ -80,6 +86,33 @@ class Constraint:
     mix_mode: str = ""
     owner_space: str = "WORLD"
     target_space: str = "WORLD"
+
+
+def replaces_parent(c: Constraint) -> bool:
+    """Whether constraint *c* sets its owner's whole matrix, so the parent no longer moves it.
+
+    A Copy Transforms at full influence replacing in world (or pose) space, or an
+    Armature constraint at full influence (Rigify's deformation bones follow
+    their ``ORG-``/tweak bones this way, parented to a bone they ignore).
+
+    Examples
+    --------
+    >>> replaces_parent(Constraint("DEF-a", "Copy", "COPY_TRANSFORMS", 1.0, "ORG-a", "REPLACE"))
+    True
+    >>> replaces_parent(Constraint("DEF-a", "Copy", "COPY_TRANSFORMS", 0.5, "ORG-a", "REPLACE"))
+    False
+    """
+    if c.influence < 1.0 - INFLUENCE_EPS:
+        return False
+    if c.type == "ARMATURE":
+        return True
+    world = ("WORLD", "POSE")
+    return (
+        c.type == "COPY_TRANSFORMS"
+        and c.mix_mode == "REPLACE"
+        and c.owner_space in world
+        and c.target_space in world
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,26 +153,37 @@ class RigGraph:
         """Bones that bone *i* reads: its parent and its active constraints' target bones."""
         return self._inputs[i]
 
-    @property
-    def _inputs(self) -> tuple[tuple[int, ...], ...]:
-        cached: tuple[tuple[int, ...], ...] | None = self.__dict__.get("_inputs_cache")
+    def _read_bones(self, aims: bool) -> tuple[tuple[int, ...], ...]:
+        key = f"_inputs_cache_{aims}"
+        cached: tuple[tuple[int, ...], ...] | None = self.__dict__.get(key)
         if cached is None:
             ins: list[list[int]] = [[] for _ in range(self.rest.n_bones)]
+            replaced = {c.bone for c in self.constraints if replaces_parent(c)}
             for i, p in enumerate(self.rest.parents.tolist()):
-                if p >= 0:
+                if p >= 0 and self.rest.names[i] not in replaced:
                     ins[i].append(int(p))
             names = set(self.rest.names)
             for c in self.constraints:
-                if c.target is not None and c.target in names and c.influence > INFLUENCE_EPS:
+                if c.target is None or c.target not in names or c.influence <= INFLUENCE_EPS:
+                    continue
+                if aims or c.type not in AIM_CONSTRAINTS:
                     ins[self.rest.index(c.bone)].append(self.rest.index(c.target))
             cached = tuple(tuple(x) for x in ins)
-            object.__setattr__(self, "_inputs_cache", cached)
+            object.__setattr__(self, key, cached)
         return cached
 
-    def outputs(self) -> tuple[tuple[int, ...], ...]:
-        """Per bone, the bones that read it (children and constrained owners)."""
+    @property
+    def _inputs(self) -> tuple[tuple[int, ...], ...]:
+        return self._read_bones(aims=True)
+
+    def outputs(self, aims: bool = True) -> tuple[tuple[int, ...], ...]:
+        """Per bone, the bones that read it (children and constrained owners).
+
+        With ``aims=False`` an owner that only aims at the bone (Stretch To,
+        Damped Track...) is left out: it is turned by the bone, not carried.
+        """
         outs: list[list[int]] = [[] for _ in range(self.rest.n_bones)]
-        for i, ins in enumerate(self._inputs):
+        for i, ins in enumerate(self._read_bones(aims)):
             for j in ins:
                 outs[j].append(i)
         return tuple(tuple(x) for x in outs)
@@ -213,15 +257,31 @@ def _coincidence(rest: RestPose, a: int, b: int) -> float:
 
 
 def driven_deform_bone(graph: RigGraph, control: int) -> int | None:
-    """The deformation bone *control* drives: nearest downstream, then best coinciding."""
+    """The deformation bone *control* drives.
+
+    Bones the control carries (hierarchy, copy and child-of constraints) come
+    first; only where it carries none is a bone it merely aims (a Stretch To
+    target) taken. Among those: the one most of whose inputs the control
+    moves (a tweak chain's bone whose head and aim target both hang on the
+    control, not the next one that only starts at the control's pivot), then
+    the nearest downstream, then the best coinciding.
+    """
     if graph.deform[control]:
         return control
-    dist = _downstream_distances(graph.outputs(), control)
     rest = graph.rest
-    cands = [(d, _coincidence(rest, control, i), i) for i, d in dist.items() if graph.deform[i]]
-    if not cands:
-        return None
-    return min(cands)[2]
+    for aims in (False, True):
+        dist = _downstream_distances(graph.outputs(aims), control)
+        below = set(dist)
+        cands = []
+        for i, d in dist.items():
+            if not graph.deform[i]:
+                continue
+            ins = graph.inputs(i)
+            inside = sum(j in below for j in ins) / max(len(ins), 1)
+            cands.append((-inside, d, _coincidence(rest, control, i), i))
+        if cands:
+            return min(cands)[3]
+    return None
 
 
 def _deform_chain(graph: RigGraph, d: int) -> set[int]:
