@@ -92,6 +92,92 @@ def test_no_chain_names_bones_and_chains_that_work() -> None:
     assert "ctl.0" in str(e.value) and "ctl.3" in str(e.value)
 
 
+def _graph(
+    bones: list[tuple[str, str | None, float, float]], cons: list[Constraint]
+) -> RigGraph:
+    """A rig graph from (name, parent, head y, tail y) on the Y axis; ``ctl``/``tweak``
+    names are visible controls, ``DEF-`` names deform."""
+    names = [b[0] for b in bones]
+    parents = [-1 if b[1] is None else names.index(b[1]) for b in bones]
+    heads = [[0.0, b[2], 0.0] for b in bones]
+    tails = [[0.0, b[3], 0.0] for b in bones]
+    rest = rest_pose_from_bones(names, parents, heads, tails)
+    deform = np.array([n.startswith("DEF-") for n in names])
+    visible = np.array([n.startswith(("ctl", "tweak")) for n in names])
+    return RigGraph(rest, deform, visible, tuple(cons))
+
+
+def _copy(owner: str, target: str) -> Constraint:
+    return Constraint(owner, "Copy Transforms", "COPY_TRANSFORMS", 1.0, target, "REPLACE")
+
+
+def _stretch(owner: str, target: str) -> Constraint:
+    return Constraint(owner, "Stretch To", "STRETCH_TO", 1.0, target)
+
+
+def test_a_neck_drives_its_own_bone_not_the_chest_it_stretches() -> None:
+    """Rigify's neck carries the tweak the chest's deformation bone stretches to;
+    the neck drives the neck's deformation bone (which it carries), not the chest's.
+    (Bones as in a generated Rigify neck: ``ORG-`` bones copy their tweaks, the
+    head hangs on a follow bone ``MCH-ROT-head``.)"""
+    bones: list[tuple[str, str | None, float, float]] = [
+        ("ctl_torso", None, 0.0, 0.5),
+        ("ctl_chest", "ctl_torso", 0.0, 1.0),
+        ("ORG-chest", "ctl_chest", 0.0, 1.0),
+        ("ctl_neck", "ctl_chest", 1.0, 1.5),
+        ("tweak_neck", "ctl_neck", 1.0, 1.1),
+        ("ORG-neck", "ctl_chest", 1.0, 1.5),
+        ("MCH-ROT-head", "ctl_neck", 1.5, 2.0),
+        ("ctl_head", "MCH-ROT-head", 1.5, 2.0),
+        ("ORG-head", "ORG-neck", 1.5, 2.0),
+        ("DEF-chest", None, 0.0, 1.0),
+        ("DEF-neck", "DEF-chest", 1.0, 1.5),
+        ("DEF-head", "DEF-neck", 1.5, 2.0),
+    ]
+    cons = [
+        _copy("DEF-chest", "ORG-chest"),
+        _stretch("DEF-chest", "tweak_neck"),
+        _copy("ORG-neck", "tweak_neck"),
+        _stretch("ORG-neck", "ctl_head"),
+        _copy("ORG-head", "ctl_head"),
+        *(_copy(f"DEF-{n}", f"ORG-{n}") for n in ("neck", "head")),
+    ]
+    line = resolve_control_line(_graph(bones, cons), "ctl_neck", "ctl_head")
+    assert line.deform_line.names == ("DEF-neck", "DEF-head")
+    assert line.controls == ("ctl_neck", "ctl_head")
+
+
+def test_reversed_hip_fk_drives_the_bones_it_swings() -> None:
+    """Hip FK controls pivot at the torso end of their bone (head at the
+    deformation bone's tail); each carries the tweak at the far end and the one
+    at its pivot, where the next deformation bone starts. A control drives the
+    bone whose inputs it all moves, and a copied bone's parent link carries nothing."""
+    bones: list[tuple[str, str | None, float, float]] = [
+        ("ctl_torso", None, 2.0, 2.5),
+        ("ctl_fk.1", "ctl_torso", 2.0, 3.0),
+        ("MCH-fk.0", "ctl_fk.1", 1.0, 1.2),
+        ("ctl_fk.0", "MCH-fk.0", 1.0, 2.0),
+        ("tweak.0", "ctl_fk.0", 0.0, 0.2),
+        ("tweak.1", "ctl_fk.0", 1.0, 1.2),
+        ("MCH-pivot", "ctl_fk.1", 2.0, 2.2),
+        ("tweak.2", "MCH-pivot", 2.0, 2.2),
+        ("ctl_chest", "ctl_torso", 2.0, 3.0),
+        ("tweak.3", "ctl_chest", 3.0, 3.2),
+        ("DEF-0", None, 0.0, 1.0),
+        ("DEF-1", "DEF-0", 1.0, 2.0),
+        ("DEF-2", "DEF-1", 2.0, 3.0),
+    ]
+    cons = []
+    for k in range(3):
+        cons += [_copy(f"DEF-{k}", f"tweak.{k}"), _stretch(f"DEF-{k}", f"tweak.{k + 1}")]
+    graph = _graph(bones, cons)
+    line = resolve_control_line(graph, "ctl_fk.0", "ctl_fk.1")
+    assert line.deform_line.names == ("DEF-0", "DEF-1")
+    assert line.controls == ("ctl_fk.0", "ctl_fk.1")
+    # The chest's bone hangs on the torso's pivot, not on the hips' controls.
+    assert graph.rest.index("DEF-1") not in graph.inputs(graph.rest.index("DEF-2"))
+
+
 def test_search_lists_controls_first_then_deform_then_mechanism() -> None:
     graph = _tail_graph()
     order = search_order(graph.rest.names, graph.deform.tolist(), graph.visible.tolist())
