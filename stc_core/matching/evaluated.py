@@ -18,7 +18,9 @@ right) and log uniform scale (1, with stretch), plus the placement control's
 location (3); the features y are each deformation bone's rotation error in
 its own frame (3) and log length (1), plus the top bone's head (3). Bone-local
 errors against local control steps keep J nearly constant as the whole line
-turns; the head is corrected by the placement alone. Every frame is solved at
+turns; the head is corrected by the placement alone. Roll errors weigh little in
+the step: a rig whose roll cannot follow the matched twist exactly (Stretch To
+tweak chains) still gets directions and lengths exact instead of a compromise. Every frame is solved at
 once: one evaluation of all frames per iteration. For rotations about one axis
 (a planar DLOA) composed local rotations add, so J is exact and the iteration
 converges in a few steps; out of plane it converges linearly.
@@ -56,6 +58,10 @@ Evaluator = Callable[
 _STEP = 1e-3
 #: Relative weight of helper controls in the minimum-norm step.
 _HELPER_WEIGHT = 0.05
+#: Relative weight of each bone's roll error (about its own Y axis) in the pose
+#: step: where a rig's roll cannot follow the matched twist exactly (a Stretch To
+#: swings its owner from the copied roll), directions and lengths come first.
+_ROLL_WEIGHT = 0.05
 #: Singular values below this fraction of the largest count as rank-deficient.
 _RANK_TOL = 1e-4
 
@@ -264,9 +270,14 @@ def solve_evaluated(
     dof_w = np.where(required, 1.0, 0.0)
     for h in np.flatnonzero(used):
         dof_w[helper_cols[h]] = _HELPER_WEIGHT
-    pinv_pose = np.repeat(
-        (dof_w[:, None] * np.linalg.pinv(j_pose * dof_w[None, :], rcond=1e-6))[None], f, axis=0
-    )
+    feat_w = np.where(swing, 1.0, _ROLL_WEIGHT)
+
+    def weighted_pinv(j: FloatArray) -> FloatArray:
+        """Minimum-norm step over weighted dofs for weighted feature errors."""
+        w = np.linalg.pinv(feat_w[:, None] * j * dof_w[None, :], rcond=1e-6)
+        return np.asarray(dof_w[:, None] * w * feat_w[None, :])
+
+    pinv_pose = np.repeat(weighted_pinv(j_pose)[None], f, axis=0)
     pose_cols = np.concatenate([pose_dofs, helper_dofs])
     pose_step = step[: pose_cols.size]
     pinv_loc = np.linalg.pinv(jac[4 * k :, n_pose:], rcond=1e-6) if loc_dofs.size else None
@@ -338,7 +349,7 @@ def solve_evaluated(
             for n, fi in enumerate(again):
                 base_m = np.repeat(mats[n, :1], pose_cols.size, axis=0)
                 jf = (residual(base_m, mats[n, 1:], body, top)[:, : 4 * k] / pose_step[:, None]).T
-                pinv_pose[fi] = dof_w[:, None] * np.linalg.pinv(jf * dof_w[None, :], rcond=1e-6)
+                pinv_pose[fi] = weighted_pinv(jf)
             stalled[again] = 0
             alpha[again] = 1.0
         x = best_x.copy()

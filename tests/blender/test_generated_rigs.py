@@ -11,6 +11,7 @@ bone point along it within 0.5°, as seen in the view the strokes were drawn in.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -115,16 +116,20 @@ def _line_errors(
     frame_step: int = 1,
 ) -> tuple[float, float]:
     """Worst joint distance (fraction of body length) and bone angle (degrees) between
-    the evaluated body-line bones and the DLOA, in each frame's view."""
+    the evaluated body-line bones and the DLOA, in each frame's view.
+
+    Joint k sits at the DLOA parameter ``s_k`` of the paper's step 1: the rest
+    pose's projected length fraction, with that frame's armature world matrix
+    (under a turning parent the projected proportions change)."""
     scene = bpy.context.scene
     rest = rig_io.rest_pose_from_armature(ob)
     line = sol.body_line
-    s_joints = line.s_values(rest, views[0])
     worst_d = worst_a = 0.0
     for fi in range(0, len(sol.frames), frame_step):
         scene.frame_set(int(sol.frames[fi]))
         view = views[fi]
         mw = np.array(ob.matrix_world)
+        s_joints = line.s_values(dataclasses.replace(rest, world=mw), view)
         pts2d = sol.dloa_points[fi]
         z = np.stack([np.interp(s_joints, sol.s_grid, pts2d[:, i]) for i in (0, 1)], axis=1)
         length = float(np.linalg.norm(np.diff(z, axis=0), axis=1).sum())
