@@ -20,10 +20,11 @@ its own frame (3) and log length (1), plus the top bone's head (3). Bone-local
 errors against local control steps keep J nearly constant as the whole line
 turns; the head is corrected by the placement alone. Roll errors weigh little in
 the step: a rig whose roll cannot follow the matched twist exactly (Stretch To
-tweak chains) still gets directions and lengths exact instead of a compromise. Every frame is solved at
-once: one evaluation of all frames per iteration. For rotations about one axis
-(a planar DLOA) composed local rotations add, so J is exact and the iteration
-converges in a few steps; out of plane it converges linearly.
+tweak chains) still gets directions and lengths exact instead of a compromise.
+Every frame is solved at once: one evaluation of all frames per iteration. For
+rotations about one axis (a planar DLOA) composed local rotations add, so J is
+exact and the iteration converges in a few steps; out of plane it converges
+linearly.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ _HELPER_WEIGHT = 0.05
 #: Relative weight of each bone's roll error (about its own Y axis) in the pose
 #: step: where a rig's roll cannot follow the matched twist exactly (a Stretch To
 #: swings its owner from the copied roll), directions and lengths come first.
-_ROLL_WEIGHT = 0.05
+_ROLL_WEIGHT = 0.01
 #: Singular values below this fraction of the largest count as rank-deficient.
 _RANK_TOL = 1e-4
 

@@ -43,6 +43,14 @@ CASES: dict[str, tuple[str, tuple[str, str], str]] = {
     "cat spine FK controls": ("cat", ("spine_fk", "spine_fk.003"), "along"),
     "quadruped tail controls": ("basic_quadruped", ("spine.003", "spine"), "along"),
     "human spine FK controls": ("human", ("spine_fk", "spine_fk.003"), "up"),
+    # The neck carries the tweak the chest's DEF bone stretches to; the head hangs
+    # on a follow bone (Copy Rotation of the torso, influence by a driver).
+    "cat neck/head controls": ("cat", ("neck", "head"), "along"),
+    "cat chest to head controls": ("cat", ("spine_fk.003", "head"), "along"),
+    # Hip FK controls pivot at the torso end; each DEF bone copies a tweak.
+    "quadruped spine FK controls": ("basic_quadruped", ("spine_fk.004", "spine_fk.007"), "along"),
+    "quadruped neck/head controls": ("basic_quadruped", ("neck", "head"), "along"),
+    "human neck/head controls": ("human", ("neck", "head"), "up"),
 }
 
 
@@ -287,8 +295,6 @@ def test_line_that_cannot_be_resolved_names_bones(
 
 def _animated_empty(scene: bpy.types.Scene, grow: float = 1.4) -> bpy.types.Object:
     """An empty that moves, turns and (by *grow*) scales over the shot."""
-    # A Rigify rig under a moving, turning empty converges only to ~0.6 % of its
-    # length with the fixed-Jacobian solve, so the generated-rig case is not asserted.
     empty = bpy.data.objects.new("Mover", None)
     scene.collection.objects.link(empty)
     for f, loc, rot, s in ((1, (0, 0, 0), 0.0, 1.0), (24, (1.5, 0.5, 0.8), 0.9, grow)):
@@ -317,20 +323,61 @@ def test_rig_parented_to_an_animated_empty_stays_on_the_line(tmp_path: Path) -> 
     assert angle <= ANGLE_TOL_DEG, f"bones {angle:.3f}° off"
 
 
-def _camera_scene(tmp_path: Path) -> tuple[bpy.types.Object, bpy.types.Object, Path]:
-    bpy.ops.wm.read_homefile(use_empty=True)
+MOVING_CASES: dict[str, tuple[str, tuple[str, str], str]] = {
+    k: CASES[k] for k in ("cat tail controls", "cat neck/head controls")
+}
+
+
+@pytest.mark.parametrize("case", list(MOVING_CASES))
+def test_rigify_rig_parented_to_an_animated_empty_stays_on_the_line(
+    tmp_path: Path, generated: Callable[[str], Path], case: str
+) -> None:
+    which, picked, direction = MOVING_CASES[case]
+    ob = _open(generated(which))
+    scene = bpy.context.scene
+    ob.parent = _animated_empty(scene)
+    stroke = _stroke_file(tmp_path, _deform_length(ob, picked), direction, SIDE)
+    api.bake(stroke, ob, picked, frames=FRAMES, mode="path")
+    sf = read_stroke_file(stroke)
+    sol = api.solve(sf, ob, picked, frames=FRAMES, mode="path")[0]
+    assert all(n.startswith("DEF-") for n in sol.body_line.names)
+    view = api.view_for(sf, scene, None)
+    joint, angle = _line_errors(ob, sol, [view] * len(sol.frames))
+    assert joint <= JOINT_TOL, f"{case}: a DEF joint is {100 * joint:.3f} % of body length off"
+    assert angle <= ANGLE_TOL_DEG, f"{case}: a DEF bone is {angle:.3f}° off the line"
+
+
+def _camera_scene(
+    tmp_path: Path, rig: Path | None = None, direction: str = "along"
+) -> tuple[bpy.types.Object, bpy.types.Object, Path]:
+    """An animated camera filming a rig and a stroke drawn through it.
+
+    Without *rig*: the straight chain, filmed from the front. With the rig file
+    *rig* (a generated character facing -Y): filmed from its side (+X) as a
+    tail or spine is drawn, at 3 units; *direction* ``along`` draws across the
+    frame, ``up`` up it.
+    """
+    if rig is None:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        ob = make_rig(bpy.context.scene, "straight_chain")
+    else:
+        ob = _open(rig)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 640, 480
-    ob = make_rig(scene, "straight_chain")
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
     scene.collection.objects.link(cam)
     for f, x, yaw in ((1, -1.0, -0.15), (24, 1.5, 0.2)):
-        cam.location = (x, -9.0, 1.5)
-        cam.rotation_euler = (math.pi / 2, 0.0, yaw)
+        if rig is None:
+            cam.location = (x, -9.0, 1.5)
+            cam.rotation_euler = (math.pi / 2, 0.0, yaw)
+        else:
+            cam.location = (3.0, -x / 3.0, 0.5)
+            cam.rotation_euler = (math.pi / 2, 0.0, math.pi / 2 + yaw / 2.0)
         cam.keyframe_insert("location", frame=f)
         cam.keyframe_insert("rotation_euler", frame=f)
     u = np.linspace(0.0, 1.0, 200)
-    pts = np.c_[0.1 + 0.8 * u, 0.5 + 0.15 * np.sin(2 * math.pi * u)]
+    a, b = 0.1 + 0.8 * u, 0.5 + 0.15 * np.sin(2 * math.pi * u)
+    pts = np.c_[a, b] if direction == "along" else np.c_[b, a]
     data = {
         "format": "stc-stroke",
         "version": 1,
@@ -364,6 +411,21 @@ def test_shot_through_an_animated_camera_stays_on_the_line(tmp_path: Path) -> No
     # reading differs from the pinned one.
     joint0, _ = _line_errors(ob, sol, [views[0]] * len(sol.frames))
     assert joint0 > 0.05
+
+
+@pytest.mark.parametrize("case", ["cat tail controls", "human spine FK controls"])
+def test_rigify_shot_through_an_animated_camera_stays_on_the_line(
+    tmp_path: Path, generated: Callable[[str], Path], case: str
+) -> None:
+    which, picked, direction = CASES[case]
+    ob, cam, stroke = _camera_scene(tmp_path, generated(which), direction)
+    api.bake(stroke, ob, picked, camera=cam, frames=FRAMES, mode="path")
+    sol = api.solve(stroke, ob, picked, camera=cam, frames=FRAMES, mode="path")[0]
+    assert all(n.startswith("DEF-") for n in sol.body_line.names)
+    views = _camera_views(cam, sol.frames)
+    joint, angle = _line_errors(ob, sol, views)
+    assert joint <= JOINT_TOL, f"{case}: joints {100 * joint:.3f} % of body length off"
+    assert angle <= ANGLE_TOL_DEG, f"{case}: bones {angle:.3f}° off in the camera"
 
 
 def test_camera_pinned_shot_follows_the_first_frame_camera(tmp_path: Path) -> None:

@@ -92,9 +92,7 @@ def test_no_chain_names_bones_and_chains_that_work() -> None:
     assert "ctl.0" in str(e.value) and "ctl.3" in str(e.value)
 
 
-def _graph(
-    bones: list[tuple[str, str | None, float, float]], cons: list[Constraint]
-) -> RigGraph:
+def _graph(bones: list[tuple[str, str | None, float, float]], cons: list[Constraint]) -> RigGraph:
     """A rig graph from (name, parent, head y, tail y) on the Y axis; ``ctl``/``tweak``
     names are visible controls, ``DEF-`` names deform."""
     names = [b[0] for b in bones]
@@ -270,3 +268,44 @@ def test_solve_refuses_controls_that_do_not_move_the_line() -> None:
 
     with pytest.raises(MatchError, match="do not move the body line"):
         solve_evaluated(frozen, target, N, rest_len)
+
+
+def _swing_only(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """*m* with each bone's roll dropped: the shortest rotation from +Y to its Y axis
+    (what a Stretch To leaves of a bone it aims, here from a rest along +Y)."""
+    out = m.copy()
+    y = m[..., :3, 1] / np.linalg.norm(m[..., :3, 1], axis=-1)[..., None]
+    axis = np.cross(np.array([0.0, 1.0, 0.0]), y)
+    sin = np.linalg.norm(axis, axis=-1)
+    angle = np.arctan2(sin, y[..., 1])
+    rv = axis / np.maximum(sin, 1e-12)[..., None] * angle[..., None]
+    rot = Rotation.from_rotvec(rv.reshape(-1, 3)).as_matrix().reshape(*m.shape[:-2], 3, 3)
+    length = np.linalg.norm(m[..., :3, :3], axis=-2)[..., None, :]
+    out[..., :3, :3] = rot * length
+    return out
+
+
+def test_solve_gets_directions_exact_where_the_roll_cannot_follow() -> None:
+    """A rig whose deformation bones cannot take the matched roll (each bone only
+    swings, as a Stretch To leaves it) against a target with twist: directions and
+    joints are still reached; the unreachable roll does not pull them off."""
+    rng = np.random.default_rng(5)
+    curl, rest_len = _curl_evaluator(1.0)
+
+    def swing(idx, quats, scales, loc, helpers):  # type: ignore[no-untyped-def]
+        return _swing_only(curl(idx, quats, scales, loc, helpers))
+
+    f = 4
+    rv = np.zeros((f, N, 3))
+    rv[..., 2] = rng.uniform(-0.8, 0.8, (f, N))
+    rv[..., 0] = rng.uniform(-0.4, 0.4, (f, N))
+    q = Rotation.from_rotvec(rv.reshape(-1, 3)).as_quat().reshape(f, N, 4)[..., [3, 0, 1, 2]]
+    target = swing(np.arange(f), q, np.ones((f, N, 3)), np.zeros((f, 3)), np.zeros((f, 0, 3)))
+    # Twist every target bone about its own axis by 0.1 rad: no channel makes that roll.
+    roll = Rotation.from_rotvec([0.0, 0.1, 0.0]).as_matrix()
+    target[..., :3, :3] = target[..., :3, :3] @ roll
+    sol = solve_evaluated(swing, target, N, rest_len, 0, EvaluatedSolveOptions(place=False))
+    got = swing(np.arange(f), sol.rotations, sol.scales, sol.location, np.zeros((f, 0, 3)))
+    dist, ang = joint_errors(got, target, rest_len)
+    assert float(dist.max()) <= 1e-3 * rest_len.sum()
+    assert float(np.degrees(ang.max())) <= 0.05
