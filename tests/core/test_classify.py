@@ -200,17 +200,51 @@ def _abs_turning_deg(p: np.ndarray, n: int = 21) -> float:
     return float(np.degrees(np.abs(np.angle(np.exp(1j * np.diff(a)))).sum()))
 
 
-def assert_c1_in_flight(d: BouncingDloa, ta: float, tb: float, length: float, label: str) -> None:
+C1_SCALES = (1.0, 1e-1, 1e-2, 1e-3)
+"""Step sizes of the C1 check, as multiples of 1e-4 of the flight's duration."""
+
+
+def assert_c1_in_flight(d: object, ta: float, tb: float, length: float, label: str) -> None:
     """No kink at mid-flight: the slope jump is below 1e-6 of the flight's speed scale.
 
     Steps are a fraction of the flight's duration, so a brief flight (large x'') is
-    checked as tightly as a long one.
+    checked as tightly as a long one. The curvature-free jump 2J(h) - J(2h) of
+    :func:`slope_jump` assumes x'' continuous over [tm - 2h, tm + 2h]; a C1 flight may
+    have x'' jump nearby (the tracked point is read on the key line with a C1, not C2,
+    cubic, so x'' jumps where s*(t) crosses a vertex), and a stencil straddling that
+    point reads about h·Δx'', not 0. So the jump is taken at shrinking steps and the
+    smallest kept: a kink k at tm reads k at every step, a jump of x'' beside tm leaves
+    the steps whose stencil does not straddle it (and reads ∝ h on those that do).
     """
     tm, h = 0.5 * (ta + tb), 1e-4 * (tb - ta)
-    x = d.evaluate(SG, [tm, tm + h])
+    x = d.evaluate(SG, [tm, tm + h])  # type: ignore[attr-defined]
     speed = max(float(np.max(np.abs(x[1] - x[0]))) / h, length / (tb - ta))
-    jump = slope_jump(d, SG, tm, h)
+    jump = min(slope_jump(d, SG, tm, f * h) for f in C1_SCALES)
     assert jump < 1e-6 * speed, (label, ta, tb, jump, speed)
+
+
+class _CurvatureStep:
+    """x(s, t) = (t - tc)² for t > tc, else 0, on every s: C1 in t, x'' jumps by 2 at tc."""
+
+    def __init__(self, tc: float) -> None:
+        self.tc = tc
+
+    def evaluate(self, s: np.ndarray, t: list[float]) -> np.ndarray:
+        d = np.maximum(np.asarray(t, dtype=float) - self.tc, 0.0)
+        return np.broadcast_to((d**2)[:, None, None], (len(t), np.size(s), 2)).copy()
+
+
+def test_c1_check_passes_a_jump_of_curvature_beside_mid_flight() -> None:
+    """A C1 flight whose x'' jumps just beside mid-flight (where Omniglot 0417_12#0's tracked
+    point crosses the key line's vertex s = 0.25, 0.76 steps before mid-flight) is C1: the
+    check passes it, at any distance of the jump, though one step alone reads ~h·Δx''."""
+    ta, tb = 0.0, 1.0
+    h = 1e-4 * (tb - ta)
+    for off in (-0.76, -1e-3, 1e-6, 0.5, 1.9):
+        f = _CurvatureStep(0.5 + off * h)
+        assert_c1_in_flight(f, ta, tb, 1.0, f"x'' jump {off} steps from mid-flight")
+    # One step alone: the jump of x'' 0.76 steps away reads ~h·Δx'' = 2e-4 > 1e-6.
+    assert slope_jump(_CurvatureStep(0.5 - 0.76 * h), SG, 0.5, h) > 1e-6
 
 
 def test_c1_check_sees_a_kink_at_takeoff() -> None:
