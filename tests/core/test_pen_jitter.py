@@ -64,15 +64,14 @@ def _max_step(scales: np.ndarray) -> float:
 # at 300 px/s; the second the set-up as read from its figures: a 50 px body whose
 # clean stroke changes a bone's scale by 0.005 a frame, drawn at 150 px/s; then a 60 Hz
 # mouse, and a slow 4 s stroke under the whole 150 px chain.
-# The 6-period window misses the bound on two of them (4.0x and 5.0x): a window widened
-# with the stroke's measured jitter meets it (1.0x and 0.6x) but put a 2.6e-5 slope kink
-# into a bounce flight of Omniglot 0417_12#0 (test_classify), so it is not in yet.
-_SLOW_PEN = pytest.mark.xfail(strict=True, reason="6-period speed window: 4-5x at 150 px/s")
+# The fixed 6-period window missed the bound on the second and the fourth (4.0x and 5.0x):
+# the pen moves little between samples against its jitter, so the window widens with the
+# stroke's measured jitter (stroke.py, SPEED_NOISE).
 SETUPS = [
     (300.0, 120.0, 48, None, 2.0),
-    pytest.param(150.0, 120.0, 48, 0.5, 2.0, marks=_SLOW_PEN),
+    (150.0, 120.0, 48, 0.5, 2.0),
     (150.0, 60.0, 48, 0.5, 2.0),
-    pytest.param(150.0, 120.0, 96, None, 4.0, marks=_SLOW_PEN),
+    (150.0, 120.0, 96, None, 4.0),
 ]
 
 
