@@ -270,7 +270,8 @@ class Stroke:
 
         For ``uniform`` and ``time``, which carry the drawing speed, the control
         points C are the samples' positions estimated over a time window of
-        σ = ``window`` sampling periods (module docstring; ``None``: the raw
+        σ = ``window`` sampling periods at least, widened for a slow, jittery pen
+        (module docstring, :meth:`filtered_points`; ``None``: the raw
         samples). ``arc_length`` carries no speed and reads the samples as
         drawn. Sample j keeps its parameter u_j of :meth:`parameters`, so
         contacts and loops found on the samples are at the same u on the curve.
@@ -284,14 +285,19 @@ class Stroke:
 
         The pen's path p(t) (linear between samples) is filtered and read back
         at the sample times; it is point-reflected at both ends, so the end
-        samples are kept and uniform motion is unchanged. Untimed strokes, and
+        samples are kept and uniform motion is unchanged. Where the pen moves
+        little between samples against the stroke's :func:`jitter`, σ widens
+        until jitter alone moves the speed by about :data:`SPEED_NOISE`, to at
+        most :data:`SPEED_WINDOW_MAX` × ``window`` periods. Untimed strokes, and
         windows no wider than 0, give the samples as they are.
 
         Examples
         --------
-        >>> s = Stroke([[0, 0], [1, 0.1], [2, -0.1], [3, 0]], times=[0, 0.01, 0.02, 0.03])
+        A pen moving 10 units a sample, jittering by ~0.1 (σ stays 1 period):
+
+        >>> s = Stroke([[0, 0], [10, 0.1], [20, -0.1], [30, 0]], times=[0, 0.01, 0.02, 0.03])
         >>> np.round(s.filtered_points(1.0), 3).tolist()
-        [[0.0, 0.0], [1.0, 0.008], [2.0, -0.008], [3.0, 0.0]]
+        [[0.0, 0.0], [10.0, 0.008], [20.0, -0.008], [30.0, 0.0]]
         """
         if self.times is None or not window > 0.0:
             return self.points

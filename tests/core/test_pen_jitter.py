@@ -16,7 +16,7 @@ from space_time_sketch.stc_core.matching.view import PlaneView
 from space_time_sketch.stc_core.shot.model import Shot, StcBase
 from space_time_sketch.stc_core.solve import BakeSettings, solve_shot
 from space_time_sketch.stc_core.strokes.record import Plane
-from space_time_sketch.stc_core.strokes.stroke import SPEED_WINDOW, Stroke
+from space_time_sketch.stc_core.strokes.stroke import SPEED_NOISE, SPEED_WINDOW, Stroke
 
 FRONT = PlaneView([0, 0, 0], [1, 0, 0], [0, 0, 1])
 FRONT_PLANE = Plane((0, 0, 0), (1, 0, 0), (0, 0, 1))
@@ -116,3 +116,23 @@ def test_filter_keeps_ends_and_uniform_motion_and_ignores_untimed_strokes() -> N
     s = Stroke(noisy, times=t)
     assert_allclose(s.curve(window=None).points, s.points, atol=0)
     assert_allclose(s.curve().points, s.filtered_points(SPEED_WINDOW), atol=0)
+
+
+@pytest.mark.parametrize(("px_per_s", "hz"), [(150.0, 120.0), (300.0, 120.0), (150.0, 60.0)])
+def test_jitter_alone_moves_the_estimated_speed_by_about_speed_noise(
+    px_per_s: float, hz: float
+) -> None:
+    """A straight 4 s line at a steady speed with 2 px jitter: the speed read off the
+    filtered samples varies by about SPEED_NOISE (relative std, mean of 5 draws, middle
+    60 % of the stroke; within 1.5x). The fixed 6-period window gave 3.9 %, 2.1 % and 2.1 %."""
+    t = np.arange(int(4 * hz) + 1) / hz
+    v = px_per_s * PX
+    line = np.stack([v * t, np.zeros_like(t)], -1)
+    rng = np.random.default_rng(3)
+    errs = []
+    for _ in range(5):
+        f = Stroke(line + rng.normal(scale=2 * PX, size=line.shape), times=t).filtered_points()
+        speed = np.hypot(*np.diff(f, axis=0).T) * hz
+        n = speed.size
+        errs.append(np.std(speed[n // 5 : -n // 5]) / v)
+    assert float(np.mean(errs)) < 1.5 * SPEED_NOISE, errs
