@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._typing import FloatArray, IntArray
+from .._typing import BoolArray, FloatArray, IntArray
 from ..errors import KeyFitError
 from ..matching import quaternion as quat
 from ..matching.fk import (
@@ -362,42 +362,138 @@ def _prune(
     coef: FloatArray,
     frame_error: Callable[[FloatArray, IntArray], FloatArray],
 ) -> tuple[IntArray, FloatArray]:
-    """Drop each inner key in turn if a local refit still keeps every frame within 1.
+    """Drop inner keys while a local refit still keeps every frame within 1.
 
     Keys added for one failing segment are often not needed once their
     neighbours move. Removing key p refits the (value, slope) of the keys
     between p's second neighbours on each side (held), by least squares on the
     frames between them: the curve elsewhere does not change, so only those
-    frames are checked.
+    frames are checked. All keys are tried at once (:func:`_drop_tests`); the
+    drops that pass are made from the first on, skipping any within 3 keys of
+    one just made (their windows would overlap it), and the keys next to a
+    drop are tried again, until no drop passes.
     """
     knots = knots.copy()
     coef = coef.copy()
-    p = 1
-    while p < knots.shape[0] - 1:
-        a, b = max(p - 2, 0), min(p + 2, knots.shape[0] - 1)
-        local = np.r_[knots[a:p], knots[p + 1 : b + 1]]
-        lo, hi = int(local[0]), int(local[-1])
-        seg, w = _hermite_basis(x[lo : hi + 1], local - lo)
-        # Unknowns: the inner keys' (value, slope); the end keys of the window are held.
-        n_k = local.shape[0]
-        design = np.zeros((hi - lo + 1, 2 * n_k))
-        rows = np.arange(hi - lo + 1)[:, None]
-        np.add.at(design, (rows, 2 * seg[:, None] + np.arange(4)), w)
-        held = np.r_[coef[2 * a : 2 * a + 2], coef[2 * b : 2 * b + 2]]  # (4, C)
-        held_cols = [0, 1, 2 * n_k - 2, 2 * n_k - 1]
-        rhs = y[:, lo : hi + 1].T - design[:, held_cols] @ held
-        free = design[:, 2 : 2 * n_k - 2]
-        sol = np.linalg.lstsq(free, rhs, rcond=None)[0] if free.shape[1] else free.T @ rhs
-        window = np.r_[coef[2 * a : 2 * a + 2], sol, coef[2 * b : 2 * b + 2]]
-        fit = design @ window  # (frames in window, C)
-        err = frame_error(fit.T, np.arange(lo, hi + 1))
-        err[local - lo] = 0.0  # a key's own frame is not re-keyed (as when adding keys)
-        if np.all(err <= 1.0):
-            coef = np.r_[coef[: 2 * a], window, coef[2 * b + 2 :]]
-            knots = np.r_[knots[:p], knots[p + 1 :]]
-        else:
-            p += 1
+    # Keys whose window changed since they were last tried (all, at first).
+    dirty = np.ones(knots.shape[0], dtype=bool)
+    while knots.shape[0] > 2:
+        n_k = knots.shape[0]
+        p = np.arange(1, n_k - 1)
+        a, b = np.maximum(p - 2, 0), np.minimum(p + 2, n_k - 1)
+        seen = np.r_[0, np.cumsum(dirty)]
+        test = p[seen[b + 1] > seen[a]]
+        if test.shape[0] == 0:
+            break
+        ok, refit = _drop_tests(x, y, knots, coef, test, frame_error)
+        drops: list[int] = []
+        for t in np.flatnonzero(ok):
+            if not drops or test[t] - drops[-1] >= 4:
+                drops.append(int(test[t]))
+                pt = drops[-1]
+                # The neighbours' refit (slots of the dropped key's window).
+                if pt - 1 > 0:
+                    coef[2 * (pt - 1) : 2 * pt] = refit[t, 0:2]
+                if pt + 1 < n_k - 1:
+                    coef[2 * (pt + 1) : 2 * (pt + 2)] = refit[t, 2:4]
+        if not drops:
+            break
+        dirty = np.zeros(n_k, dtype=bool)
+        at = np.asarray(drops)
+        dirty[at - 1] = True
+        dirty[at + 1] = True
+        keep = np.ones(n_k, dtype=bool)
+        keep[at] = False
+        knots, dirty = knots[keep], dirty[keep]
+        coef = coef.reshape(n_k, 2, -1)[keep].reshape(-1, coef.shape[1])
     return knots, coef
+
+
+def _drop_tests(
+    x: FloatArray,
+    y: FloatArray,
+    knots: IntArray,
+    coef: FloatArray,
+    test: IntArray,
+    frame_error: Callable[[FloatArray, IntArray], FloatArray],
+) -> tuple[BoolArray, FloatArray]:
+    """For each inner key p in *test*: does the fit hold without it, and the refit.
+
+    The window of key p runs from key a = max(p - 2, 0) to key b = min(p + 2, K - 1)
+    (held). Its unknowns are the (value, slope) of keys p - 1 and p + 1 when
+    they lie strictly inside it: four slots (a, p - 1, p + 1, b), the missing
+    ones left out. All windows' frames are stacked in one design matrix, the
+    small normal equations are solved as one batch, and one call of
+    *frame_error* judges every frame of every window.
+
+    Returns
+    -------
+    ok : ndarray of bool, shape (T,)
+        Every frame of the window stays within 1 (a key's own frame aside).
+    refit : ndarray, shape (T, 4, C)
+        (value, slope) of keys p - 1 and p + 1 (rows 0-1 and 2-3).
+    """
+    n_k, n_c = knots.shape[0], coef.shape[1]
+    n_t = test.shape[0]
+    slot = np.stack([np.maximum(test - 2, 0), test - 1, test + 1, np.minimum(test + 2, n_k - 1)], 1)
+    valid = np.ones((n_t, 4), dtype=bool)
+    valid[:, 1] = test - 1 > slot[:, 0]
+    valid[:, 2] = test + 1 < slot[:, 3]
+    # A missing slot takes its left neighbour's key: no frame falls before it.
+    slot[:, 1] = np.where(valid[:, 1], slot[:, 1], slot[:, 0])
+    slot[:, 2] = np.where(valid[:, 2], slot[:, 2], slot[:, 1])
+    kf = knots[slot]  # (T, 4) frame indices of the slots
+    lo, hi = kf[:, 0], kf[:, 3]
+    length = hi - lo + 1
+    start = np.r_[0, np.cumsum(length)[:-1]]
+    cand = np.repeat(np.arange(n_t), length)
+    frame = lo[cand] + np.arange(cand.shape[0]) - start[cand]
+    kr = kf[cand]
+    # Each frame's segment: the last slot at or before it, the first after it (b at the end).
+    before = kr[:, :3] <= frame[:, None]
+    left = 2 - np.argmax(before[:, ::-1] & valid[cand, 2::-1], axis=1)
+    after = (kr[:, 1:] > frame[:, None]) & valid[cand, 1:]
+    after[:, 2] = True
+    right = 1 + np.argmax(after, axis=1)
+    rows = np.arange(cand.shape[0])
+    xa, xb = x[kr[rows, left]], x[kr[rows, right]]
+    h = xb - xa
+    u = (x[frame] - xa) / h
+    u2 = u * u
+    u3 = u2 * u
+    design = np.zeros((cand.shape[0], 8))
+    design[rows, 2 * left] = 2 * u3 - 3 * u2 + 1
+    design[rows, 2 * left + 1] = (u3 - 2 * u2 + u) * h
+    design[rows, 2 * right] = -2 * u3 + 3 * u2
+    design[rows, 2 * right + 1] = (u3 - u2) * h
+    held = coef.reshape(n_k, 2, n_c)
+    held_a, held_b = held[slot[:, 0]], held[slot[:, 3]]  # (T, 2, C)
+    rhs = (
+        y[:, frame].T
+        - np.einsum("rk,rkc->rc", design[:, 0:2], held_a[cand])
+        - np.einsum("rk,rkc->rc", design[:, 6:8], held_b[cand])
+    )
+    free = design[:, 2:6]
+    normal = np.add.reduceat(free[:, :, None] * free[:, None, :], start, axis=0)  # (T, 4, 4)
+    proj = np.add.reduceat(free[:, :, None] * rhs[:, None, :], start, axis=0)  # (T, 4, C)
+    # Equilibrated normal equations; a missing slot's unknowns are pinned to 0.
+    missing = ~np.repeat(valid[:, 1:3], 2, axis=1)  # (T, 4)
+    diag = np.einsum("tii->ti", normal)
+    diag[missing] = 1.0
+    d = 1.0 / np.sqrt(np.maximum(diag, np.finfo(np.float64).tiny))
+    scaled = normal * d[:, :, None] * d[:, None, :]
+    scaled[:, np.arange(4), np.arange(4)] += 1e-12
+    sol = np.linalg.solve(scaled, proj * d[:, :, None]) * d[:, :, None]
+    sol[missing] = 0.0
+    fit = (
+        np.einsum("rk,rkc->rc", design[:, 0:2], held_a[cand])
+        + np.einsum("rk,rkc->rc", free, sol[cand])
+        + np.einsum("rk,rkc->rc", design[:, 6:8], held_b[cand])
+    )
+    err = np.asarray(frame_error(fit.T, frame), dtype=np.float64)
+    err[(kr == frame[:, None]).any(axis=1)] = 0.0  # a key's own frame is not re-keyed
+    ok = np.maximum.reduceat(err, start) <= 1.0
+    return ok, sol
 
 
 def _inverse3(m: FloatArray) -> FloatArray:
@@ -705,25 +801,36 @@ def sparse_channels(
         return moved
 
     previous: dict[tuple[int, str], IntArray] = {}
+    # Each bone's last fit: its factor and channels. A bone whose factor is unchanged
+    # and whose parent was not refitted has the same wanted channels and error: kept.
+    last: dict[int, tuple[float, list[tuple[int, Channel]]]] = {}
+    # The fitted poses follow bone by bone; a kept bone keeps its column.
+    fit_pose = pose.copy()
 
     def build(factors: FloatArray) -> tuple[Channel, ...]:
         out: list[Channel | None] = [None] * len(rows)
         # A keyed bone's parent is keyed too, or has no keyed bone above it (then its
-        # fitted pose is its reference pose): the fitted poses follow bone by bone.
-        fit_pose = pose.copy()
+        # fitted pose is its reference pose).
+        refitted = np.zeros(rest.n_bones, dtype=bool)
         for b in bone_order:
             cols = by_bone[b]
             i = rest.index(names[b])
             p = int(rest.parents[i])
+            factor = float(factors[i])
+            kept = last.get(b)
+            if kept is not None and kept[0] == factor and factor > 0.0 and not (p >= 0 and refitted[p]):
+                for c, ch in kept[1]:
+                    out[c] = ch
+                continue
+            refitted[i] = True
             bpt = parent_transform(rest, i, fit_pose[:, p] if p >= 0 else None, n_f)
             want = targets(b, fit_pose)
             groups: dict[str, list[int]] = {}
             for j, c in enumerate(cols):
                 groups.setdefault(rows[c][1], []).append(j)
-            factor = float(factors[i])
             # The groups' errors add up: each gets an equal part of the bone's share.
             budget = factor * share[i] * bound / len(groups)
-            mine: list[Channel] = []
+            mine: list[tuple[int, Channel]] = []
             for prop, members in groups.items():
                 key = (b, prop)
                 zero = np.zeros(len(members))
@@ -739,8 +846,10 @@ def sparse_channels(
                     _, prop_j, comp = rows[cols[j]]
                     ch = bezier_channel(names[b], prop_j, comp, kf, fit.values[k], fit.slopes[k])
                     out[cols[j]] = ch
-                    mine.append(ch)
-            rot_b, scl_b, loc_b = (a[:, i] for a in pose_from_channels(rest, mine, f))
+                    mine.append((cols[j], ch))
+            last[b] = (factor, mine)
+            got = pose_from_channels(rest, [ch for _, ch in mine], f)
+            rot_b, scl_b, loc_b = (a[:, i] for a in got)
             chan = channel_matrices(rot_b, scl_b, loc_b, bool(rest.connected[i]))
             fit_pose[:, i] = apply_parent_transform(bpt, chan)
         return tuple(ch for ch in out if ch is not None)
@@ -748,6 +857,7 @@ def sparse_channels(
     # Tighten only the bones above a joint that misses the bound, and loosen those
     # whose joints all keep a wide margin: each bone's share settles on its own.
     factors = np.full(rest.n_bones, START_FACTOR)
+    is_keyed = np.isin(np.arange(rest.n_bones), list(keyed))
     n_j = rest.n_bones
     best: tuple[Channel, ...] | None = None
     best_keys = 0
@@ -772,7 +882,10 @@ def sparse_channels(
             if relaxed >= RELAX_ROUNDS:
                 break
             relaxed += 1
-            factors[below < RELAX_BELOW * FIT_MARGIN] /= TIGHTENING
+            loose = (below < RELAX_BELOW * FIT_MARGIN) & is_keyed
+            if not np.any(loose):
+                break  # the same factors would give the same keys again
+            factors[loose] /= TIGHTENING
         else:
             factors[below > FIT_MARGIN] *= TIGHTENING
     if best is not None:
