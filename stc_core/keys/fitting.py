@@ -483,7 +483,7 @@ def _drop_tests(
     d = 1.0 / np.sqrt(np.maximum(diag, np.finfo(np.float64).tiny))
     scaled = normal * d[:, :, None] * d[:, None, :]
     scaled[:, np.arange(4), np.arange(4)] += 1e-12
-    sol = np.linalg.solve(scaled, proj * d[:, :, None]) * d[:, :, None]
+    sol = _solve_small_spd(scaled, proj * d[:, :, None]) * d[:, :, None]
     sol[missing] = 0.0
     fit = (
         np.einsum("rk,rkc->rc", design[:, 0:2], held_a[cand])
@@ -494,6 +494,52 @@ def _drop_tests(
     err[(kr == frame[:, None]).any(axis=1)] = 0.0  # a key's own frame is not re-keyed
     ok = np.maximum.reduceat(err, start) <= 1.0
     return ok, sol
+
+
+def _solve_small_spd(a: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Solve a stack of small symmetric positive definite systems (T, n, n) @ x = (T, n, C).
+
+    Gaussian elimination without pivoting (stable for such matrices), vectorised
+    over the stack: a LAPACK call per tiny system is slow where BLAS threads
+    compete for the cores.
+    """
+    a = a.copy()
+    b = rhs.copy()
+    n = a.shape[1]
+    for k in range(n - 1):
+        f = a[:, k + 1 :, k] / a[:, k, k][:, None]
+        a[:, k + 1 :, k:] -= f[:, :, None] * a[:, None, k, k:]
+        b[:, k + 1 :] -= f[:, :, None] * b[:, None, k]
+    x = np.empty_like(b)
+    for k in range(n - 1, -1, -1):
+        acc = b[:, k] - np.einsum("tj,tjc->tc", a[:, k, k + 1 :], x[:, k + 1 :])
+        x[:, k] = acc / a[:, k, k][:, None]
+    return x
+
+
+def _rotations(q: FloatArray) -> FloatArray:
+    """Rotation matrices (N, 3, 3) of quaternions given component-major (4, N).
+
+    As :func:`..matching.quaternion.to_matrix` (normalised first, a zero
+    quaternion is the identity), without its copy to component-major order.
+    """
+    n = np.sqrt(np.einsum("cn,cn->n", q, q))
+    safe = n > 1e-35
+    w, x, y, z = np.where(safe, q / np.where(safe, n, 1.0), np.array([[1.0], [0], [0], [0]]))
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.empty((q.shape[1], 3, 3))
+    m[:, 0, 0] = 1 - 2 * (yy + zz)
+    m[:, 0, 1] = 2 * (xy - wz)
+    m[:, 0, 2] = 2 * (xz + wy)
+    m[:, 1, 0] = 2 * (xy + wz)
+    m[:, 1, 1] = 1 - 2 * (xx + zz)
+    m[:, 1, 2] = 2 * (yz - wx)
+    m[:, 2, 0] = 2 * (xz - wy)
+    m[:, 2, 1] = 2 * (yz + wx)
+    m[:, 2, 2] = 1 - 2 * (xx + yy)
+    return m
 
 
 def _inverse3(m: FloatArray) -> FloatArray:
@@ -553,11 +599,11 @@ def evaluate_channel(channel: Channel, at: ArrayLike) -> FloatArray:
     assert channel.handle_left is not None and channel.handle_right is not None
     hl, hr = channel.handle_left, channel.handle_right
     third = np.diff(x) / 3.0
-    scale = np.maximum(np.abs(x[1:]), 1.0)
-    if not (
-        np.allclose(hr[:-1, 0] - x[:-1], third, rtol=0, atol=1e-5 * scale.max())
-        and np.allclose(x[1:] - hl[1:, 0], third, rtol=0, atol=1e-5 * scale.max())
-    ):
+    atol = 1e-5 * max(float(np.max(np.abs(x[1:]))), 1.0)
+    # One max of each offset rather than np.allclose (this runs once per curve and round).
+    off_r = float(np.max(np.abs(hr[:-1, 0] - x[:-1] - third)))
+    off_l = float(np.max(np.abs(x[1:] - hl[1:, 0] - third)))
+    if not (off_r <= atol and off_l <= atol):
         raise KeyFitError(
             f"keys: {channel.bone} {channel.prop}[{channel.index}]: handles are not at "
             "a third of each segment"
@@ -773,30 +819,50 @@ def sparse_channels(
         bpt: ParentTransform,
         budget: float,
     ) -> FrameError:
-        """How far a fit of bone b's channels *members* (of *cols*) moves it, over *budget*."""
+        """How far a fit of bone b's channels *members* (of *cols*) moves it, over *budget*.
+
+        *members* are all components of one property (a key group), so the other
+        groups hold their wanted values and the products with the parent's
+        matrices that do not depend on the fit are made once, here.
+        """
         i = rest.index(names[b])
         full = {"rotation_quaternion": ref_rot[:, i].copy(), "scale": ref_scl[:, i].copy()}
         full["location"] = ref_loc[:, i].copy()
         for j, c in enumerate(cols):
             full[rows[c][1]][:, rows[c][2]] = want[j]
-        m_want = quat.to_matrix(full["rotation_quaternion"]) * full["scale"][:, None, :]
-        lever = float(levers[i])
+        prop = rows[cols[members[0]]][1]
+        comps = [rows[cols[j]][2] for j in members]
+        if any(rows[cols[j]][1] != prop for j in members) or comps != list(range(len(comps))):
+            raise KeyFitError(f"keys: {names[b]}: a key group must be one whole property")
         ps, pl = bpt.rotscale[:, :3, :3], bpt.loc[:, :3, :3]
-        props = [rows[cols[j]][1] for j in members]
+        scale = 1.0 / budget
+        if prop == "location":
+            moved_loc = np.einsum("fij,fj->fi", pl, full["location"])
+
+            def moved(fit: FloatArray, at: IntArray) -> FloatArray:
+                d = np.einsum("fij,jf->fi", pl[at], fit) - moved_loc[at]
+                return np.asarray(np.sqrt(np.einsum("fi,fi->f", d, d)) * scale)
+
+            return moved
+        rot_want = quat.to_matrix(full["rotation_quaternion"])
+        # The parent's rotscale times the wanted matrix R @ S: where the fit should put
+        # the bone's axes, armature-wide.
+        axes_want = np.einsum("fij,fjk->fik", ps, rot_want) * full["scale"][:, None, :]
+        lever = float(levers[i]) * scale
+        if prop == "scale":
+            ps_rot = np.einsum("fij,fjk->fik", ps, rot_want)
+
+            def moved(fit: FloatArray, at: IntArray) -> FloatArray:
+                d = ps_rot[at] * fit.T[:, None, :] - axes_want[at]
+                return np.asarray(lever * np.sqrt(np.einsum("fij,fij->fj", d, d)).max(axis=1))
+
+            return moved
+        scl_want = full["scale"]
 
         def moved(fit: FloatArray, at: IntArray) -> FloatArray:
-            got = {k: v[at] for k, v in full.items()}
-            for k, j in enumerate(members):
-                got[props[k]][:, rows[cols[j]][2]] = fit[k]
-            out = np.zeros(at.shape[0])
-            if "location" in props:
-                d = np.einsum("fij,fj->fi", pl[at], got["location"] - full["location"][at])
-                out += np.linalg.norm(d, axis=1)
-            if "rotation_quaternion" in props or "scale" in props:
-                m = quat.to_matrix(got["rotation_quaternion"]) * got["scale"][:, None, :]
-                d = np.einsum("fij,fjk->fik", ps[at], m - m_want[at])
-                out += lever * np.max(np.linalg.norm(d, axis=1), axis=1)
-            return out / budget
+            d = np.einsum("fij,fjk->fik", ps[at], _rotations(fit)) * scl_want[at][:, None, :]
+            d -= axes_want[at]
+            return np.asarray(lever * np.sqrt(np.einsum("fij,fij->fj", d, d)).max(axis=1))
 
         return moved
 
@@ -823,6 +889,8 @@ def sparse_channels(
                     out[c] = ch
                 continue
             refitted[i] = True
+            # Only the parent's fit changed: the old keys, refitted, are tried first.
+            same = kept is not None and kept[0] == factor
             bpt = parent_transform(rest, i, fit_pose[:, p] if p >= 0 else None, n_f)
             want = targets(b, fit_pose)
             groups: dict[str, list[int]] = {}
@@ -837,7 +905,10 @@ def sparse_channels(
                 if factor > 0.0:
                     moved = group_error(b, want, cols, members, bpt, budget)
                     start = previous.get(key)
-                    fit = fit_keys(f, want[members], zero, start, error=moved, prune=True)
+                    fit = fit_keys(f, want[members], zero, start, error=moved, prune=not same)
+                    if same and start is not None and fit.indices.shape[0] > start.shape[0]:
+                        # The old keys miss under the parent's new fit: prune the new ones too.
+                        fit = fit_keys(f, want[members], zero, fit.indices, error=moved, prune=True)
                 else:  # the last resort: a key on every frame
                     fit = fit_keys(f, want[members], zero)
                 previous[key] = fit.indices
@@ -887,7 +958,10 @@ def sparse_channels(
                 break  # the same factors would give the same keys again
             factors[loose] /= TIGHTENING
         else:
-            factors[below > FIT_MARGIN] *= TIGHTENING
+            miss = below > FIT_MARGIN
+            # A wide miss takes a bigger step (down to TIGHTENING**3), a near one TIGHTENING.
+            step = np.clip(FIT_MARGIN / np.maximum(below[miss], FIT_MARGIN), TIGHTENING**3, TIGHTENING)
+            factors[miss] *= step
     if best is not None:
         return best
     return build(np.zeros(rest.n_bones))
