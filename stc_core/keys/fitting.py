@@ -216,18 +216,24 @@ def _solve_fit(
 
     The normal matrix is banded (a frame touches 4 neighbouring unknowns), so it is
     solved as such. The tie (weight 1e-12) only decides slopes no frame constrains.
+    *seg* must be non-decreasing with every segment present (frames in order,
+    each knot's frame in the segment it starts), as :func:`_hermite_basis` gives.
     """
     n = 2 * n_knots
-    cols = 2 * seg[:, None] + np.arange(4)  # (F, 4)
-    # Upper band storage: ab[3 + i - j, j] = (A^T A)[i, j] for i <= j <= i + 3.
+    # Each segment's 4x4 block of the normal matrix and its 4 rows of A^T y,
+    # summed over its (consecutive) frames.
+    starts = np.flatnonzero(np.r_[True, np.diff(seg) != 0])
+    js = seg[starts]
+    block = np.add.reduceat(w[:, :, None] * w[:, None, :], starts, axis=0)  # (S, 4, 4)
+    proj = np.add.reduceat(w[:, :, None] * y.T[:, None, :], starts, axis=0)  # (S, 4, C)
+    # Upper band storage: ab[3 + i - j, j] = (A^T A)[i, j] for i <= j <= i + 3. A
+    # segment's unknowns start at 2 js: within one (r, d) the columns never repeat.
     ab = np.zeros((4, n))
-    for d in range(4):
-        for r in range(4 - d):
-            ab[3 - d] += np.bincount(cols[:, r + d], weights=w[:, r] * w[:, r + d], minlength=n)
     aty = np.zeros((n, y.shape[0]))
     for r in range(4):
-        for c in range(y.shape[0]):
-            aty[:, c] += np.bincount(cols[:, r], weights=w[:, r] * y[c], minlength=n)
+        aty[2 * js + r] += proj[:, r]
+        for d in range(4 - r):
+            ab[3 - d, 2 * js + r + d] += block[:, r, r + d]
     reg = 1e-12 * max(float(ab[3].mean()), 1.0)
     ab[3, 1::2] += reg
     aty[1::2] += reg * slope_prior.T
@@ -784,21 +790,27 @@ def sparse_channels(
     ref_chan[:] = quat.to_matrix(ref_rot) * ref_scl[..., None, :]
     n_f = f.shape[0]
 
-    def targets(b: int, fit_pose: FloatArray) -> FloatArray:
-        """Bone b's channel values (its rows) that reproduce its reference pose."""
+    # Per bone, its reference rotscale in armature space (the same every round).
+    ref_axes: dict[int, FloatArray] = {}
+
+    def targets(b: int, bpt: ParentTransform) -> FloatArray:
+        """Bone b's channel values (its rows) that reproduce its reference pose.
+
+        *bpt* is the bone's parent transform through its parent's fitted pose.
+        """
         i = rest.index(names[b])
         p = int(rest.parents[i])
         cols = by_bone[b]
         out = values[cols].copy()
         if p < 0:
             return out
-        fit_ps = parent_transform(rest, i, fit_pose[:, p], n_f).rotscale[:, :3, :3]
-        ref_ps = parent_transform(rest, i, pose[:, p], n_f).rotscale[:, :3, :3]
+        fit_ps = bpt.rotscale[:, :3, :3]
+        if b not in ref_axes:
+            ref_ps = parent_transform(rest, i, pose[:, p], n_f).rotscale[:, :3, :3]
+            ref_axes[b] = np.einsum("fij,fjk->fik", ref_ps, ref_chan[:, i])
         # Wanted R @ S, (F, 3, 3). Explicit 3×3 inverses: a stack of tiny LAPACK
         # solves is slow where BLAS threads compete for the cores.
-        m = np.einsum(
-            "fij,fjk->fik", _inverse3(fit_ps), np.einsum("fij,fjk->fik", ref_ps, ref_chan[:, i])
-        )
+        m = np.einsum("fij,fjk->fik", _inverse3(fit_ps), ref_axes[b])
         scl = np.linalg.norm(m, axis=1)
         q = quat.from_matrix(_rotation_keeping_y(m))
         # Same sign as the reference quaternion on every frame: sign-continuous.
@@ -873,6 +885,26 @@ def sparse_channels(
     # The fitted poses follow bone by bone; a kept bone keeps its column.
     fit_pose = pose.copy()
 
+    # Each curve as Blender evaluates it on every frame, once per curve: a kept bone's
+    # curves are the same objects round after round.
+    curves: dict[Channel, FloatArray] = {}
+
+    def evaluated(ch: Channel) -> FloatArray:
+        got = curves.get(ch)
+        if got is None:
+            got = curves[ch] = evaluate_channel(ch, f)
+        return got
+
+    def pose_of(chs: Sequence[Channel]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """As :func:`pose_from_channels` on every frame, from :func:`evaluated`."""
+        rot = np.zeros((n_f, rest.n_bones, 4))
+        rot[..., 0] = 1.0
+        got = {"rotation_quaternion": rot, "scale": np.ones((n_f, rest.n_bones, 3))}
+        got["location"] = np.zeros((n_f, rest.n_bones, 3))
+        for ch in chs:
+            got[ch.prop][:, rest.index(ch.bone), ch.index] = evaluated(ch)
+        return got["rotation_quaternion"], got["scale"], got["location"]
+
     def build(factors: FloatArray) -> tuple[Channel, ...]:
         out: list[Channel | None] = [None] * len(rows)
         # A keyed bone's parent is keyed too, or has no keyed bone above it (then its
@@ -892,7 +924,7 @@ def sparse_channels(
             # Only the parent's fit changed: the old keys, refitted, are tried first.
             same = kept is not None and kept[0] == factor
             bpt = parent_transform(rest, i, fit_pose[:, p] if p >= 0 else None, n_f)
-            want = targets(b, fit_pose)
+            want = targets(b, bpt)
             groups: dict[str, list[int]] = {}
             for j, c in enumerate(cols):
                 groups.setdefault(rows[c][1], []).append(j)
@@ -919,8 +951,11 @@ def sparse_channels(
                     out[cols[j]] = ch
                     mine.append((cols[j], ch))
             last[b] = (factor, mine)
-            got = pose_from_channels(rest, [ch for _, ch in mine], f)
-            rot_b, scl_b, loc_b = (a[:, i] for a in got)
+            rot_b, scl_b, loc_b = np.zeros((n_f, 4)), np.ones((n_f, 3)), np.zeros((n_f, 3))
+            rot_b[:, 0] = 1.0
+            own = {"rotation_quaternion": rot_b, "scale": scl_b, "location": loc_b}
+            for _, ch in mine:
+                own[ch.prop][:, ch.index] = evaluated(ch)
             chan = channel_matrices(rot_b, scl_b, loc_b, bool(rest.connected[i]))
             fit_pose[:, i] = apply_parent_transform(bpt, chan)
         return tuple(ch for ch in out if ch is not None)
@@ -935,7 +970,7 @@ def sparse_channels(
     relaxed = 0
     for _ in range(MAX_TIGHTENING + RELAX_ROUNDS):
         channels = build(factors)
-        got = _joints(rest, *pose_from_channels(rest, channels, f))
+        got = _joints(rest, *pose_of(channels))
         worst = np.max(np.linalg.norm(got - ref_joints, axis=-1), axis=0) / bound  # (2B,)
         # Each bone's worst joint error among the joints it moves (its tail, the
         # heads and tails below it); a head is moved by the bones strictly above.
