@@ -851,11 +851,11 @@ def sparse_channels(
         if prop == "location":
             moved_loc = np.einsum("fij,fj->fi", pl, full["location"])
 
-            def moved(fit: FloatArray, at: IntArray) -> FloatArray:
+            def moved_location(fit: FloatArray, at: IntArray) -> FloatArray:
                 d = np.einsum("fij,jf->fi", pl[at], fit) - moved_loc[at]
                 return np.asarray(np.sqrt(np.einsum("fi,fi->f", d, d)) * scale)
 
-            return moved
+            return moved_location
         rot_want = quat.to_matrix(full["rotation_quaternion"])
         # The parent's rotscale times the wanted matrix R @ S: where the fit should put
         # the bone's axes, armature-wide.
@@ -864,19 +864,19 @@ def sparse_channels(
         if prop == "scale":
             ps_rot = np.einsum("fij,fjk->fik", ps, rot_want)
 
-            def moved(fit: FloatArray, at: IntArray) -> FloatArray:
+            def moved_scale(fit: FloatArray, at: IntArray) -> FloatArray:
                 d = ps_rot[at] * fit.T[:, None, :] - axes_want[at]
                 return np.asarray(lever * np.sqrt(np.einsum("fij,fij->fj", d, d)).max(axis=1))
 
-            return moved
+            return moved_scale
         scl_want = full["scale"]
 
-        def moved(fit: FloatArray, at: IntArray) -> FloatArray:
+        def moved_rotation(fit: FloatArray, at: IntArray) -> FloatArray:
             d = np.einsum("fij,fjk->fik", ps[at], _rotations(fit)) * scl_want[at][:, None, :]
             d -= axes_want[at]
             return np.asarray(lever * np.sqrt(np.einsum("fij,fij->fj", d, d)).max(axis=1))
 
-        return moved
+        return moved_rotation
 
     previous: dict[tuple[int, str], IntArray] = {}
     # Each bone's last fit: its factor and channels. A bone whose factor is unchanged
@@ -916,7 +916,8 @@ def sparse_channels(
             p = int(rest.parents[i])
             factor = float(factors[i])
             kept = last.get(b)
-            if kept is not None and kept[0] == factor and factor > 0.0 and not (p >= 0 and refitted[p]):
+            parent_refitted = p >= 0 and bool(refitted[p])
+            if kept is not None and kept[0] == factor and factor > 0.0 and not parent_refitted:
                 for c, ch in kept[1]:
                     out[c] = ch
                 continue
@@ -995,8 +996,8 @@ def sparse_channels(
         else:
             miss = below > FIT_MARGIN
             # A wide miss takes a bigger step (down to TIGHTENING**3), a near one TIGHTENING.
-            step = np.clip(FIT_MARGIN / np.maximum(below[miss], FIT_MARGIN), TIGHTENING**3, TIGHTENING)
-            factors[miss] *= step
+            step = FIT_MARGIN / np.maximum(below[miss], FIT_MARGIN)
+            factors[miss] *= np.clip(step, TIGHTENING**3, TIGHTENING)
     if best is not None:
         return best
     return build(np.zeros(rest.n_bones))
