@@ -268,3 +268,74 @@ def test_stretched_chain_keeps_few_keys_within_the_bound() -> None:
     assert motion_error(rest, dense, sparse, sols[0].frames) <= FRACTION * body
     ratio = sum(c.n_keys for c in dense) / sum(c.n_keys for c in sparse)
     assert ratio >= GOAL_RATIO, ratio
+
+
+# -- fitting cost: pruning tries every key at once -------------------------------------------
+
+
+def test_pruning_judges_all_keys_in_a_few_batched_error_calls() -> None:
+    # A smooth curve keyed on every third frame: most keys can go. Pruning must try
+    # the drops in batches (one error call for all keys whose window changed), not
+    # one call per key, and still keep every frame within the tolerance.
+    f = np.arange(1.0, 241.0)
+    vals = np.stack([np.sin(f / 23.0), np.cos(f / 31.0)])
+    tol = np.array([2e-4, 2e-4])
+    calls: list[int] = []
+
+    def error(fit: np.ndarray, at: np.ndarray) -> np.ndarray:
+        calls.append(at.shape[0])
+        return np.max(np.abs(fit - vals[:, at]), axis=0) / tol[0]
+
+    start = np.arange(0, 240, 3)
+    fit = fit_keys(f, vals, tol, start, error=error, prune=True)
+    n_start = np.union1d(start, [239]).shape[0]
+    assert len(fit.indices) * 3 < n_start, (len(fit.indices), n_start)
+    # The add phase needs one call (the start keys already fit); each pruning round one.
+    assert len(calls) <= 12, len(calls)
+    for c in range(2):
+        ch = bezier_channel("b", "scale", c, f[fit.indices], fit.values[c], fit.slopes[c])
+        assert np.max(np.abs(evaluate_channel(ch, f) - vals[c])) <= tol[c] * (1 + 1e-9)
+
+
+def test_drop_tests_refit_each_window_by_least_squares() -> None:
+    # The batched drop test of key p refits keys p - 1 and p + 1 (p's window ends
+    # held) on the window's frames: the same solution as a plain least-squares
+    # solve of that window, for inner keys and those next to the ends.
+    from space_time_sketch.stc_core.keys.fitting import (  # lazy: private helpers under test
+        _drop_tests,
+        _hermite_basis,
+        _solve_fit,
+    )
+
+    rng = np.random.default_rng(11)
+    x = np.arange(0.0, 90.0)
+    y = np.stack([np.sin(x / 9.0), np.cos(x / 7.0) + rng.normal(0, 1e-3, 90)])
+    knots = np.array([0, 7, 15, 22, 36, 41, 55, 63, 77, 89])
+    seg, w = _hermite_basis(x, knots)
+    coef = _solve_fit(seg, w, y, knots.shape[0], np.gradient(y, x, axis=1)[:, knots])
+    test = np.arange(1, knots.shape[0] - 1)
+    _, refit = _drop_tests(x, y, knots, coef, test, lambda fit, at: np.zeros(at.shape[0]))
+    for t, p in enumerate(test):
+        a, b = max(p - 2, 0), min(p + 2, knots.shape[0] - 1)
+        local = np.r_[knots[a:p], knots[p + 1 : b + 1]]
+        lo, hi = int(local[0]), int(local[-1])
+        s, wl = _hermite_basis(x[lo : hi + 1], local - lo)
+        design = np.zeros((hi - lo + 1, 2 * local.shape[0]))
+        np.add.at(design, (np.arange(hi - lo + 1)[:, None], 2 * s[:, None] + np.arange(4)), wl)
+        held = np.r_[coef[2 * a : 2 * a + 2], coef[2 * b : 2 * b + 2]]
+        rhs = y[:, lo : hi + 1].T - design[:, [0, 1, -2, -1]] @ held
+        want = np.linalg.lstsq(design[:, 2:-2], rhs, rcond=None)[0]
+        got = np.r_[refit[t, 0:2]] if p - 1 > a else np.empty((0, 2))
+        if p + 1 < b:
+            got = np.r_[got, refit[t, 2:4]]
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)
+
+
+def test_small_spd_solve_matches_lapack() -> None:
+    from space_time_sketch.stc_core.keys.fitting import _solve_small_spd  # lazy: private
+
+    rng = np.random.default_rng(12)
+    m = rng.normal(size=(50, 4, 6))
+    a = m @ np.swapaxes(m, 1, 2) + 1e-3 * np.eye(4)
+    rhs = rng.normal(size=(50, 4, 3))
+    np.testing.assert_allclose(_solve_small_spd(a, rhs), np.linalg.solve(a, rhs), rtol=1e-8)
