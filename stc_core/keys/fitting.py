@@ -292,8 +292,9 @@ def fit_keys(
         It replaces the per-channel check against *tolerances* (then unused but
         for their shape), so a fit can be judged by what it moves, e.g. joints.
     prune : bool
-        Then try dropping each key in turn (refitting the others), keeping
-        the drop if every frame still fits: fewer keys, more fitting time.
+        Then try dropping keys (each with a local refit of its neighbours,
+        all keys tested in one batch, :func:`_prune`), keeping the drops after
+        which every frame still fits: fewer keys, more fitting time.
 
     Examples
     --------
@@ -736,7 +737,11 @@ def sparse_channels(
     so each key is a whole rotation); the groups split the bone's share.
     The shares are loosened by :data:`START_FACTOR` and tightened until every
     bone's head and tail posed by :func:`..matching.fk.pose_matrices` stays
-    within :data:`FIT_MARGIN` of the bound of the every-frame motion.
+    within :data:`FIT_MARGIN` of the bound of the every-frame motion (a wide
+    miss takes a bigger step, down to ``TIGHTENING**3``). A round refits only
+    the bones whose share changed and those below a refitted bone; a bone
+    whose share did not change first tries its old keys under its parent's new
+    fit. The rounds stop once no bone can be loosened.
 
     Parameters
     ----------
