@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._typing import FloatArray, IntArray
+from .._typing import BoolArray, FloatArray, IntArray
 from ..errors import KeyFitError
 from ..matching import quaternion as quat
 from ..matching.fk import (
@@ -216,18 +216,24 @@ def _solve_fit(
 
     The normal matrix is banded (a frame touches 4 neighbouring unknowns), so it is
     solved as such. The tie (weight 1e-12) only decides slopes no frame constrains.
+    *seg* must be non-decreasing with every segment present (frames in order,
+    each knot's frame in the segment it starts), as :func:`_hermite_basis` gives.
     """
     n = 2 * n_knots
-    cols = 2 * seg[:, None] + np.arange(4)  # (F, 4)
-    # Upper band storage: ab[3 + i - j, j] = (A^T A)[i, j] for i <= j <= i + 3.
+    # Each segment's 4x4 block of the normal matrix and its 4 rows of A^T y,
+    # summed over its (consecutive) frames.
+    starts = np.flatnonzero(np.r_[True, np.diff(seg) != 0])
+    js = seg[starts]
+    block = np.add.reduceat(w[:, :, None] * w[:, None, :], starts, axis=0)  # (S, 4, 4)
+    proj = np.add.reduceat(w[:, :, None] * y.T[:, None, :], starts, axis=0)  # (S, 4, C)
+    # Upper band storage: ab[3 + i - j, j] = (A^T A)[i, j] for i <= j <= i + 3. A
+    # segment's unknowns start at 2 js: within one (r, d) the columns never repeat.
     ab = np.zeros((4, n))
-    for d in range(4):
-        for r in range(4 - d):
-            ab[3 - d] += np.bincount(cols[:, r + d], weights=w[:, r] * w[:, r + d], minlength=n)
     aty = np.zeros((n, y.shape[0]))
     for r in range(4):
-        for c in range(y.shape[0]):
-            aty[:, c] += np.bincount(cols[:, r], weights=w[:, r] * y[c], minlength=n)
+        aty[2 * js + r] += proj[:, r]
+        for d in range(4 - r):
+            ab[3 - d, 2 * js + r + d] += block[:, r, r + d]
     reg = 1e-12 * max(float(ab[3].mean()), 1.0)
     ab[3, 1::2] += reg
     aty[1::2] += reg * slope_prior.T
@@ -286,8 +292,9 @@ def fit_keys(
         It replaces the per-channel check against *tolerances* (then unused but
         for their shape), so a fit can be judged by what it moves, e.g. joints.
     prune : bool
-        Then try dropping each key in turn (refitting the others), keeping
-        the drop if every frame still fits: fewer keys, more fitting time.
+        Then try dropping keys (each with a local refit of its neighbours,
+        all keys tested in one batch, :func:`_prune`), keeping the drops after
+        which every frame still fits: fewer keys, more fitting time.
 
     Examples
     --------
@@ -362,42 +369,184 @@ def _prune(
     coef: FloatArray,
     frame_error: Callable[[FloatArray, IntArray], FloatArray],
 ) -> tuple[IntArray, FloatArray]:
-    """Drop each inner key in turn if a local refit still keeps every frame within 1.
+    """Drop inner keys while a local refit still keeps every frame within 1.
 
     Keys added for one failing segment are often not needed once their
     neighbours move. Removing key p refits the (value, slope) of the keys
     between p's second neighbours on each side (held), by least squares on the
     frames between them: the curve elsewhere does not change, so only those
-    frames are checked.
+    frames are checked. All keys are tried at once (:func:`_drop_tests`); the
+    drops that pass are made from the first on, skipping any within 3 keys of
+    one just made (their windows would overlap it), and the keys next to a
+    drop are tried again, until no drop passes.
     """
     knots = knots.copy()
     coef = coef.copy()
-    p = 1
-    while p < knots.shape[0] - 1:
-        a, b = max(p - 2, 0), min(p + 2, knots.shape[0] - 1)
-        local = np.r_[knots[a:p], knots[p + 1 : b + 1]]
-        lo, hi = int(local[0]), int(local[-1])
-        seg, w = _hermite_basis(x[lo : hi + 1], local - lo)
-        # Unknowns: the inner keys' (value, slope); the end keys of the window are held.
-        n_k = local.shape[0]
-        design = np.zeros((hi - lo + 1, 2 * n_k))
-        rows = np.arange(hi - lo + 1)[:, None]
-        np.add.at(design, (rows, 2 * seg[:, None] + np.arange(4)), w)
-        held = np.r_[coef[2 * a : 2 * a + 2], coef[2 * b : 2 * b + 2]]  # (4, C)
-        held_cols = [0, 1, 2 * n_k - 2, 2 * n_k - 1]
-        rhs = y[:, lo : hi + 1].T - design[:, held_cols] @ held
-        free = design[:, 2 : 2 * n_k - 2]
-        sol = np.linalg.lstsq(free, rhs, rcond=None)[0] if free.shape[1] else free.T @ rhs
-        window = np.r_[coef[2 * a : 2 * a + 2], sol, coef[2 * b : 2 * b + 2]]
-        fit = design @ window  # (frames in window, C)
-        err = frame_error(fit.T, np.arange(lo, hi + 1))
-        err[local - lo] = 0.0  # a key's own frame is not re-keyed (as when adding keys)
-        if np.all(err <= 1.0):
-            coef = np.r_[coef[: 2 * a], window, coef[2 * b + 2 :]]
-            knots = np.r_[knots[:p], knots[p + 1 :]]
-        else:
-            p += 1
+    # Keys whose window changed since they were last tried (all, at first).
+    dirty = np.ones(knots.shape[0], dtype=bool)
+    while knots.shape[0] > 2:
+        n_k = knots.shape[0]
+        p = np.arange(1, n_k - 1)
+        a, b = np.maximum(p - 2, 0), np.minimum(p + 2, n_k - 1)
+        seen = np.r_[0, np.cumsum(dirty)]
+        test = p[seen[b + 1] > seen[a]]
+        if test.shape[0] == 0:
+            break
+        ok, refit = _drop_tests(x, y, knots, coef, test, frame_error)
+        drops: list[int] = []
+        for t in np.flatnonzero(ok):
+            if not drops or test[t] - drops[-1] >= 4:
+                drops.append(int(test[t]))
+                pt = drops[-1]
+                # The neighbours' refit (slots of the dropped key's window).
+                if pt - 1 > 0:
+                    coef[2 * (pt - 1) : 2 * pt] = refit[t, 0:2]
+                if pt + 1 < n_k - 1:
+                    coef[2 * (pt + 1) : 2 * (pt + 2)] = refit[t, 2:4]
+        if not drops:
+            break
+        dirty = np.zeros(n_k, dtype=bool)
+        at = np.asarray(drops)
+        dirty[at - 1] = True
+        dirty[at + 1] = True
+        keep = np.ones(n_k, dtype=bool)
+        keep[at] = False
+        knots, dirty = knots[keep], dirty[keep]
+        coef = coef.reshape(n_k, 2, -1)[keep].reshape(-1, coef.shape[1])
     return knots, coef
+
+
+def _drop_tests(
+    x: FloatArray,
+    y: FloatArray,
+    knots: IntArray,
+    coef: FloatArray,
+    test: IntArray,
+    frame_error: Callable[[FloatArray, IntArray], FloatArray],
+) -> tuple[BoolArray, FloatArray]:
+    """For each inner key p in *test*: does the fit hold without it, and the refit.
+
+    The window of key p runs from key a = max(p - 2, 0) to key b = min(p + 2, K - 1)
+    (held). Its unknowns are the (value, slope) of keys p - 1 and p + 1 when
+    they lie strictly inside it: four slots (a, p - 1, p + 1, b), the missing
+    ones left out. All windows' frames are stacked in one design matrix, the
+    small normal equations are solved as one batch, and one call of
+    *frame_error* judges every frame of every window.
+
+    Returns
+    -------
+    ok : ndarray of bool, shape (T,)
+        Every frame of the window stays within 1 (a key's own frame aside).
+    refit : ndarray, shape (T, 4, C)
+        (value, slope) of keys p - 1 and p + 1 (rows 0-1 and 2-3).
+    """
+    n_k, n_c = knots.shape[0], coef.shape[1]
+    n_t = test.shape[0]
+    slot = np.stack([np.maximum(test - 2, 0), test - 1, test + 1, np.minimum(test + 2, n_k - 1)], 1)
+    valid = np.ones((n_t, 4), dtype=bool)
+    valid[:, 1] = test - 1 > slot[:, 0]
+    valid[:, 2] = test + 1 < slot[:, 3]
+    # A missing slot takes its left neighbour's key: no frame falls before it.
+    slot[:, 1] = np.where(valid[:, 1], slot[:, 1], slot[:, 0])
+    slot[:, 2] = np.where(valid[:, 2], slot[:, 2], slot[:, 1])
+    kf = knots[slot]  # (T, 4) frame indices of the slots
+    lo, hi = kf[:, 0], kf[:, 3]
+    length = hi - lo + 1
+    start = np.r_[0, np.cumsum(length)[:-1]]
+    cand = np.repeat(np.arange(n_t), length)
+    frame = lo[cand] + np.arange(cand.shape[0]) - start[cand]
+    kr = kf[cand]
+    # Each frame's segment: the last slot at or before it, the first after it (b at the end).
+    before = kr[:, :3] <= frame[:, None]
+    left = 2 - np.argmax(before[:, ::-1] & valid[cand, 2::-1], axis=1)
+    after = (kr[:, 1:] > frame[:, None]) & valid[cand, 1:]
+    after[:, 2] = True
+    right = 1 + np.argmax(after, axis=1)
+    rows = np.arange(cand.shape[0])
+    xa, xb = x[kr[rows, left]], x[kr[rows, right]]
+    h = xb - xa
+    u = (x[frame] - xa) / h
+    u2 = u * u
+    u3 = u2 * u
+    design = np.zeros((cand.shape[0], 8))
+    design[rows, 2 * left] = 2 * u3 - 3 * u2 + 1
+    design[rows, 2 * left + 1] = (u3 - 2 * u2 + u) * h
+    design[rows, 2 * right] = -2 * u3 + 3 * u2
+    design[rows, 2 * right + 1] = (u3 - u2) * h
+    held = coef.reshape(n_k, 2, n_c)
+    held_a, held_b = held[slot[:, 0]], held[slot[:, 3]]  # (T, 2, C)
+    rhs = (
+        y[:, frame].T
+        - np.einsum("rk,rkc->rc", design[:, 0:2], held_a[cand])
+        - np.einsum("rk,rkc->rc", design[:, 6:8], held_b[cand])
+    )
+    free = design[:, 2:6]
+    normal = np.add.reduceat(free[:, :, None] * free[:, None, :], start, axis=0)  # (T, 4, 4)
+    proj = np.add.reduceat(free[:, :, None] * rhs[:, None, :], start, axis=0)  # (T, 4, C)
+    # Equilibrated normal equations; a missing slot's unknowns are pinned to 0.
+    missing = ~np.repeat(valid[:, 1:3], 2, axis=1)  # (T, 4)
+    diag = np.einsum("tii->ti", normal)
+    diag[missing] = 1.0
+    d = 1.0 / np.sqrt(np.maximum(diag, np.finfo(np.float64).tiny))
+    scaled = normal * d[:, :, None] * d[:, None, :]
+    scaled[:, np.arange(4), np.arange(4)] += 1e-12
+    sol = _solve_small_spd(scaled, proj * d[:, :, None]) * d[:, :, None]
+    sol[missing] = 0.0
+    fit = (
+        np.einsum("rk,rkc->rc", design[:, 0:2], held_a[cand])
+        + np.einsum("rk,rkc->rc", free, sol[cand])
+        + np.einsum("rk,rkc->rc", design[:, 6:8], held_b[cand])
+    )
+    err = np.asarray(frame_error(fit.T, frame), dtype=np.float64)
+    err[(kr == frame[:, None]).any(axis=1)] = 0.0  # a key's own frame is not re-keyed
+    ok = np.maximum.reduceat(err, start) <= 1.0
+    return ok, sol
+
+
+def _solve_small_spd(a: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Solve a stack of small symmetric positive definite systems (T, n, n) @ x = (T, n, C).
+
+    Gaussian elimination without pivoting (stable for such matrices), vectorised
+    over the stack: a LAPACK call per tiny system is slow where BLAS threads
+    compete for the cores.
+    """
+    a = a.copy()
+    b = rhs.copy()
+    n = a.shape[1]
+    for k in range(n - 1):
+        f = a[:, k + 1 :, k] / a[:, k, k][:, None]
+        a[:, k + 1 :, k:] -= f[:, :, None] * a[:, None, k, k:]
+        b[:, k + 1 :] -= f[:, :, None] * b[:, None, k]
+    x = np.empty_like(b)
+    for k in range(n - 1, -1, -1):
+        acc = b[:, k] - np.einsum("tj,tjc->tc", a[:, k, k + 1 :], x[:, k + 1 :])
+        x[:, k] = acc / a[:, k, k][:, None]
+    return x
+
+
+def _rotations(q: FloatArray) -> FloatArray:
+    """Rotation matrices (N, 3, 3) of quaternions given component-major (4, N).
+
+    As :func:`..matching.quaternion.to_matrix` (normalised first, a zero
+    quaternion is the identity), without its copy to component-major order.
+    """
+    n = np.sqrt(np.einsum("cn,cn->n", q, q))
+    safe = n > 1e-35
+    w, x, y, z = np.where(safe, q / np.where(safe, n, 1.0), np.array([[1.0], [0], [0], [0]]))
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    m = np.empty((q.shape[1], 3, 3))
+    m[:, 0, 0] = 1 - 2 * (yy + zz)
+    m[:, 0, 1] = 2 * (xy - wz)
+    m[:, 0, 2] = 2 * (xz + wy)
+    m[:, 1, 0] = 2 * (xy + wz)
+    m[:, 1, 1] = 1 - 2 * (xx + zz)
+    m[:, 1, 2] = 2 * (yz - wx)
+    m[:, 2, 0] = 2 * (xz - wy)
+    m[:, 2, 1] = 2 * (yz + wx)
+    m[:, 2, 2] = 1 - 2 * (xx + yy)
+    return m
 
 
 def _inverse3(m: FloatArray) -> FloatArray:
@@ -457,11 +606,11 @@ def evaluate_channel(channel: Channel, at: ArrayLike) -> FloatArray:
     assert channel.handle_left is not None and channel.handle_right is not None
     hl, hr = channel.handle_left, channel.handle_right
     third = np.diff(x) / 3.0
-    scale = np.maximum(np.abs(x[1:]), 1.0)
-    if not (
-        np.allclose(hr[:-1, 0] - x[:-1], third, rtol=0, atol=1e-5 * scale.max())
-        and np.allclose(x[1:] - hl[1:, 0], third, rtol=0, atol=1e-5 * scale.max())
-    ):
+    atol = 1e-5 * max(float(np.max(np.abs(x[1:]))), 1.0)
+    # One max of each offset rather than np.allclose (this runs once per curve and round).
+    off_r = float(np.max(np.abs(hr[:-1, 0] - x[:-1] - third)))
+    off_l = float(np.max(np.abs(x[1:] - hl[1:, 0] - third)))
+    if not (off_r <= atol and off_l <= atol):
         raise KeyFitError(
             f"keys: {channel.bone} {channel.prop}[{channel.index}]: handles are not at "
             "a third of each segment"
@@ -588,7 +737,11 @@ def sparse_channels(
     so each key is a whole rotation); the groups split the bone's share.
     The shares are loosened by :data:`START_FACTOR` and tightened until every
     bone's head and tail posed by :func:`..matching.fk.pose_matrices` stays
-    within :data:`FIT_MARGIN` of the bound of the every-frame motion.
+    within :data:`FIT_MARGIN` of the bound of the every-frame motion (a wide
+    miss takes a bigger step, down to ``TIGHTENING**3``). A round refits only
+    the bones whose share changed and those below a refitted bone; a bone
+    whose share did not change first tries its old keys under its parent's new
+    fit. The rounds stop once no bone can be loosened.
 
     Parameters
     ----------
@@ -642,21 +795,27 @@ def sparse_channels(
     ref_chan[:] = quat.to_matrix(ref_rot) * ref_scl[..., None, :]
     n_f = f.shape[0]
 
-    def targets(b: int, fit_pose: FloatArray) -> FloatArray:
-        """Bone b's channel values (its rows) that reproduce its reference pose."""
+    # Per bone, its reference rotscale in armature space (the same every round).
+    ref_axes: dict[int, FloatArray] = {}
+
+    def targets(b: int, bpt: ParentTransform) -> FloatArray:
+        """Bone b's channel values (its rows) that reproduce its reference pose.
+
+        *bpt* is the bone's parent transform through its parent's fitted pose.
+        """
         i = rest.index(names[b])
         p = int(rest.parents[i])
         cols = by_bone[b]
         out = values[cols].copy()
         if p < 0:
             return out
-        fit_ps = parent_transform(rest, i, fit_pose[:, p], n_f).rotscale[:, :3, :3]
-        ref_ps = parent_transform(rest, i, pose[:, p], n_f).rotscale[:, :3, :3]
+        fit_ps = bpt.rotscale[:, :3, :3]
+        if b not in ref_axes:
+            ref_ps = parent_transform(rest, i, pose[:, p], n_f).rotscale[:, :3, :3]
+            ref_axes[b] = np.einsum("fij,fjk->fik", ref_ps, ref_chan[:, i])
         # Wanted R @ S, (F, 3, 3). Explicit 3×3 inverses: a stack of tiny LAPACK
         # solves is slow where BLAS threads compete for the cores.
-        m = np.einsum(
-            "fij,fjk->fik", _inverse3(fit_ps), np.einsum("fij,fjk->fik", ref_ps, ref_chan[:, i])
-        )
+        m = np.einsum("fij,fjk->fik", _inverse3(fit_ps), ref_axes[b])
         scl = np.linalg.norm(m, axis=1)
         q = quat.from_matrix(_rotation_keeping_y(m))
         # Same sign as the reference quaternion on every frame: sign-continuous.
@@ -677,60 +836,117 @@ def sparse_channels(
         bpt: ParentTransform,
         budget: float,
     ) -> FrameError:
-        """How far a fit of bone b's channels *members* (of *cols*) moves it, over *budget*."""
+        """How far a fit of bone b's channels *members* (of *cols*) moves it, over *budget*.
+
+        *members* are all components of one property (a key group), so the other
+        groups hold their wanted values and the products with the parent's
+        matrices that do not depend on the fit are made once, here.
+        """
         i = rest.index(names[b])
         full = {"rotation_quaternion": ref_rot[:, i].copy(), "scale": ref_scl[:, i].copy()}
         full["location"] = ref_loc[:, i].copy()
         for j, c in enumerate(cols):
             full[rows[c][1]][:, rows[c][2]] = want[j]
-        m_want = quat.to_matrix(full["rotation_quaternion"]) * full["scale"][:, None, :]
-        lever = float(levers[i])
+        prop = rows[cols[members[0]]][1]
+        comps = [rows[cols[j]][2] for j in members]
+        if any(rows[cols[j]][1] != prop for j in members) or comps != list(range(len(comps))):
+            raise KeyFitError(f"keys: {names[b]}: a key group must be one whole property")
         ps, pl = bpt.rotscale[:, :3, :3], bpt.loc[:, :3, :3]
-        props = [rows[cols[j]][1] for j in members]
+        scale = 1.0 / budget
+        if prop == "location":
+            moved_loc = np.einsum("fij,fj->fi", pl, full["location"])
 
-        def moved(fit: FloatArray, at: IntArray) -> FloatArray:
-            got = {k: v[at] for k, v in full.items()}
-            for k, j in enumerate(members):
-                got[props[k]][:, rows[cols[j]][2]] = fit[k]
-            out = np.zeros(at.shape[0])
-            if "location" in props:
-                d = np.einsum("fij,fj->fi", pl[at], got["location"] - full["location"][at])
-                out += np.linalg.norm(d, axis=1)
-            if "rotation_quaternion" in props or "scale" in props:
-                m = quat.to_matrix(got["rotation_quaternion"]) * got["scale"][:, None, :]
-                d = np.einsum("fij,fjk->fik", ps[at], m - m_want[at])
-                out += lever * np.max(np.linalg.norm(d, axis=1), axis=1)
-            return out / budget
+            def moved_location(fit: FloatArray, at: IntArray) -> FloatArray:
+                d = np.einsum("fij,jf->fi", pl[at], fit) - moved_loc[at]
+                return np.asarray(np.sqrt(np.einsum("fi,fi->f", d, d)) * scale)
 
-        return moved
+            return moved_location
+        rot_want = quat.to_matrix(full["rotation_quaternion"])
+        # The parent's rotscale times the wanted matrix R @ S: where the fit should put
+        # the bone's axes, armature-wide.
+        axes_want = np.einsum("fij,fjk->fik", ps, rot_want) * full["scale"][:, None, :]
+        lever = float(levers[i]) * scale
+        if prop == "scale":
+            ps_rot = np.einsum("fij,fjk->fik", ps, rot_want)
+
+            def moved_scale(fit: FloatArray, at: IntArray) -> FloatArray:
+                d = ps_rot[at] * fit.T[:, None, :] - axes_want[at]
+                return np.asarray(lever * np.sqrt(np.einsum("fij,fij->fj", d, d)).max(axis=1))
+
+            return moved_scale
+        scl_want = full["scale"]
+
+        def moved_rotation(fit: FloatArray, at: IntArray) -> FloatArray:
+            d = np.einsum("fij,fjk->fik", ps[at], _rotations(fit)) * scl_want[at][:, None, :]
+            d -= axes_want[at]
+            return np.asarray(lever * np.sqrt(np.einsum("fij,fij->fj", d, d)).max(axis=1))
+
+        return moved_rotation
 
     previous: dict[tuple[int, str], IntArray] = {}
+    # Each bone's last fit: its factor and channels. A bone whose factor is unchanged
+    # and whose parent was not refitted has the same wanted channels and error: kept.
+    last: dict[int, tuple[float, list[tuple[int, Channel]]]] = {}
+    # The fitted poses follow bone by bone; a kept bone keeps its column.
+    fit_pose = pose.copy()
+
+    # Each curve as Blender evaluates it on every frame, once per curve: a kept bone's
+    # curves are the same objects round after round.
+    curves: dict[Channel, FloatArray] = {}
+
+    def evaluated(ch: Channel) -> FloatArray:
+        got = curves.get(ch)
+        if got is None:
+            got = curves[ch] = evaluate_channel(ch, f)
+        return got
+
+    def pose_of(chs: Sequence[Channel]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """As :func:`pose_from_channels` on every frame, from :func:`evaluated`."""
+        rot = np.zeros((n_f, rest.n_bones, 4))
+        rot[..., 0] = 1.0
+        got = {"rotation_quaternion": rot, "scale": np.ones((n_f, rest.n_bones, 3))}
+        got["location"] = np.zeros((n_f, rest.n_bones, 3))
+        for ch in chs:
+            got[ch.prop][:, rest.index(ch.bone), ch.index] = evaluated(ch)
+        return got["rotation_quaternion"], got["scale"], got["location"]
 
     def build(factors: FloatArray) -> tuple[Channel, ...]:
         out: list[Channel | None] = [None] * len(rows)
         # A keyed bone's parent is keyed too, or has no keyed bone above it (then its
-        # fitted pose is its reference pose): the fitted poses follow bone by bone.
-        fit_pose = pose.copy()
+        # fitted pose is its reference pose).
+        refitted = np.zeros(rest.n_bones, dtype=bool)
         for b in bone_order:
             cols = by_bone[b]
             i = rest.index(names[b])
             p = int(rest.parents[i])
+            factor = float(factors[i])
+            kept = last.get(b)
+            parent_refitted = p >= 0 and bool(refitted[p])
+            if kept is not None and kept[0] == factor and factor > 0.0 and not parent_refitted:
+                for c, ch in kept[1]:
+                    out[c] = ch
+                continue
+            refitted[i] = True
+            # Only the parent's fit changed: the old keys, refitted, are tried first.
+            same = kept is not None and kept[0] == factor
             bpt = parent_transform(rest, i, fit_pose[:, p] if p >= 0 else None, n_f)
-            want = targets(b, fit_pose)
+            want = targets(b, bpt)
             groups: dict[str, list[int]] = {}
             for j, c in enumerate(cols):
                 groups.setdefault(rows[c][1], []).append(j)
-            factor = float(factors[i])
             # The groups' errors add up: each gets an equal part of the bone's share.
             budget = factor * share[i] * bound / len(groups)
-            mine: list[Channel] = []
+            mine: list[tuple[int, Channel]] = []
             for prop, members in groups.items():
                 key = (b, prop)
                 zero = np.zeros(len(members))
                 if factor > 0.0:
                     moved = group_error(b, want, cols, members, bpt, budget)
                     start = previous.get(key)
-                    fit = fit_keys(f, want[members], zero, start, error=moved, prune=True)
+                    fit = fit_keys(f, want[members], zero, start, error=moved, prune=not same)
+                    if same and start is not None and fit.indices.shape[0] > start.shape[0]:
+                        # The old keys miss under the parent's new fit: prune the new ones too.
+                        fit = fit_keys(f, want[members], zero, fit.indices, error=moved, prune=True)
                 else:  # the last resort: a key on every frame
                     fit = fit_keys(f, want[members], zero)
                 previous[key] = fit.indices
@@ -739,8 +955,13 @@ def sparse_channels(
                     _, prop_j, comp = rows[cols[j]]
                     ch = bezier_channel(names[b], prop_j, comp, kf, fit.values[k], fit.slopes[k])
                     out[cols[j]] = ch
-                    mine.append(ch)
-            rot_b, scl_b, loc_b = (a[:, i] for a in pose_from_channels(rest, mine, f))
+                    mine.append((cols[j], ch))
+            last[b] = (factor, mine)
+            rot_b, scl_b, loc_b = np.zeros((n_f, 4)), np.ones((n_f, 3)), np.zeros((n_f, 3))
+            rot_b[:, 0] = 1.0
+            own = {"rotation_quaternion": rot_b, "scale": scl_b, "location": loc_b}
+            for _, ch in mine:
+                own[ch.prop][:, ch.index] = evaluated(ch)
             chan = channel_matrices(rot_b, scl_b, loc_b, bool(rest.connected[i]))
             fit_pose[:, i] = apply_parent_transform(bpt, chan)
         return tuple(ch for ch in out if ch is not None)
@@ -748,13 +969,14 @@ def sparse_channels(
     # Tighten only the bones above a joint that misses the bound, and loosen those
     # whose joints all keep a wide margin: each bone's share settles on its own.
     factors = np.full(rest.n_bones, START_FACTOR)
+    is_keyed = np.isin(np.arange(rest.n_bones), list(keyed))
     n_j = rest.n_bones
     best: tuple[Channel, ...] | None = None
     best_keys = 0
     relaxed = 0
     for _ in range(MAX_TIGHTENING + RELAX_ROUNDS):
         channels = build(factors)
-        got = _joints(rest, *pose_from_channels(rest, channels, f))
+        got = _joints(rest, *pose_of(channels))
         worst = np.max(np.linalg.norm(got - ref_joints, axis=-1), axis=0) / bound  # (2B,)
         # Each bone's worst joint error among the joints it moves (its tail, the
         # heads and tails below it); a head is moved by the bones strictly above.
@@ -772,9 +994,15 @@ def sparse_channels(
             if relaxed >= RELAX_ROUNDS:
                 break
             relaxed += 1
-            factors[below < RELAX_BELOW * FIT_MARGIN] /= TIGHTENING
+            loose = (below < RELAX_BELOW * FIT_MARGIN) & is_keyed
+            if not np.any(loose):
+                break  # the same factors would give the same keys again
+            factors[loose] /= TIGHTENING
         else:
-            factors[below > FIT_MARGIN] *= TIGHTENING
+            miss = below > FIT_MARGIN
+            # A wide miss takes a bigger step (down to TIGHTENING**3), a near one TIGHTENING.
+            step = FIT_MARGIN / np.maximum(below[miss], FIT_MARGIN)
+            factors[miss] *= np.clip(step, TIGHTENING**3, TIGHTENING)
     if best is not None:
         return best
     return build(np.zeros(rest.n_bones))
