@@ -82,11 +82,12 @@ class TimeCurve:
     --------
     >>> TimeCurve([1, 2, 3], [0.0, 0.25, 1.0]).at([0.0, 0.25, 1.0]).tolist()
     [0.0, 0.125, 1.0]
-    >>> TimeCurve([1, 2, 3], [0.0, 0.6, 0.5])
-    Traceback (most recent call last):
-    ...
-    space_time_sketch.stc_core.errors.StcError: the time curve goes back from stroke time \
-0.6 at frame 2 to 0.5 at frame 3: it must never go back
+    >>> try:
+    ...     TimeCurve([1, 2, 3], [0.0, 0.6, 0.5])
+    ... except StcError as exc:
+    ...     print(exc)  # doctest: +NORMALIZE_WHITESPACE
+    the time curve goes back from stroke time 0.6 at frame 2 to 0.5 at frame 3:
+    it must never go back
     """
 
     frames: FloatArray
