@@ -283,13 +283,16 @@ def _sample(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray
 def _sample_rows(values: FloatArray, s_grid: FloatArray, s: FloatArray) -> FloatArray:
     """:func:`_sample` of (F, S, D) samples, laid out component-major: (D, N, F).
 
-    One transposing copy of the samples, then whole contiguous rows are gathered and
-    blended: at 1000 frames this is several times cheaper than gathering (F, N, D)."""
+    Only the 2N samples either side of the s values are gathered (one ``take``), then
+    transposed: the grid has ~8 samples a bone, so transposing the whole (F, S, D)
+    first would copy four times as much."""
+    n = s.shape[0]
     idx = np.clip(np.searchsorted(s_grid, s, side="right") - 1, 0, s_grid.shape[0] - 2)
     w = ((s - s_grid[idx]) / (s_grid[idx + 1] - s_grid[idx]))[:, None]
-    rows = np.ascontiguousarray(values.transpose(2, 1, 0))  # (D, S, F)
-    lo = rows[:, idx]
-    hi = rows[:, idx + 1]
+    near = np.take(values, np.concatenate([idx, idx + 1]), axis=1)  # (F, 2N, D)
+    rows = np.ascontiguousarray(near.transpose(2, 1, 0))  # (D, 2N, F)
+    lo = rows[:, :n]
+    hi = rows[:, n:]
     hi -= lo
     hi *= w
     hi += lo
