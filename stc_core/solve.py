@@ -465,7 +465,9 @@ def solve_shot(
         moving = MovingFrames(moving.worlds, tuple(screen_space(v)[0] for v in moving.views))
     primary = match_line(evaluated, PRIMARY, rest, body_line, view, settings, moving=moving)
     # Shown in the frame it was drawn in.
-    out = [dataclasses.replace(primary, dloa_points=primary.dloa_points / scale)]
+    # (Isotropic views: no copy of the (F, S, 2) samples.)
+    shown = primary.dloa_points if np.all(scale == 1.0) else primary.dloa_points / scale
+    out = [dataclasses.replace(primary, dloa_points=shown)]
     moved = {rest.index(n) for n in out[0].bone_names}
     planes_only = None if moving is None else MovingFrames(worlds=moving.worlds)
     for sec in prepared.secondaries:

@@ -86,6 +86,7 @@ calls a bone (:func:`_pose_step`). Found bone by bone (perspective), steps 3 and
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, partial
@@ -102,6 +103,27 @@ from .rig import RestPose
 from .view import View
 
 _BLOCK_VALUES = 8192  # bone-frames per block of batched work (see _bone_blocks)
+_SCRATCH_BYTES = 64 << 20  # most scratch memory one thread keeps between solves
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, shape: tuple[int, ...]) -> FloatArray:
+    """An uninitialised float array for work that never leaves the solve, reused by the
+    next solve of the same shape (the panel re-solves a shot after every edit; a batch
+    solves many shots of one size): fresh memory is faulted in page by page, which
+    costs a large share of a long solve. Per thread, one array per name, at most
+    ``_SCRATCH_BYTES`` kept; larger work gets fresh arrays.
+
+    Callers must not return the array, or a view of it, in a result."""
+    store: dict[str, FloatArray] = _SCRATCH.__dict__.setdefault("arrays", {})
+    arr = store.get(name)
+    if arr is not None and arr.shape == shape:
+        return arr
+    store.pop(name, None)
+    arr = np.empty(shape)
+    if arr.nbytes + sum(a.nbytes for a in store.values()) <= _SCRATCH_BYTES:
+        store[name] = arr
+    return arr
 
 
 @dataclass(frozen=True)
@@ -663,7 +685,7 @@ def _ortho_goals(targets: _Targets, line: BodyLine, a: FloatArray) -> FloatArray
     the bone along the path) made perpendicular to the viewing direction ``v``, and its
     turn ``v × ĝ``; shape (K, 2, 3, F)."""
     seg = targets.seg
-    out = np.empty((seg.shape[0], 2, 3, seg.shape[2]))
+    out = _scratch("goal_turn", (seg.shape[0], 2, 3, seg.shape[2]))
     signs = line.directions.astype(np.float64)[:, None, None]
     ax, ay, az = a
     a_cross = np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
@@ -741,7 +763,7 @@ class _Directions:
     def frames(self, a: FloatArray, goal_turn: FloatArray) -> FloatArray:
         """Every bone's target frame, rows ``(d̂, x̂, ẑ)``, shape (K, 3, 3, F)."""
         k_count, f_count = goal_turn.shape[0], goal_turn.shape[3]
-        out = np.empty((k_count, 3, 3, f_count))
+        out = _scratch("frames", (k_count, 3, 3, f_count))
         v = a[None, :, None]
         for sl in _bone_blocks(k_count, f_count):
             goal, turn = goal_turn[sl, 0], goal_turn[sl, 1]
@@ -849,7 +871,7 @@ class _Goals:
         """Room for goals found bone by bone."""
         shape = (k_count, f_count)
         return cls(
-            np.empty((k_count, 3, 3, f_count)),
+            _scratch("frames", (k_count, 3, 3, f_count)),
             np.empty(shape, dtype=bool),
             np.empty(shape, dtype=bool),
             np.empty(shape),
@@ -877,6 +899,7 @@ def _pose_step(
     lengths: tuple[FloatArray, FloatArray],
     pose: FloatArray,
     keep: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    y_done: bool = False,
 ) -> None:
     """One bone's pose (step 6): Y axis ``k d̂``, X and Z axes of length ``c``, as close to
     the target frame (rows ``d̂, x̂, ẑ``) as what the bone inherits (``M``) allows.
@@ -889,6 +912,7 @@ def _pose_step(
     this is the target frame itself: the paper's ``q_i = Q_{i-1}⁻¹ Q(θ, v) Q_i``.
     ``lengths`` is (k, c); ``keep`` receives, for :func:`_local_channels`, ``w``,
     ``(Mᵀ x̂, Mᵀ ẑ)``, ``(d̂ · w, x̂ · w)`` and the lengths of ``(x̂ - β d̂, A ẑ)``.
+    ``y_done``: the Y column ``k d̂`` is in ``pose`` already (written for all bones at once).
     """
     k_fac, cross = lengths
     w, mt, dx, n = keep
@@ -900,10 +924,10 @@ def _pose_step(
     np.einsum("vif,if->vf", frame[:2], w, out=dx)
     px = np.subtract(frame[1], (dx[1] / dx[0]) * frame[0], out=a5[0, :3])
     np.sqrt(np.einsum("vif,vif->vf", a5[:, :3], a5[:, :3]), out=n)
-    fac = cross / n
-    np.multiply(px, fac[0], out=pose[0])
-    np.multiply(frame[0], k_fac, out=pose[1])
-    np.multiply(a5[1, :3], fac[1], out=pose[2])
+    fac = np.divide(cross, n, out=a5[:, 3])
+    np.multiply(a5[:, :3], fac[:, None], out=pose[::2])  # X and Z columns at once
+    if not y_done:
+        np.multiply(frame[0], k_fac, out=pose[1])
 
 
 def _local_channels(
@@ -918,7 +942,7 @@ def _local_channels(
     (K, 3, 3, F), column-major, and the scales (K, 3, F) before any post scale."""
     w, mt, dx, n = kept
     k_fac, cross = lengths
-    rot = np.empty(m_k.shape)
+    rot = _scratch("rot", m_k.shape)
     scale = np.empty(w.shape)
     for sl in _bone_blocks(m_k.shape[0], m_k.shape[3]):
         m, u, z = m_k[sl], rot[sl, 1], rot[sl, 2]
@@ -977,19 +1001,28 @@ def _pose_chain(
     """
     order, parent_k = _chain_order(line)
     k_count, f_count = line.n_bones, top.head.shape[1]
-    m_k, pose_k = np.empty((k_count, 3, 3, f_count)), np.empty((k_count, 3, 3, f_count))
-    head_k = np.empty((k_count, 3, f_count))
+    # Each bone's M and head offset side by side: both are one product with the parent's pose.
+    m_head = _scratch("m_head", (k_count, 4, 3, f_count))
+    m_k, head_k = m_head[:, :3], m_head[:, 3]
+    pose_k = np.empty((k_count, 3, 3, f_count))
     kept = (
-        np.empty_like(head_k),
-        np.empty((k_count, 2, 3, f_count)),
-        np.empty((k_count, 2, f_count)),
-        np.empty((k_count, 2, f_count)),
+        _scratch("w", (k_count, 3, f_count)),
+        _scratch("mt", (k_count, 2, 3, f_count)),
+        _scratch("dx", (k_count, 2, f_count)),
+        _scratch("n", (k_count, 2, f_count)),
     )
     cross = np.ones((k_count, f_count))
     if fill is None and opts.volume:
         np.divide(1.0, np.sqrt(goals.k), out=cross)
-    offs_rot_t = np.ascontiguousarray(rest.offsets[:, :3, :3].transpose(0, 2, 1))
-    offs_loc = np.ascontiguousarray(rest.offsets[:, :3, 3])
+    # Rows (O[:, 0], O[:, 1], O[:, 2], o) of each bone's rest offset: column j of P O is
+    # sum_i P[:, i] O[i, j], its head P o (+ the parent's head).
+    offs_t = np.ascontiguousarray(
+        np.concatenate([rest.offsets[:, :3, :3].transpose(0, 2, 1), rest.offsets[:, None, :3, 3]], 1)
+    )
+    y_done = fill is None  # goals known up front: every Y column k d̂ at once
+    if y_done:
+        np.multiply(goals.frame[:, 0], goals.k[:, None], out=pose_k[:, 1])
+        all_ok = np.all(goals.ok, axis=1)
     posed: dict[int, tuple[FloatArray, FloatArray]] = {}
     posts: dict[int, FloatArray] = {} if top.post is None else {line.top: top.post}
     for k in order:
@@ -997,9 +1030,8 @@ def _pose_chain(
         if pk < 0:
             m_k[k], head_k[k] = top.m, top.head
         elif rest.inherit_scale[b] == "FULL" and bool(rest.inherit_rotation[b]):
-            flat = pose_k[pk].reshape(3, 3 * f_count)  # column j of P O: sum_i P[:, i] O[i, j]
-            np.matmul(offs_rot_t[b], flat, out=m_k[k].reshape(3, 3 * f_count))
-            np.matmul(offs_loc[b], flat, out=head_k[k].reshape(3 * f_count))
+            flat = pose_k[pk].reshape(3, 3 * f_count)
+            np.matmul(offs_t[b], flat, out=m_head[k].reshape(4, 3 * f_count))
             head_k[k] += head_k[pk]
         else:
             m_k[k], head_k[k], _, post = _inherited(rest, b, posed, f_count, False)
@@ -1009,15 +1041,19 @@ def _pose_chain(
             fill(k, m_k[k], head_k[k])
             if opts.volume:
                 np.divide(1.0, np.sqrt(goals.k[k]), out=cross[k])
-        if np.count_nonzero(goals.ok[k]) != f_count:
+        y_k = y_done
+        if (not all_ok[k]) if y_done else np.count_nonzero(goals.ok[k]) != f_count:
             _kept_goals(m_k[k], None if twist is None else twist[k], ~goals.ok[k], goals.frame[k])
+            y_k = False  # d̂ changed on the kept frames
         keep = (kept[0][k], kept[1][k], kept[2][k], kept[3][k])
-        _pose_step(m_k[k], goals.frame[k], (goals.k[k], cross[k]), pose_k[k], keep)
+        _pose_step(m_k[k], goals.frame[k], (goals.k[k], cross[k]), pose_k[k], keep, y_k)
         posed[b] = (pose_k[k], head_k[k])
     rot_k, scale_k = _local_channels(m_k, kept, (goals.k, cross))
     for k, post in posts.items():
         scale_k[k] /= post
-    return _Chain(m_k, rot_k, pose_k, head_k, scale_k, goals.theta, goals.k, goals.degenerate)
+    # The result keeps the heads: a copy, so that it does not hold every M too.
+    head_c = np.ascontiguousarray(head_k)
+    return _Chain(m_k, rot_k, pose_k, head_c, scale_k, goals.theta, goals.k, goals.degenerate)
 
 
 # -- steps 3 and 5 bone by bone: perspective views and partial inheritance ----------------
