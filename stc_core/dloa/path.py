@@ -125,7 +125,12 @@ class PathFollowingDloa(Dloa):
         """The curve parameter u = w(s, t) each point reads (t clamped to [0, 1])."""
         tt = np.clip(as_param(t, "t"), 0.0, 1.0)
         ss = np.clip(as_param(s, "s"), 0.0, 1.0)
-        return self.start + (self.end - self.start) * window(ss, tt, self.b)
+        # start + (end - start) w(s, t), folded into the t and s terms: on a grid
+        # ((F, 1) and (S,)) only the sum is a full (F, S) array.
+        span = self.end - self.start
+        return np.asarray(
+            (self.start + span * (1.0 - self.b) * tt) + (span * self.b) * ss, dtype=np.float64
+        )
 
     def evaluate_at(self, s: ArrayLike, t: ArrayLike) -> FloatArray:
         return self.curve.evaluate(self.window(s, t))

@@ -434,7 +434,10 @@ class StrokeCurve:
 
     def evaluate(self, u: ArrayLike) -> FloatArray:
         """c(u) for any array of parameters (clamped to [0, 1]); shape ``u.shape + (2,)``."""
-        uu = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0)
+        uu = np.asarray(u, dtype=np.float64)
+        if not (self.u[0] == 0.0 and self.u[-1] == 1.0):
+            uu = np.clip(uu, 0.0, 1.0)
+        # (else np.interp holds the end values outside [0, 1] itself: no clipped copy)
         x = np.interp(uu, self.u, self.points[:, 0])
         y = np.interp(uu, self.u, self.points[:, 1])
         return np.stack([x, y], axis=-1)
