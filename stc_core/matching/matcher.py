@@ -922,7 +922,7 @@ def _pose_step(
     a5[:, 3:] = a5[:, :2]
     _cross5(a5[1], a5[0], w)
     np.einsum("vif,if->vf", frame[:2], w, out=dx)
-    px = np.subtract(frame[1], (dx[1] / dx[0]) * frame[0], out=a5[0, :3])
+    np.subtract(frame[1], (dx[1] / dx[0]) * frame[0], out=a5[0, :3])  # X: x̂ - β d̂
     np.sqrt(np.einsum("vif,vif->vf", a5[:, :3], a5[:, :3]), out=n)
     fac = np.divide(cross, n, out=a5[:, 3])
     np.multiply(a5[:, :3], fac[:, None], out=pose[::2])  # X and Z columns at once
@@ -1016,9 +1016,9 @@ def _pose_chain(
         np.divide(1.0, np.sqrt(goals.k), out=cross)
     # Rows (O[:, 0], O[:, 1], O[:, 2], o) of each bone's rest offset: column j of P O is
     # sum_i P[:, i] O[i, j], its head P o (+ the parent's head).
-    offs_t = np.ascontiguousarray(
-        np.concatenate([rest.offsets[:, :3, :3].transpose(0, 2, 1), rest.offsets[:, None, :3, 3]], 1)
-    )
+    offs = rest.offsets
+    offs_t = np.concatenate([offs[:, :3, :3].transpose(0, 2, 1), offs[:, None, :3, 3]], axis=1)
+    offs_t = np.ascontiguousarray(offs_t)
     y_done = fill is None  # goals known up front: every Y column k d̂ at once
     if y_done:
         np.multiply(goals.frame[:, 0], goals.k[:, None], out=pose_k[:, 1])
