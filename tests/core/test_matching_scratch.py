@@ -72,9 +72,10 @@ def test_the_next_solve_of_the_same_shape_leaves_a_result_alone(
 ) -> None:
     rest, line, view, dloa = problem(view_name, n_line)
     first = solve(rest, line, view, bent(dloa, 0.6))
-    kept = snapshot(first)
     second = solve(rest, line, view, bent(dloa, -0.9))
-    assert_equal(first, kept)
+    # (line_pose is assembled on first access: only now, after the second solve.)
+    got = snapshot(first)
+    assert_equal(solve(rest, line, view, bent(dloa, 0.6)), got)
     # The second solve is a different pose, so sharing memory would have shown above.
     assert np.max(np.abs(second.rotations - first.rotations)) > 0.1
 
