@@ -79,7 +79,7 @@ Degenerate cases
 Cost
 ----
 Orthographic, fully inheriting lines: everything but the chain pass is a few
-numpy calls over all bones and frames, and the chain pass is about sixteen small
+numpy calls over all bones and frames, and the chain pass is about seventeen small
 calls a bone (:func:`_pose_step`). Found bone by bone (perspective), steps 3 and
 5 add about forty. The chain cannot be batched over bones: with shear, what a
 bone inherits (``P Pᵀ`` of its parent) depends on its parent's normalised X and
@@ -1001,7 +1001,7 @@ def _pose_chain(
 
     This is the one pass that must follow the chain: a stretched parent shears what
     its child inherits (and in a perspective view the ray each bone turns about goes
-    through its own head). About sixteen small numpy calls a bone.
+    through its own head). About seventeen small numpy calls a bone (twenty-one before).
     """
     order, parent_k = _chain_order(line)
     k_count, f_count = line.n_bones, top.head.shape[1]
