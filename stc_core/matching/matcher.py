@@ -98,7 +98,7 @@ from functools import cached_property, partial
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._typing import BoolArray, FloatArray
+from .._typing import BoolArray, FloatArray, IntArray
 from ..errors import MatchError
 from . import quaternion as quat
 from .body_line import BodyLine
@@ -1240,8 +1240,14 @@ def _result(
     f_count, b_count = chain.head.shape[2], rest.n_bones
     line_idx = np.asarray(line.bones)
     off_line = np.setdiff1d(np.arange(b_count), line_idx)
+    # A line running down the rig order (the usual chain) is written through a slice:
+    # a strided copy, several times cheaper than an index array's scatter.
+    lo = int(line_idx[0])
+    on: slice | IntArray = line_idx
+    if np.array_equal(line_idx, np.arange(lo, lo + line_idx.shape[0])):
+        on = slice(lo, lo + line_idx.shape[0])
     scales = np.empty((f_count, b_count, 3))
-    scales[:, line_idx] = chain.scale.transpose(2, 0, 1)
+    scales[:, on] = chain.scale.transpose(2, 0, 1)
     scales[:, off_line] = 1.0
     if opts.stretch:
         _compensate_off_line(rest, line, chain, scales)
@@ -1249,12 +1255,12 @@ def _result(
     if top.location is not None:
         locations[:, line.top_bone] = top.location
     rotations = np.empty((f_count, b_count, 4))
-    rotations[:, line_idx] = _line_quaternions(chain.rot).transpose(2, 1, 0)
+    rotations[:, on] = _line_quaternions(chain.rot).transpose(2, 1, 0)
     rotations[:, off_line] = (1.0, 0.0, 0.0, 0.0)
     stretch = np.ascontiguousarray(chain.stretch.T)
     target = stretch * rest.lengths[line_idx]
     all_lengths = np.broadcast_to(rest.lengths, (f_count, b_count)).copy()
-    all_lengths[:, line_idx] = target
+    all_lengths[:, on] = target
     theta = np.ascontiguousarray(chain.theta.T)
     degenerate = np.ascontiguousarray(chain.degenerate.T)
     s = targets.s
