@@ -1218,7 +1218,7 @@ def _compensate_off_line(rest: RestPose, line: BodyLine, chain: _Chain, scales: 
 def _line_quaternions(rot_k: FloatArray) -> FloatArray:
     """Local rotations (K, 3, 3, F), column-major, as quaternions (4, K, F), sign-continuous
     over frames (element (i, j) of each rotation is ``rot_k[:, j, i]``)."""
-    q = np.empty((4, rot_k.shape[0], rot_k.shape[3]))
+    q = _scratch("quat", (4, rot_k.shape[0], rot_k.shape[3]))  # the caller copies it out
     for sl in _bone_blocks(rot_k.shape[0], rot_k.shape[3]):
         q[:, sl] = _quat_from_elements([rot_k[sl, j, i] for i in range(3) for j in range(3)])
     if q.shape[2] > 1:
