@@ -362,6 +362,59 @@ def fit_keys(
     return KeyFit(knots.astype(np.int64), coef[0::2].T.copy(), coef[1::2].T.copy())
 
 
+def _hermite_values(x: FloatArray, knots: IntArray, coef: FloatArray) -> FloatArray:
+    """The curves (C, F) on every frame *x* of knots' (value, slope) pairs *coef* (2K, C)."""
+    seg, w = _hermite_basis(x, knots)
+    fit = np.einsum("fk,fkc->fc", w, coef[2 * seg[:, None] + np.arange(4)])
+    return np.asarray(fit.T, dtype=np.float64)
+
+
+def thin_channels(
+    frames: ArrayLike, values: ArrayLike, fit: KeyFit, error: FrameError
+) -> list[KeyFit]:
+    """Each channel of a shared-key fit with its own keys: those it needs, alone.
+
+    The channels of a group share key frames in :func:`fit_keys`, but a channel
+    that moves little (a quaternion's w, a scale axis that barely changes) does
+    not need the keys another one does. Channel by channel, keys are dropped
+    (:func:`_prune`, a local refit of the channel alone) while *error* of the
+    whole group, the other channels as they are fitted now, stays within 1 on
+    every frame: the group's error never exceeds what the shared fit allowed.
+
+    Returns
+    -------
+    list of KeyFit
+        One per channel (its row of *values*), each with one channel.
+
+    Examples
+    --------
+    >>> f = np.arange(0.0, 41.0)
+    >>> y = np.stack([np.sin(f / 4.0), 0.001 * f])  # the second is a line
+    >>> shared = fit_keys(f, y, [1e-3, 1e-3])
+    >>> err = lambda fit, at: np.max(np.abs(fit - y[:, at]), axis=0) / 1e-3
+    >>> [k.indices.shape[0] for k in thin_channels(f, y, shared, err)][1]
+    2
+    """
+    x = np.asarray(frames, dtype=np.float64)
+    y = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    knots = fit.indices
+    coef = np.empty((2 * knots.shape[0], y.shape[0]))
+    coef[0::2], coef[1::2] = fit.values.T, fit.slopes.T
+    current = _hermite_values(x, knots, coef)  # every channel on every frame, as fitted now
+    out: list[KeyFit] = []
+    for c in range(y.shape[0]):
+
+        def alone(fit_c: FloatArray, at: IntArray, c: int = c) -> FloatArray:
+            full = current[:, at].copy()
+            full[c] = fit_c[0]
+            return np.asarray(error(full, at), dtype=np.float64)
+
+        k_c, coef_c = _prune(x, y[c : c + 1], knots, coef[:, c : c + 1], alone)
+        current[c] = _hermite_values(x, k_c, coef_c)[0]
+        out.append(KeyFit(k_c.astype(np.int64), coef_c[0::2].T.copy(), coef_c[1::2].T.copy()))
+    return out
+
+
 def _prune(
     x: FloatArray,
     y: FloatArray,
@@ -910,6 +963,9 @@ def sparse_channels(
             got[ch.prop][:, rest.index(ch.bone), ch.index] = evaluated(ch)
         return got["rotation_quaternion"], got["scale"], got["location"]
 
+    # Whether build gives each channel its own keys (:func:`thin_channels`).
+    thinning = [False]
+
     def build(factors: FloatArray) -> tuple[Channel, ...]:
         out: list[Channel | None] = [None] * len(rows)
         # A keyed bone's parent is keyed too, or has no keyed bone above it (then its
@@ -950,10 +1006,19 @@ def sparse_channels(
                 else:  # the last resort: a key on every frame
                     fit = fit_keys(f, want[members], zero)
                 previous[key] = fit.indices
-                kf = f[fit.indices]
+                # Each channel keeps only the shared keys it needs (a whole-group check).
+                if factor > 0.0 and thinning[0]:
+                    own_fits = thin_channels(f, want[members], fit, moved)
+                else:
+                    own_fits = [
+                        KeyFit(fit.indices, fit.values[k : k + 1], fit.slopes[k : k + 1])
+                        for k in range(len(members))
+                    ]
                 for k, j in enumerate(members):
                     _, prop_j, comp = rows[cols[j]]
-                    ch = bezier_channel(names[b], prop_j, comp, kf, fit.values[k], fit.slopes[k])
+                    one = own_fits[k]
+                    kf = f[one.indices]
+                    ch = bezier_channel(names[b], prop_j, comp, kf, one.values[0], one.slopes[0])
                     out[cols[j]] = ch
                     mine.append((cols[j], ch))
             last[b] = (factor, mine)
@@ -966,43 +1031,62 @@ def sparse_channels(
             fit_pose[:, i] = apply_parent_transform(bpt, chan)
         return tuple(ch for ch in out if ch is not None)
 
-    # Tighten only the bones above a joint that misses the bound, and loosen those
-    # whose joints all keep a wide margin: each bone's share settles on its own.
-    factors = np.full(rest.n_bones, START_FACTOR)
     is_keyed = np.isin(np.arange(rest.n_bones), list(keyed))
     n_j = rest.n_bones
-    best: tuple[Channel, ...] | None = None
-    best_keys = 0
-    relaxed = 0
-    for _ in range(MAX_TIGHTENING + RELAX_ROUNDS):
-        channels = build(factors)
-        got = _joints(rest, *pose_of(channels))
-        worst = np.max(np.linalg.norm(got - ref_joints, axis=-1), axis=0) / bound  # (2B,)
-        # Each bone's worst joint error among the joints it moves (its tail, the
-        # heads and tails below it); a head is moved by the bones strictly above.
-        below = np.zeros(rest.n_bones)
-        for j in range(2 * n_j):
-            b = int(j % n_j)
-            a = b if j >= n_j else int(rest.parents[b])
-            while a >= 0:
-                below[a] = max(below[a], worst[j])
-                a = int(rest.parents[a])
-        n_keys = sum(ch.n_keys for ch in channels)
-        if worst.max() <= FIT_MARGIN:
-            if best is None or n_keys < best_keys:
-                best, best_keys = channels, n_keys
-            if relaxed >= RELAX_ROUNDS:
-                break
-            relaxed += 1
-            loose = (below < RELAX_BELOW * FIT_MARGIN) & is_keyed
-            if not np.any(loose):
-                break  # the same factors would give the same keys again
-            factors[loose] /= TIGHTENING
-        else:
-            miss = below > FIT_MARGIN
-            # A wide miss takes a bigger step (down to TIGHTENING**3), a near one TIGHTENING.
-            step = FIT_MARGIN / np.maximum(below[miss], FIT_MARGIN)
-            factors[miss] *= np.clip(step, TIGHTENING**3, TIGHTENING)
+
+    def settle(factors: FloatArray) -> tuple[tuple[Channel, ...] | None, int, FloatArray]:
+        """The fewest keys within the bound over the rounds, their count and factors.
+
+        Tightens only the bones above a joint that misses the bound, and loosens
+        those whose joints all keep a wide margin: each bone's share settles on its own.
+        """
+        best: tuple[Channel, ...] | None = None
+        best_keys = 0
+        best_factors = factors.copy()
+        relaxed = 0
+        for _ in range(MAX_TIGHTENING + RELAX_ROUNDS):
+            channels = build(factors)
+            got = _joints(rest, *pose_of(channels))
+            worst = np.max(np.linalg.norm(got - ref_joints, axis=-1), axis=0) / bound  # (2B,)
+            # Each bone's worst joint error among the joints it moves (its tail, the
+            # heads and tails below it); a head is moved by the bones strictly above.
+            below = np.zeros(rest.n_bones)
+            for j in range(2 * n_j):
+                b = int(j % n_j)
+                a = b if j >= n_j else int(rest.parents[b])
+                while a >= 0:
+                    below[a] = max(below[a], worst[j])
+                    a = int(rest.parents[a])
+            n_keys = sum(ch.n_keys for ch in channels)
+            if worst.max() <= FIT_MARGIN:
+                if best is None or n_keys < best_keys:
+                    best, best_keys, best_factors = channels, n_keys, factors.copy()
+                if relaxed >= RELAX_ROUNDS:
+                    break
+                relaxed += 1
+                loose = (below < RELAX_BELOW * FIT_MARGIN) & is_keyed
+                if not np.any(loose):
+                    break  # the same factors would give the same keys again
+                factors = factors.copy()
+                factors[loose] /= TIGHTENING
+            else:
+                miss = below > FIT_MARGIN
+                # A wide miss takes a bigger step (down to TIGHTENING**3), a near one TIGHTENING.
+                step = FIT_MARGIN / np.maximum(below[miss], FIT_MARGIN)
+                factors = factors.copy()
+                factors[miss] *= np.clip(step, TIGHTENING**3, TIGHTENING)
+        return best, best_keys, best_factors
+
+    # The shares settle with shared keys per group first (fast), then again from
+    # there with each channel thinned to the keys it needs (slower, fewer keys).
+    best, best_keys, settled = settle(np.full(rest.n_bones, START_FACTOR))
+    if best is not None:
+        thinning[0] = True
+        last.clear()
+        thinned, thinned_keys, _ = settle(settled)
+        if thinned is not None and thinned_keys < best_keys:
+            best = thinned
     if best is not None:
         return best
+    thinning[0] = False
     return build(np.zeros(rest.n_bones))

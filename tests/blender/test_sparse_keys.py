@@ -30,10 +30,7 @@ from space_time_sketch.stc_core.solve import SPARSE_TOLERANCE
 #: The issue's goal: sparse keys are at least this many times fewer than every-frame.
 GOAL_RATIO = 5.0
 #: Shots that miss the goal, with why (measured; see the README's key table).
-SHORT_OF_GOAL = {
-    "refined.json": "its oversketched DLOA wiggles every ~10 frames with sharp turns "
-    "(5 deg/frame mean): C1 Bezier keys within 0.5 % need about one key per 2.5 frames",
-}
+SHORT_OF_GOAL: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")

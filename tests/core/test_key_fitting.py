@@ -23,6 +23,7 @@ from space_time_sketch.stc_core.keys.fitting import (
     motion_error,
     pose_from_channels,
     sparse_channels,
+    thin_channels,
 )
 from space_time_sketch.stc_core.matching.controls import ControlLine
 from space_time_sketch.stc_core.matching.rig import RestPose, rest_pose_from_bones
@@ -218,6 +219,58 @@ def test_sparse_keys_pose_within_half_a_percent_of_body_length(seed: int) -> Non
     dots = np.einsum("fbc,fbc->fb", rot[1:, idx], rot[:-1, idx])
     norms = np.linalg.norm(rot[1:, idx], axis=-1) * np.linalg.norm(rot[:-1, idx], axis=-1)
     assert np.all(dots / norms > 0.99)
+
+
+def test_thinned_channels_keep_the_group_error_with_fewer_keys() -> None:
+    # A wave and a channel that barely moves share keys in fit_keys; alone, the
+    # still one needs far fewer, and the group's error stays within 1 on every frame.
+    f = np.arange(0.0, 120.0)
+    y = np.stack([np.sin(2 * np.pi * f / 10.0), 0.002 * np.sin(2 * np.pi * f / 10.0) + 1e-4 * f])
+    tol = 1e-3
+
+    def err(fit: np.ndarray, at: np.ndarray) -> np.ndarray:
+        return np.asarray(np.max(np.abs(fit - y[:, at]), axis=0) / tol)
+
+    shared = fit_keys(f, y, [0.0, 0.0], error=err, prune=True)
+    thinned = thin_channels(f, y, shared, err)
+    assert len(thinned) == 2
+    curves = np.stack(
+        [
+            evaluate_channel(
+                bezier_channel("b", "scale", 0, f[k.indices], k.values[0], k.slopes[0]), f
+            )
+            for k in thinned
+        ]
+    )
+    assert np.max(err(curves, np.arange(f.shape[0]))) <= 1.0 + 1e-9
+    for k in thinned:
+        assert set(k.indices.tolist()) <= set(shared.indices.tolist())
+        assert k.indices[0] == 0 and k.indices[-1] == f.shape[0] - 1
+    assert thinned[0].indices.shape[0] <= shared.indices.shape[0]
+    assert 2 * thinned[1].indices.shape[0] <= shared.indices.shape[0], (
+        thinned[1].indices.shape[0],
+        shared.indices.shape[0],
+    )
+
+
+def test_sparse_channels_key_each_channel_where_it_needs_it() -> None:
+    # The channels of a key group no longer all carry the group's keys: a
+    # quaternion's w moves little on a planar path and needs fewer keys than x, y, z.
+    rest, sol = solved()
+    line = line_names(rest, sol)
+    scale_only = [n for n in sol.bone_names if n not in line]
+    body = float(rest.lengths[list(sol.body_line.bones)].sum())
+    args = (sol.bone_names, sol.frames, sol.rotations, sol.scales, sol.locations)
+    dense = every_frame_channels(*args, scale_only=scale_only)
+    sparse = sparse_channels(
+        rest, *args, body_length=body, fraction=FRACTION, scale_only=scale_only
+    )
+    assert motion_error(rest, dense, sparse, sol.frames) <= FRACTION * body
+    groups: dict[tuple[str, str], list[int]] = {}
+    for c in sparse:
+        groups.setdefault((c.bone, c.prop), []).append(c.n_keys)
+    uneven = [g for g, n in groups.items() if len(n) > 1 and min(n) < max(n)]
+    assert len(uneven) >= len(groups) // 2, groups
 
 
 def test_sparse_keys_bad_input() -> None:
