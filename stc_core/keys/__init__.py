@@ -13,6 +13,7 @@ from .fitting import (
     motion_error,
     pose_from_channels,
     sparse_channels,
+    thin_channels,
 )
 
 KEY_MODES: Final[tuple[str, ...]] = ("every-frame", "sparse")
@@ -33,4 +34,5 @@ __all__ = [
     "motion_error",
     "pose_from_channels",
     "sparse_channels",
+    "thin_channels",
 ]

@@ -17,10 +17,13 @@ pose under its parent's *fitted* pose, so an error is not passed down a chain
 as a rotation of everything below; each bone gets a share of the bound and its
 fit is judged by how far it moves its tail, its sides and the bones that
 follow it rigidly (its lever arm, frame by frame). A bone's rotation, scale and
-location are keyed as three groups; the channels of a group share key frames
-(a key is a whole rotation). Within a group, keys are added where the fit
+location are keyed as three groups; the channels of a group are fitted on shared
+key frames (a whole rotation at first). Within a group, keys are added where the fit
 misses (:func:`fit_keys`), the values and slopes are the least-squares fit of
-every frame, and keys that are no longer needed are dropped. Each fitted
+every frame, and keys that are no longer needed are dropped. Once the shares
+have settled, they settle again with each channel keeping only the group's keys
+it needs (:func:`thin_channels`): a quaternion's w or a scale axis that barely
+moves does not need the keys its group's busiest channel does. Each fitted
 quaternion takes the sign of the every-frame one, so rotation channels stay
 sign-continuous.
 """
@@ -794,7 +797,9 @@ def sparse_channels(
     miss takes a bigger step, down to ``TIGHTENING**3``). A round refits only
     the bones whose share changed and those below a refitted bone; a bone
     whose share did not change first tries its old keys under its parent's new
-    fit. The rounds stop once no bone can be loosened.
+    fit. The rounds stop once no bone can be loosened. From the shares that
+    gave the fewest keys, the rounds run again with each channel thinned to the
+    keys it needs (:func:`thin_channels`); the fewer keys of the two are kept.
 
     Parameters
     ----------
