@@ -141,8 +141,13 @@ def temp_path(out: Path, pid: int) -> Path:
 
 
 def temp_paths_of(pid: int, outputs: list[str]) -> list[Path]:
-    """The temp files a worker *pid* may have left beside *outputs* when it was killed."""
-    return [temp_path(Path(o), pid) for o in outputs]
+    """The temp files a worker *pid* may have left beside *outputs* when it was killed.
+
+    Ours, and Blender's own (a save writes ``<file>@`` and renames it at the end,
+    so a worker stopped mid-save leaves that one).
+    """
+    paths = [temp_path(Path(o), pid) for o in outputs]
+    return [q for p in paths for q in (p, p.with_name(p.name + "@"))]
 
 
 def cpu_count() -> int:

@@ -61,5 +61,8 @@ def test_workers_are_this_python_or_the_blender_binary(monkeypatch: pytest.Monke
 
 
 def test_temp_files_of_a_killed_worker_match_the_converter_s_names() -> None:
-    (tmp,) = worker.temp_paths_of(4242, ["/out/shot_010.blend"])
-    assert tmp == Path("/out/.shot_010.stc-tmp-4242.blend")
+    # Ours, and the one Blender writes while saving it (renamed when the save ends).
+    assert worker.temp_paths_of(4242, ["/out/shot_010.blend"]) == [
+        Path("/out/.shot_010.stc-tmp-4242.blend"),
+        Path("/out/.shot_010.stc-tmp-4242.blend@"),
+    ]
