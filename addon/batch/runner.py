@@ -201,8 +201,9 @@ class _Pool:
 
     def kill(self, busy: dict[int, dict[str, Any]]) -> None:
         for w in self.workers:
-            w.kill()
+            # Read before the kill: the worker's serving thread forgets it once it dies.
             request = busy.get(w.pid)
+            w.kill()
             if request is not None and request.get("op") == "convert":
                 for tmp in workers.temp_paths_of(w.pid, [request["output"]]):
                     tmp.unlink(missing_ok=True)
