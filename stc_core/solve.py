@@ -10,6 +10,7 @@ shot's frames (§6).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +59,8 @@ class BakeSettings:
     overrides how the base STC is parameterised (§4): ``uniform`` turns the
     drawing speed into squash and stretch, ``arc_length`` is the paper's "no
     stretch", ``time`` follows the pen's timing; None keeps the shot's own.
+    ``fps`` is the scene's frame rate: a dynamics layer simulates in seconds
+    (None: the shot's own fps).
     """
 
     frames: tuple[int, int]
@@ -65,6 +68,7 @@ class BakeSettings:
     stretch: bool = True
     volume: bool = True
     parameterisation: Parameterisation | None = None
+    fps: float | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -77,6 +81,15 @@ class BakeSettings:
         start, end = self.frames
         if int(start) != start or int(end) != end or not start < end:
             raise DloaError(f"frames must be two integers START < END, got {self.frames}")
+        if self.fps is not None and not (math.isfinite(self.fps) and self.fps > 0):
+            raise DloaError(f"fps must be a positive number, got {self.fps}")
+
+    def duration(self, shot_fps: float | None = None) -> float | None:
+        """Seconds from the first frame to the last at ``fps`` (else ``shot_fps``)."""
+        fps = self.fps if self.fps is not None else shot_fps
+        if fps is None:
+            return None
+        return float(self.frames[1] - self.frames[0]) / float(fps)
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,15 +238,18 @@ def prepare_shot(
     return shot
 
 
-def evaluate_shot(shot: Shot, lift: Lift | None = None) -> EvaluatedShot:
+def evaluate_shot(
+    shot: Shot, lift: Lift | None = None, duration: float | None = None
+) -> EvaluatedShot:
     """Every body line's DLOA and twist. A shot with no refinement is its base DLOA as is.
 
-    ``lift`` is :meth:`.Shot.evaluate`'s (main-view lines to 3D, for snapping).
+    ``lift`` and ``duration`` are :meth:`.Shot.evaluate`'s (main-view lines to
+    3D, for snapping; seconds, for a dynamics layer).
     """
     if not shot.layers and not shot.secondaries:
         dloa, cls = shot.base_dloa()
         return EvaluatedShot({PRIMARY: dloa}, {PRIMARY: ZERO_TWIST}, {PRIMARY: shot.plane}, cls)
-    return shot.evaluate(lift)
+    return shot.evaluate(lift, duration)
 
 
 #: A pose scale within this of 1 is the rest scale: a length change of one part in a
@@ -459,7 +475,11 @@ def solve_shot(
         # The main line, drawn through a camera, lies on the plane through the body's
         # root facing it (where the matcher puts it): secondary lines snap to it there.
         prepared.check_camera_snapping(main_view.forward)
-    evaluated = evaluate_shot(prepared, lambda lines: main_view.unproject_to_plane(lines, root))
+    evaluated = evaluate_shot(
+        prepared,
+        lambda lines: main_view.unproject_to_plane(lines, root),
+        settings.duration(prepared.fps),
+    )
     if moving is not None and moving.views is not None:
         # A moving camera's views are read in the same screen space as the drawing.
         moving = MovingFrames(moving.worlds, tuple(screen_space(v)[0] for v in moving.views))

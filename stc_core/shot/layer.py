@@ -8,7 +8,7 @@ and writer and the UI defaults read it.
 Examples
 --------
 >>> list(LAYER_KINDS)
-['keys', 'wave', 'twist']
+['keys', 'wave', 'twist', 'dynamics']
 >>> dict(LAYER_KINDS["wave"].defaults)["cycles"]
 1.0
 """
@@ -20,6 +20,7 @@ from types import MappingProxyType
 from typing import Final
 
 from .common import Layer, ShapeLayer
+from .dynamics import DynamicsLayer
 from .keys import KeyLayer
 from .twist import TwistLayer
 from .wave import WaveLayer
@@ -27,5 +28,5 @@ from .wave import WaveLayer
 __all__ = ["LAYER_KINDS", "Layer", "ShapeLayer"]
 
 LAYER_KINDS: Final[Mapping[str, type[Layer]]] = MappingProxyType(
-    {cls.kind: cls for cls in (KeyLayer, WaveLayer, TwistLayer)}
+    {cls.kind: cls for cls in (KeyLayer, WaveLayer, TwistLayer, DynamicsLayer)}
 )

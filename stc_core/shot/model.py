@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Final
@@ -52,6 +53,7 @@ from ..io.stroke_json import _raw_samples
 from ..strokes.record import Plane
 from ..strokes.stroke import PARAMETERISATIONS, Parameterisation, Stroke
 from .common import PRIMARY
+from .dynamics import DynamicsLayer, FollowThrough
 from .keys import KeyAnchors, Keyframe, KeyLayer, SketchedKey, keyframed_dloa
 from .layer import LAYER_KINDS, Layer, ShapeLayer
 from .secondary import SecondaryLine
@@ -136,19 +138,36 @@ Base = StcBase | KeyframedBase
 
 # -- evaluated DLOAs ----------------------------------------------------------------------
 class LayeredDloa(GridDloa):
-    """A base DLOA with layers applied in polar form, on ``n_segments`` uniform segments."""
+    """A base DLOA with layers applied in polar form, on ``n_segments`` uniform segments.
 
-    def __init__(self, base: Dloa, layers: tuple[ShapeLayer, ...], n_segments: int):
+    A dynamics layer is simulated once over the shot on the layers below it:
+    it needs ``duration`` (seconds from t = 0 to t = 1) and pins the line at
+    ``key_times`` (the base's keys) and at the over-sketched keys below it.
+    """
+
+    def __init__(
+        self,
+        base: Dloa,
+        layers: tuple[ShapeLayer | DynamicsLayer, ...],
+        n_segments: int,
+        duration: float | None = None,
+        key_times: tuple[float, ...] = (),
+    ):
         self.base = base
         self.layers = layers
         self.n_segments = int(n_segments)
         self.s_grid = np.linspace(0.0, 1.0, self.n_segments + 1)
-        # Each key layer is anchored once on the layers below it (bottom-up).
-        self.anchors: list[KeyAnchors | None] = []
+        # Each key layer is anchored once on the layers below it (bottom-up); each
+        # dynamics layer is simulated once on them.
+        self.anchors: list[KeyAnchors | FollowThrough | None] = []
+        pins = list(key_times)
         for i, layer in enumerate(layers):
+            below = functools.partial(self._psi, upto=i)
             if isinstance(layer, KeyLayer):
-                below = functools.partial(self._psi, upto=i)
                 self.anchors.append(layer.anchor(below, self.n_segments))
+                pins.extend(layer.times.tolist())
+            elif isinstance(layer, DynamicsLayer) and not layer.is_rigid:
+                self.anchors.append(layer.simulate(below, self.n_segments, duration, pins))
             else:
                 self.anchors.append(None)
 
@@ -157,8 +176,11 @@ class LayeredDloa(GridDloa):
         p = self.base.polar(tt, self.n_segments)
         for layer, anchors in zip(self.layers[:upto], self.anchors, strict=False):
             if isinstance(layer, KeyLayer):
-                assert anchors is not None
+                assert isinstance(anchors, KeyAnchors)
                 p = layer.apply(p, tt, anchors)
+            elif isinstance(layer, DynamicsLayer):
+                if isinstance(anchors, FollowThrough):
+                    p = anchors.apply(p, tt)
             else:
                 p = layer.apply(p, tt)
         return p
@@ -445,24 +467,42 @@ class Shot:
             if sec.snap and sec.parent == PRIMARY:
                 self._check_snap_plane(sec, forward)
 
-    def evaluate(self, lift: Lift | None = None) -> EvaluatedShot:
+    @property
+    def duration(self) -> float | None:
+        """Seconds from t = 0 to t = 1 (frame range and fps), when the shot has both."""
+        if self.frame_range is None or self.fps is None:
+            return None
+        return float(self.frame_range[1] - self.frame_range[0]) / float(self.fps)
+
+    def evaluate(self, lift: Lift | None = None, duration: float | None = None) -> EvaluatedShot:
         """Final DLOA and twist of every body line (unplaced keys placed first).
 
         ``lift`` turns main-view lines (..., 2) into 3D points (..., 3): a
         camera shot needs it to snap secondary lines to its main line (the
         body's depth comes from the rig, see :func:`stc_core.solve.solve_shot`);
-        a plane shot lifts with its plane.
+        a plane shot lifts with its plane. ``duration`` (seconds, default
+        :attr:`duration`) is what a dynamics layer simulates over.
         """
         if not self.is_placed:
-            return self.placed().evaluate(lift)
+            return self.placed().evaluate(lift, duration)
+        seconds = self.duration if duration is None else duration
         base, cls = self.base_dloa()
+        base_keys = (
+            tuple(k.time for k in self.base.keys) if isinstance(self.base, KeyframedBase) else ()
+        )
         dloas: dict[str, GridDloa] = {
-            PRIMARY: LayeredDloa(base, self._shape_layers(PRIMARY), self.n_segments)
+            PRIMARY: LayeredDloa(
+                base, self._shape_layers(PRIMARY), self.n_segments, seconds, base_keys
+            )
         }
         planes: dict[str, Plane | None] = {PRIMARY: self.plane}
         for sec in self.secondaries:
             inner = LayeredDloa(
-                sec.dloa(self.n_segments + 1), self._shape_layers(sec.name), self.n_segments
+                sec.dloa(self.n_segments + 1),
+                self._shape_layers(sec.name),
+                self.n_segments,
+                seconds,
+                _secondary_key_times(sec),
             )
             if sec.snap:
                 parent_plane = planes[sec.parent]
@@ -483,11 +523,11 @@ class Shot:
         twist = {name: self._twist(name) for name in self.body_lines}
         return EvaluatedShot(dict[str, Dloa](dloas), twist, planes, cls)
 
-    def _shape_layers(self, body_line: str) -> tuple[ShapeLayer, ...]:
+    def _shape_layers(self, body_line: str) -> tuple[ShapeLayer | DynamicsLayer, ...]:
         return tuple(
             layer
             for layer in self.layers
-            if isinstance(layer, ShapeLayer) and layer.body_line == body_line
+            if isinstance(layer, ShapeLayer | DynamicsLayer) and layer.body_line == body_line
         )
 
     def _twist(self, body_line: str) -> TwistField:
@@ -689,6 +729,17 @@ class Shot:
         layers = list(self.layers)
         layers[i] = layer.with_key_moved(index, time)
         return dataclasses.replace(self, layers=tuple(layers))
+
+
+def _secondary_key_times(sec: SecondaryLine) -> tuple[float, ...]:
+    """Times in [0, 1] a secondary line's keys are met at (every repeat of a looped one)."""
+    times = np.array([k.time for k in sec.keys], dtype=np.float64)
+    if sec.period is None or times.size == 1:
+        return tuple(times.tolist())
+    first = math.floor((0.0 - times[-1]) / sec.period)
+    last = math.ceil((1.0 - times[0]) / sec.period)
+    every = (times[None, :] + sec.period * np.arange(first, last + 1)[:, None]).ravel()
+    return tuple(np.sort(every[(every >= 0.0) & (every <= 1.0)]).tolist())
 
 
 def scaled_stroke(stroke: Stroke, k: FloatArray) -> Stroke:
