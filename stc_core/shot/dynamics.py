@@ -294,22 +294,29 @@ def simulate_angles(
     """
     r = np.asarray(target, dtype=np.float64)
     m = oscillator_step(omega, damping, h)
-    m00, m01, m10, m11 = m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1]
     lag = 2.0 * damping / omega  # the steady lag behind a ramp, per unit of its rate
     v = np.diff(r, axis=0) / h  # the target's rate over each step (N, n)
-    theta = np.empty_like(r)
-    rate = np.empty_like(r)
-    x = r[0].copy()
-    xd = np.zeros_like(x)
-    theta[0], rate[0] = x, xd
-    for k in range(v.shape[0]):
-        vk = v[k]
-        e0 = x - r[k] + lag * vk
-        e1 = xd - vk
-        x = r[k + 1] - lag * vk + m00 * e0 + m01 * e1
-        xd = vk + m10 * e0 + m11 * e1
-        theta[k + 1], rate[k + 1] = x, xd
-    return theta, rate
+    # One step is affine in the state: X_{k+1} = M X_k + u_k, with (e0, e1) = (x - r_k + lag v_k,
+    # x' - v_k) advanced by M and the particular solution added back.
+    c0 = lag * v - r[:-1]
+    x = np.empty_like(r)
+    xd = np.empty_like(r)
+    x[0], xd[0] = r[0], 0.0
+    x[1:] = r[1:] - lag * v + m[:, 0, 0] * c0 - m[:, 0, 1] * v
+    xd[1:] = v + m[:, 1, 0] * c0 - m[:, 1, 1] * v
+    # X_k = sum_i M^(k-i) Z_i, by a doubling scan over time (log2 N vectorised passes; powers
+    # of a stable M only decay, so no term grows).
+    p = m
+    d = 1
+    while d < r.shape[0]:
+        a, b = x[:-d], xd[:-d]
+        add_x = p[:, 0, 0] * a + p[:, 0, 1] * b
+        add_xd = p[:, 1, 0] * a + p[:, 1, 1] * b
+        x[d:] += add_x
+        xd[d:] += add_xd
+        p = p @ p
+        d *= 2
+    return x, xd
 
 
 class FollowThrough:
