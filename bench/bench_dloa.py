@@ -7,7 +7,9 @@ Run: ``python bench/bench_dloa.py``. Prints seconds; asserts nothing.
   jitter and varying speed) of 1k, 10k and 100k samples; goal <= 0.5 s at 100k
   and O(N log N) growth;
 - evaluation: ``evaluate`` of each DLOA kind at 1000 frames x 128 samples;
-  goal <= 10 ms.
+  goal <= 10 ms;
+- follow-through: a path shot of 10 s evaluated with and without a dynamics
+  layer (simulated over the whole shot on every evaluation), and their ratio.
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ from collections.abc import Callable
 import numpy as np
 from space_time_sketch.stc_core.dloa.classify import classify, synthesise
 from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
+from space_time_sketch.stc_core.shot.dynamics import DynamicsLayer
+from space_time_sketch.stc_core.shot.model import Shot, StcBase
+from space_time_sketch.stc_core.strokes.record import DEFAULT_PLANE
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 
 
@@ -78,6 +83,20 @@ def main() -> None:
         t_ev = best_of(lambda d=d: d.evaluate(sg, tg))
         t_po = best_of(lambda d=d: d.polar(tg, 64))
         print(f"  {name:<22} evaluate {t_ev * 1e3:6.2f} ms   polar(64) {t_po * 1e3:6.2f} ms")
+
+    print("follow-through: a 10 s path shot at 24 fps, 64 segments, 241 frames (best of 5)")
+    base = StcBase(s, mode="path")
+    frames = np.linspace(0, 1, 241)
+    for falloff in (1.0, 4.0):
+        plain = Shot(base, plane=DEFAULT_PLANE, fps=24.0, frame_range=(0, 240))
+        layer = DynamicsLayer(frequency=2.0, damping=0.3, falloff=falloff)
+        dyn = Shot(base, (layer,), plane=DEFAULT_PLANE, fps=24.0, frame_range=(0, 240))
+        t_plain = best_of(lambda sh=plain: sh.evaluate().lines(frames))
+        t_dyn = best_of(lambda sh=dyn: sh.evaluate().lines(frames))
+        print(
+            f"  falloff {falloff:g}: without {t_plain * 1e3:6.2f} ms, with the layer"
+            f" {t_dyn * 1e3:6.2f} ms ({t_dyn / t_plain:.1f}x)"
+        )
 
 
 if __name__ == "__main__":

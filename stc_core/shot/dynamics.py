@@ -73,8 +73,9 @@ __all__ = [
 DEFAULT_FREQUENCY: Final = 2.0
 DEFAULT_DAMPING: Final = 0.3
 DEFAULT_FALLOFF: Final = 1.0
-#: Simulation steps per second of animation, at least.
-STEPS_PER_SECOND: Final = 240
+#: Simulation steps per second of animation, at least: the line below is sampled there and
+#: followed as piecewise linear between samples (an error of h² r''/8 on a smooth line).
+STEPS_PER_SECOND: Final = 60
 #: Steps per period of the fastest segment, at least (capped by :data:`MAX_STEPS_PER_SECOND`).
 STEPS_PER_PERIOD: Final = 24
 #: The step is exact for any stiffness; beyond this rate only the target's sampling would gain.
