@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import bpy
 
 from ..addon.sketch import shots, timing
 from ..addon.sketch.properties import (
     STC_Binding,
     STC_Can,
+    STC_FollowThrough,
     STC_SecondaryLine,
     STC_Shot,
     STC_StrokeRef,
@@ -152,6 +155,18 @@ def _bone_fields(layout: bpy.types.UILayout, owner: object, target: str) -> None
     layout.operator("stc.pick_body_line", text="Click Bones", icon="EYEDROPPER").target = target
 
 
+def _follow_through_box(layout: bpy.types.UILayout, box: STC_FollowThrough, line: str) -> None:
+    """One body line's Follow-through box: the toggle, then the spring's parameters."""
+    col = layout.box().column(align=True)
+    col.prop(box, "enabled", text=f"Follow-through: {line}")
+    sub = col.column(align=True)
+    sub.active = box.enabled  # greyed while off; still editable, ready for when it is on
+    sub.prop(box, "frequency")
+    sub.prop(box, "damping")
+    sub.prop(box, "falloff")
+    sub.prop(box, "pin_keys", toggle=True)
+
+
 class STC_PT_main(bpy.types.Panel):
     bl_label = "Space-Time Sketch"
     bl_idname = "STC_PT_main"
@@ -277,6 +292,31 @@ class STC_PT_shot(bpy.types.Panel):
         row.prop(st, "ghosts")
 
 
+class STC_PT_follow_through(bpy.types.Panel):
+    """Follow-through (a dynamics layer) of each body line of the active shot: the main line
+    and every secondary line; every change re-solves the shot."""
+
+    bl_label = "Follow-through"
+    bl_idname = "STC_PT_follow_through"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Space-Time"
+    bl_parent_id = "STC_PT_shot"
+    bl_options: ClassVar[set[str]] = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return shots.active_shot(context.scene) is not None
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        shot = shots.active_shot(context.scene)
+        assert shot is not None  # poll
+        _follow_through_box(layout, shot.follow_through, "Main Line")
+        for sec in shot.secondaries:
+            _follow_through_box(layout, sec.follow_through, sec.name)
+
+
 CLASSES: tuple[type, ...] = (
     STC_UL_shots,
     STC_UL_strokes,
@@ -285,4 +325,5 @@ CLASSES: tuple[type, ...] = (
     STC_UL_cans,
     STC_PT_main,
     STC_PT_shot,
+    STC_PT_follow_through,
 )

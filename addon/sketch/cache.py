@@ -16,7 +16,7 @@ from ...stc_core.solve import Solution
 from ...stc_core.strokes.record import StrokeFile
 from ...stc_core.strokes.stroke import Stroke
 from . import timing
-from .properties import STC_Shot
+from .properties import STC_FollowThrough, STC_Shot
 
 __all__ = [
     "CacheEntry",
@@ -107,6 +107,8 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
         for s in shot.secondaries
     )
     cans = tuple((round(c.u, 9), round(c.angle, 9)) for c in shot.cans)
+    follow = tuple(_follow_through(x.follow_through) for x in (shot, *shot.secondaries))
+    render = shot.id_data.render  # a dynamics layer simulates in seconds
     return (
         shot.mode,
         shot.parameterisation,
@@ -125,7 +127,15 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
         binds,
         secs,
         cans,
+        follow,
+        render.fps / render.fps_base,
     )
+
+
+def _follow_through(box: STC_FollowThrough) -> tuple[Hashable, ...]:
+    if not box.enabled:
+        return (False,)
+    return (True, *(round(x, 9) for x in (box.frequency, box.damping, box.falloff)), box.pin_keys)
 
 
 def cached(scene: bpy.types.Scene, shot: STC_Shot) -> CacheEntry | None:

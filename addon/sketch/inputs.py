@@ -3,20 +3,24 @@
 The main strokes (space-time curve, key lines, waves, cans) become one
 :class:`~stc_core.strokes.record.StrokeFile` in the shot's view; each
 secondary line with keys becomes a :class:`~stc_core.shot.secondary.SecondaryLine`
-on its own plane. A stroke not adopted yet (:class:`NewStroke`) can be added
+on its own plane. A body line whose Follow-through box is on gets a
+:class:`~stc_core.shot.dynamics.DynamicsLayer` on top of its layers
+(:func:`dynamics_layers`). A stroke not adopted yet (:class:`NewStroke`) can be added
 as if it were, to try it before anything changes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 
 import bpy
 
 from ...stc_core.matching.view import View
 from ...stc_core.shot.build import StrokeParams
+from ...stc_core.shot.common import PRIMARY
+from ...stc_core.shot.dynamics import DynamicsLayer
 from ...stc_core.shot.keys import Keyframe
 from ...stc_core.shot.retime import TimeCurve, retime_stroke
 from ...stc_core.shot.secondary import SecondaryLine
@@ -26,13 +30,14 @@ from ...stc_core.strokes.stroke import Parameterisation, Stroke
 from ..bridge import view_io
 from ..errors import SketchError
 from .canvas import shot_strokes
-from .properties import STC_Shot, STC_StrokeRef
+from .properties import STC_FollowThrough, STC_Shot, STC_StrokeRef
 from .timing import time_curve
 
 __all__ = [
     "NEW_STROKE",
     "NewStroke",
     "SecondaryTarget",
+    "dynamics_layers",
     "secondary_lines",
     "shot_stroke_file",
     "skipped_text",
@@ -74,6 +79,28 @@ def stroke_params(shot: STC_Shot) -> dict[str, StrokeParams]:
     out = {record_name(r): StrokeParams(r.angle, r.cycles, r.width) for r in shot.strokes}
     out[NEW_STROKE] = StrokeParams()
     return out
+
+
+def _dynamics(body_line: str, box: STC_FollowThrough) -> DynamicsLayer:
+    return DynamicsLayer(
+        body_line, float(box.frequency), float(box.damping), float(box.falloff), bool(box.pin_keys)
+    )
+
+
+def dynamics_layers(shot: STC_Shot, secondaries: Collection[str]) -> tuple[DynamicsLayer, ...]:
+    """The dynamics layers of the body lines whose Follow-through box is on.
+
+    The main line's, then each secondary line's in *secondaries* (those solved:
+    a line with no keys yet has no DLOA to follow). Goes on top of the shot's
+    layers. A value the core refuses raises its :class:`ShotError`.
+    """
+    out = [_dynamics(PRIMARY, shot.follow_through)] if shot.follow_through.enabled else []
+    out.extend(
+        _dynamics(sec.name, sec.follow_through)
+        for sec in shot.secondaries
+        if sec.follow_through.enabled and sec.name in secondaries
+    )
+    return tuple(out)
 
 
 def key_time(shot: STC_Shot, frame: int) -> float:

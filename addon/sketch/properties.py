@@ -27,6 +27,7 @@ import bpy
 
 from ...stc_core.dloa.classify import AUTO, MODE_SPECS
 from ...stc_core.errors import StcError
+from ...stc_core.shot.dynamics import MAX_DAMPING, MAX_FALLOFF
 from ...stc_core.shot.layer import LAYER_KINDS
 from ...stc_core.shot.retime import RETIME_PRESETS
 from ...stc_core.strokes.roles import ROLE_SPECS, ROLES
@@ -71,6 +72,15 @@ RETIME_ITEMS = tuple((p, *_RETIME_LABELS[p]) for p in RETIME_PRESETS)
 DEFAULT_CAN_ANGLE = float(LAYER_KINDS["twist"].defaults["angle"])
 DEFAULT_WAVE_CYCLES = float(LAYER_KINDS["wave"].defaults["cycles"])
 DEFAULT_WAVE_WIDTH = float(LAYER_KINDS["wave"].defaults["width"])
+_DYNAMICS = LAYER_KINDS["dynamics"].defaults
+DEFAULT_FREQUENCY = float(_DYNAMICS["frequency"])
+DEFAULT_DAMPING = float(_DYNAMICS["damping"])
+DEFAULT_FALLOFF = float(_DYNAMICS["falloff"])
+DEFAULT_PIN_KEYS = bool(_DYNAMICS["pin_keys"])
+#: Hard limits of the panel's follow-through frequency (Hz): the core takes any positive one.
+FREQUENCY_RANGE = (0.05, 1000.0)
+#: The smallest falloff the panel offers (the core takes any positive ratio).
+MIN_FALLOFF = 0.01
 
 if TYPE_CHECKING:
 
@@ -106,7 +116,7 @@ def _shot_of(owner: Any) -> STC_Shot:
     path = owner.path_from_id()
     # e.g. 'stc.shots[0].strokes[2].frame' -> 'stc.shots[0]'
     head = path.split(".strokes[")[0].split(".bindings[")[0].split(".secondaries[")[0]
-    head = head.split(".cans[")[0]
+    head = head.split(".cans[")[0].split(".follow_through")[0]
     shot: STC_Shot = owner.id_data.path_resolve(head)
     return shot
 
@@ -115,6 +125,12 @@ def _changed(self: Any, context: bpy.types.Context) -> None:
     """A motion input changed: hand the shot to the function given to :func:`attach`."""
     for fn in _on_motion_change:
         fn(self.id_data, _shot_of(self))
+
+
+def _spring_changed(self: Any, context: bpy.types.Context) -> None:
+    """A Follow-through parameter changed: it moves the line only while its box is on."""
+    if self.enabled:
+        _changed(self, context)
 
 
 def _retime_changed(self: Any, context: bpy.types.Context) -> None:
@@ -200,6 +216,68 @@ class STC_Binding(bpy.types.PropertyGroup):
         status: str  # type: ignore[no-redef]
 
 
+class STC_FollowThrough(bpy.types.PropertyGroup):
+    """Follow-through of one body line: a dynamics layer on top of its layers.
+
+    The line's segment angles follow the line below on damped springs, so the
+    shape lags, overshoots and settles (see :mod:`stc_core.shot.dynamics`).
+    """
+
+    enabled: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Follow-through",
+        default=False,
+        update=_changed,
+        description="Let the line of action lag, overshoot and settle like an elastic band "
+        "(a dynamics layer on top of this body line's layers)",
+    )
+    frequency: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Frequency (Hz)",
+        description="Natural frequency of the line's springs at its root, in Hz: "
+        "higher is stiffer, closer to the drawn line",
+        default=DEFAULT_FREQUENCY,
+        min=FREQUENCY_RANGE[0],
+        max=FREQUENCY_RANGE[1],
+        soft_min=0.25,
+        soft_max=10.0,
+        update=_spring_changed,
+    )
+    damping: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Damping (ζ)",
+        description="Damping ratio ζ of the springs: 0 swings on, 1 and more settles "
+        "without overshoot",
+        default=DEFAULT_DAMPING,
+        min=0.0,
+        max=MAX_DAMPING,
+        soft_max=2.0,
+        update=_spring_changed,
+    )
+    falloff: bpy.props.FloatProperty(  # type: ignore[valid-type]
+        name="Falloff",
+        description="Root-to-tip ratio of the springs' frequencies along the line: "
+        "1 is uniform, above 1 the tip is looser, as a tail is",
+        default=DEFAULT_FALLOFF,
+        min=MIN_FALLOFF,
+        max=MAX_FALLOFF,
+        soft_min=0.25,
+        soft_max=8.0,
+        update=_spring_changed,
+    )
+    pin_keys: bpy.props.BoolProperty(  # type: ignore[valid-type]
+        name="Pin Keys",
+        default=DEFAULT_PIN_KEYS,
+        update=_spring_changed,
+        description="Meet every key of the layers below exactly: the line swings through "
+        "each key and overshoots after the last one",
+    )
+
+    if TYPE_CHECKING:
+        enabled: bool  # type: ignore[no-redef]
+        frequency: float  # type: ignore[no-redef]
+        damping: float  # type: ignore[no-redef]
+        falloff: float  # type: ignore[no-redef]
+        pin_keys: bool  # type: ignore[no-redef]
+
+
 class STC_SecondaryLine(bpy.types.PropertyGroup):
     """A secondary body line keyed from another view, on its own plane and sketch (§5.1, §7.1)."""
 
@@ -230,6 +308,7 @@ class STC_SecondaryLine(bpy.types.PropertyGroup):
         update=_changed,
         description="Snap the line's root to where its plane cuts the main line of action",
     )
+    follow_through: bpy.props.PointerProperty(type=STC_FollowThrough)  # type: ignore[valid-type]
 
     if TYPE_CHECKING:
         name: str
@@ -242,6 +321,7 @@ class STC_SecondaryLine(bpy.types.PropertyGroup):
         plane_u: Sequence[float]  # type: ignore[no-redef]
         plane_v: Sequence[float]  # type: ignore[no-redef]
         snap: bool  # type: ignore[no-redef]
+        follow_through: STC_FollowThrough  # type: ignore[no-redef]
 
 
 class STC_Can(bpy.types.PropertyGroup):
@@ -350,6 +430,9 @@ class STC_Shot(bpy.types.PropertyGroup):
     binding_index: bpy.props.IntProperty(name="Active Binding")  # type: ignore[valid-type]
     cans: bpy.props.CollectionProperty(type=STC_Can)  # type: ignore[valid-type]
     can_index: bpy.props.IntProperty(name="Active Can")  # type: ignore[valid-type]
+    follow_through: bpy.props.PointerProperty(  # type: ignore[valid-type]
+        type=STC_FollowThrough, name="Follow-through", description="Of the main line of action"
+    )
     kind: bpy.props.StringProperty(  # type: ignore[valid-type]
         name="Kind", description="What the last solve made of the strokes"
     )
@@ -384,6 +467,7 @@ class STC_Shot(bpy.types.PropertyGroup):
         binding_index: int  # type: ignore[no-redef]
         cans: Collection[STC_Can]  # type: ignore[no-redef]
         can_index: int  # type: ignore[no-redef]
+        follow_through: STC_FollowThrough  # type: ignore[no-redef]
         kind: str  # type: ignore[no-redef]
         status: str  # type: ignore[no-redef]
 
@@ -455,6 +539,7 @@ class STC_SceneSettings(bpy.types.PropertyGroup):
 
 CLASSES: tuple[type, ...] = (
     STC_StrokeRef,
+    STC_FollowThrough,
     STC_Binding,
     STC_SecondaryLine,
     STC_Can,

@@ -41,7 +41,14 @@ from ..errors import SketchError
 from .body_lines import check_body_line
 from .cache import Solved, cached, forget, store
 from .canvas import shot_strokes, shot_view
-from .inputs import NewStroke, secondary_lines, shot_stroke_file, skipped_text, stroke_params
+from .inputs import (
+    NewStroke,
+    dynamics_layers,
+    secondary_lines,
+    shot_stroke_file,
+    skipped_text,
+    stroke_params,
+)
 from .markers import place_markers
 from .properties import STC_Shot
 from .timing import follow_frame_range
@@ -121,10 +128,12 @@ def binding_id(shot: STC_Shot) -> str:
     return f"stc-shot-{shot.uid}"
 
 
-def bake_settings(shot: STC_Shot) -> solve.BakeSettings:
-    """The shot's frame range and solve options."""
+def bake_settings(shot: STC_Shot, scene: bpy.types.Scene) -> solve.BakeSettings:
+    """The shot's frame range and solve options, at the scene's frame rate (a dynamics
+    layer simulates in seconds)."""
     return solve.BakeSettings(
         frames=(shot.frame_start, shot.frame_end),
+        fps=scene.render.fps / scene.render.fps_base,
         mode=shot.mode,
         parameterisation=shot.parameterisation,
         stretch=shot.stretch,
@@ -164,10 +173,12 @@ def solve_sketch(
     # Camera strokes are analysed in the camera's isotropic screen space.
     screen, scale = solve.screen_space(view)
     drawn = solve.scaled_stroke_file(sf, scale)
-    settings = bake_settings(shot)
+    settings = bake_settings(shot, scene)
     params = stroke_params(shot)
     # Cans placed on the curve (``stc.place_can``), listed in the panel.
     cans_u = tuple(TwistCan(None, c.angle, u=c.u) for c in shot.cans)
+    # Follow-through boxes: on top of each body line's stack.
+    dynamics = dynamics_layers(shot, {t.line.name for t in targets})
     solved: list[Solved] = []
     first: EvaluatedShot | None = None
     for b in shot.bindings:
@@ -187,6 +198,8 @@ def solve_sketch(
         )
         if cans_u:
             built = dataclasses.replace(built, layers=(*built.layers, TwistLayer(cans_u)))
+        if dynamics:
+            built = dataclasses.replace(built, layers=(*built.layers, *dynamics))
         prepared = solve.prepare_shot(built, length, shot.mode, shot.parameterisation)
         root = path.plane_point(rest)
         if prepared.camera is not None:
@@ -194,7 +207,7 @@ def solve_sketch(
             # root facing the camera, where the matcher puts it.
             prepared.check_camera_snapping(screen.forward)
         lift = functools.partial(screen.unproject_to_plane, plane_point=root)
-        evaluated = solve.evaluate_shot(prepared, lift)
+        evaluated = solve.evaluate_shot(prepared, lift, settings.duration(prepared.fps))
         first = first or evaluated
         sol = solve.match_line(evaluated, PRIMARY, rest, bones, screen, settings)
         sol = dataclasses.replace(sol, dloa_points=sol.dloa_points / scale)

@@ -46,6 +46,7 @@ EXPECTED_TYPES = {
     "STC_UL_cans",
     "STC_PT_main",
     "STC_PT_shot",
+    "STC_PT_follow_through",
     "STC_UL_strokes",
     "STC_UL_bindings",
     "STC_UL_shots",
@@ -109,11 +110,13 @@ def test_panels_draw_without_a_shot_and_with_one(
     empty_scene: bpy.types.Scene, registered: None
 ) -> None:
     """The panel's poll hides the shot sub-panel when there is no shot."""
-    from space_time_sketch.panels.main_panel import STC_PT_shot
+    from space_time_sketch.panels.main_panel import STC_PT_follow_through, STC_PT_shot
 
     assert not STC_PT_shot.poll(bpy.context)
+    assert not STC_PT_follow_through.poll(bpy.context)
     empty_scene.stc.shots.add()
     assert STC_PT_shot.poll(bpy.context)
+    assert STC_PT_follow_through.poll(bpy.context)
 
 
 class _FakeOp:
@@ -175,7 +178,11 @@ def test_panels_name_only_real_properties_and_operators(
 ) -> None:
     """Draw both panels (with a shot, a stroke of each kind, a secondary line) into a checking
     layout: a typo in a property or operator name fails here, not in the user's face."""
-    from space_time_sketch.panels.main_panel import STC_PT_main, STC_PT_shot
+    from space_time_sketch.panels.main_panel import (
+        STC_PT_follow_through,
+        STC_PT_main,
+        STC_PT_shot,
+    )
 
     st = empty_scene.stc
     arm = bpy.data.objects.new("A", bpy.data.armatures.new("A"))
@@ -187,7 +194,7 @@ def test_panels_name_only_real_properties_and_operators(
     shot.secondaries.add()
     shot.status = "ok"
     layout = _FakeLayout()
-    for panel_cls in (STC_PT_main, STC_PT_shot):
+    for panel_cls in (STC_PT_main, STC_PT_shot, STC_PT_follow_through):
         panel = type("P", (), {"layout": layout})()
         panel_cls.draw(panel, bpy.context)
     assert {
@@ -203,6 +210,11 @@ def test_panels_name_only_real_properties_and_operators(
         "volume",
         "auto_mode",
         "show_overlay",
+        "enabled",
+        "frequency",
+        "damping",
+        "falloff",
+        "pin_keys",
     } <= set(layout.used)
     # And the list rows: every role's editable fields exist.
     from space_time_sketch.panels.main_panel import STC_UL_strokes

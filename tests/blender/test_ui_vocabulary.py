@@ -45,6 +45,14 @@ def test_new_stroke_defaults_are_the_layer_kinds_defaults(registered: None) -> N
     assert rna["width"].default == pytest.approx(float(wave["width"]), abs=F32)
 
 
+def test_follow_through_defaults_are_the_dynamics_layers_defaults(registered: None) -> None:
+    rna = properties.STC_FollowThrough.bl_rna.properties  # type: ignore[attr-defined]
+    dynamics = LAYER_KINDS["dynamics"].defaults
+    for name in ("frequency", "damping", "falloff"):
+        assert rna[name].default == pytest.approx(float(dynamics[name]), abs=F32), name
+    assert rna["pin_keys"].default is bool(dynamics["pin_keys"])
+
+
 def test_every_role_has_an_icon_and_a_pick_up_choice(registered: None) -> None:
     assert set(ROLE_ICONS) == set(ROLES)
     rna = bpy.ops.stc.use_last_stroke.get_rna_type()
