@@ -152,7 +152,9 @@ def solve_sketch(
 
     For each binding the shot is built for that body line's drawn length
     (eq. 6; twist cans are placed on that line, the shot's cans on the curve,
-    ``shot.cans``, join them), then prepared, evaluated and matched as
+    ``shot.cans``, join them; each body line whose Follow-through box is on
+    gets a dynamics layer on top, :func:`.inputs.dynamics_layers`, simulated
+    over the shot's seconds at the scene's fps), then prepared, evaluated and matched as
     :func:`stc_core.solve.solve_shot` does: a camera shot in the camera's
     isotropic screen space, its ``dloa_points`` mapped back to the frame.
     Secondary lines are matched on their own planes, to their own armatures,

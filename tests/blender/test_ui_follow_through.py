@@ -293,3 +293,24 @@ def test_a_secondary_lines_box_acts_on_that_line_only(
     np.testing.assert_allclose(side.dloa_points[[0, -1]], free[[0, -1]], atol=1e-6)
     assert float(np.abs(side.dloa_points - free).max()) > CHANGED
     _assert_same(wing_keys, _keys(wing))
+
+
+def test_the_spring_runs_in_the_scenes_seconds(
+    empty_scene: bpy.types.Scene, registered: None
+) -> None:
+    """The same frames at half the frame rate last twice the seconds: the line swings
+    differently, and a cached solve made at the old rate is no longer current."""
+    scene = empty_scene
+    arm, _cam, shot = stc_shot(scene)
+    rigid = _keys(arm)
+    shot.follow_through.enabled = True
+    at_24 = _keys(arm)
+    assert cache.cached(scene, shot) is not None
+    scene.render.fps = 12
+    assert cache.cached(scene, shot) is None
+    with ctx(scene):
+        assert bpy.ops.stc.bake() == {"FINISHED"}
+    assert _largest_change(at_24, _keys(arm)) > CHANGED
+    # Without the layer the frame rate changes nothing (the path is in frames).
+    shot.follow_through.enabled = False
+    _assert_same(rigid, _keys(arm))
