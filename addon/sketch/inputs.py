@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import bpy
 
+from ...stc_core.errors import ShotError
 from ...stc_core.matching.view import View
 from ...stc_core.shot.build import StrokeParams
 from ...stc_core.shot.common import PRIMARY
@@ -81,10 +82,18 @@ def stroke_params(shot: STC_Shot) -> dict[str, StrokeParams]:
     return out
 
 
-def _dynamics(body_line: str, box: STC_FollowThrough) -> DynamicsLayer:
-    return DynamicsLayer(
-        body_line, float(box.frequency), float(box.damping), float(box.falloff), bool(box.pin_keys)
-    )
+def _dynamics(shot: STC_Shot, body_line: str, box: STC_FollowThrough) -> DynamicsLayer:
+    try:
+        return DynamicsLayer(
+            body_line,
+            float(box.frequency),
+            float(box.damping),
+            float(box.falloff),
+            bool(box.pin_keys),
+        )
+    except ShotError as exc:
+        line = "the main line" if body_line == PRIMARY else body_line
+        raise SketchError(f"{shot.name}: Follow-through of {line}: {exc}") from exc
 
 
 def dynamics_layers(shot: STC_Shot, secondaries: Collection[str]) -> tuple[DynamicsLayer, ...]:
@@ -92,11 +101,11 @@ def dynamics_layers(shot: STC_Shot, secondaries: Collection[str]) -> tuple[Dynam
 
     The main line's, then each secondary line's in *secondaries* (those solved:
     a line with no keys yet has no DLOA to follow). Goes on top of the shot's
-    layers. A value the core refuses raises its :class:`ShotError`.
+    layers. A value the core refuses is a :class:`SketchError` naming the shot and the line.
     """
-    out = [_dynamics(PRIMARY, shot.follow_through)] if shot.follow_through.enabled else []
+    out = [_dynamics(shot, PRIMARY, shot.follow_through)] if shot.follow_through.enabled else []
     out.extend(
-        _dynamics(sec.name, sec.follow_through)
+        _dynamics(shot, sec.name, sec.follow_through)
         for sec in shot.secondaries
         if sec.follow_through.enabled and sec.name in secondaries
     )

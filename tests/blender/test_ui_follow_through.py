@@ -241,6 +241,7 @@ def test_a_refused_value_is_reported_and_nothing_is_written(
     box["damping"] = -1.0
     with ctx(scene), pytest.raises(RuntimeError, match="damping must be a ratio"):
         bpy.ops.stc.bake()
+    assert shot.status.startswith("Shot 1: Follow-through of the main line: "), shot.status
     assert "damping must be a ratio" in shot.status, shot.status
     _assert_same(keyed, _keys(arm), atol=0.0)
     assert cache.cached(scene, shot) is None
