@@ -15,6 +15,7 @@ __all__ = ["register", "unregister"]
 _API_NAMES: tuple[str, ...] = (
     "BakeSettings",
     "ConvertOptions",
+    "DynamicsLayer",
     "bake",
     "convert_file",
     "convert_files",

@@ -15,6 +15,8 @@ import bpy
 import numpy as np
 
 from ...stc_core._typing import FloatArray
+from ...stc_core.errors import StcError
+from ...stc_core.io.manifest import parse_dynamics
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
 from ...stc_core.keys.fitting import FIT_MARGIN, Channel, pose_from_channels
 from ...stc_core.matching.body_line import body_line_path
@@ -27,7 +29,8 @@ from ...stc_core.matching.controls import (
 )
 from ...stc_core.matching.rig import RestPose
 from ...stc_core.matching.view import CameraView, PlaneView
-from ...stc_core.shot.build import build_shot
+from ...stc_core.shot.build import build_shot, with_dynamics
+from ...stc_core.shot.dynamics import DynamicsLayer
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import (
     SPARSE_TOLERANCE,
@@ -59,6 +62,34 @@ def as_shot(shot: Shot | StrokeFile | str | Path) -> Shot:
     if isinstance(shot, StrokeFile):
         return build_shot(shot)
     return load_shot(shot)
+
+
+#: What the API's ``dynamics=`` takes: a layer, or (frequency, damping[, falloff]).
+DynamicsSpec = DynamicsLayer | Sequence[float] | str
+
+
+def add_dynamics(shot: Shot, dynamics: DynamicsSpec | None) -> Shot:
+    """*shot* with a follow-through layer on top of its stack (None: as it is).
+
+    *dynamics* is a :class:`DynamicsLayer` (any body line of the shot), or the
+    primary line's ``(frequency, damping[, falloff])`` as numbers or as
+    ``"F:D[:FALLOFF]"`` text (as ``stc convert --dynamics``).
+    """
+    if dynamics is None:
+        return shot
+    if isinstance(dynamics, DynamicsLayer):
+        layer = dynamics
+    else:
+        try:
+            spec = dynamics if isinstance(dynamics, str) else list(dynamics)
+            f, d, k = parse_dynamics(spec, "dynamics")
+        except (TypeError, ValueError) as exc:
+            raise BakeError(str(exc)) from None
+        layer = DynamicsLayer(frequency=f, damping=d, falloff=k)
+    try:
+        return with_dynamics(shot, layer)
+    except StcError as exc:
+        raise BakeError(f"dynamics: {exc}") from None
 
 
 def view_for(
@@ -148,6 +179,7 @@ def solve(
     frames: tuple[int, int] | str | None = None,
     scene: bpy.types.Scene | None = None,
     camera_pinned: bool = False,
+    dynamics: DynamicsSpec | None = None,
     **settings: Any,
 ) -> list[Solution]:
     """Solve without writing anything: per body line, the DLOA, its evidence and the pose.
@@ -166,11 +198,11 @@ def solve(
     *body_line* may name deformation bones (a plain rig or metarig) or the
     controls an animator keys on a generated rig (Rigify): then the
     deformation chain they drive follows the DLOA as Blender evaluates it
-    (constraints, drivers) and the keys go to the controls. *frames* and
-    *settings* are as for :func:`bake`.
+    (constraints, drivers) and the keys go to the controls. *frames*,
+    *dynamics* and *settings* are as for :func:`bake`.
     """
     scene = scene or bpy.context.scene
-    model = as_shot(shot)
+    model = add_dynamics(as_shot(shot), dynamics)
     if armature_object is None or getattr(armature_object, "type", None) != "ARMATURE":
         name = getattr(armature_object, "name", repr(armature_object))
         raise BakeError(f"object {name!r} is not an armature")
@@ -180,6 +212,8 @@ def solve(
             raise BakeError(f"the strokes were drawn in camera {model.camera!r}, not in this file")
     fallback = (scene.frame_start, scene.frame_end)
     frames = shot_frames(model, frames, fallback, model.fps or scene_fps(scene))
+    # A dynamics layer simulates in the seconds of the scene the keys play in.
+    settings.setdefault("fps", scene_fps(scene))
     bake_settings = BakeSettings(frames=frames, **settings)
     frame0 = scene.frame_current
     try:
@@ -224,6 +258,7 @@ def bake(
     key_mode: str = "every-frame",
     output: str = "action",
     camera_pinned: bool = False,
+    dynamics: DynamicsSpec | None = None,
     **settings: Any,
 ) -> bpy.types.Action:
     """Bake a shot or stroke file onto a live armature and return the new action.
@@ -261,11 +296,19 @@ def bake(
     camera_pinned : bool
         Pin camera strokes to the camera as it is on the first frame instead of
         following an animated camera frame by frame (see :func:`solve`).
+    dynamics : DynamicsLayer, (frequency, damping[, falloff]) or "F:D[:FALLOFF]", optional
+        Follow-through: a dynamics layer put on top of the shot's stack (a
+        tuple or text: on the primary line; a layer: on its ``body_line``).
+        The line lags, overshoots and settles like a damped spring of that
+        natural frequency (Hz) and damping ratio, still meeting every key
+        (``docs/shot-format.md``). A shot whose file already has a dynamics
+        layer needs nothing here.
     settings
         ``mode`` (auto, path, bounce, roll, keys), ``stretch``, ``volume``,
         ``parameterisation`` (uniform: squash and stretch from drawing speed;
-        arc_length: no stretch; time; default: the shot's own): see
-        :class:`BakeSettings`.
+        arc_length: no stretch; time; default: the shot's own), ``fps`` (the
+        seconds a dynamics layer simulates in; default: the scene's frame rate):
+        see :class:`BakeSettings`.
 
     Returns
     -------
@@ -273,7 +316,7 @@ def bake(
         The action holding the rotation, scale (and root location) keys: the body
         line's bones, and the scale of the children that compensate a stretch.
     """
-    model = as_shot(shot)
+    model = add_dynamics(as_shot(shot), dynamics)
     sols = solve(
         model,
         armature_object,

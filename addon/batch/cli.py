@@ -24,6 +24,7 @@ from ...stc_core.dloa.surface import PLAY_AS_DRAWN
 from ...stc_core.io.manifest import (
     ShotDefaults,
     ShotSpec,
+    parse_dynamics,
     parse_fps,
     parse_frame_range,
     parse_line,
@@ -208,6 +209,7 @@ def _plan(args: argparse.Namespace) -> list[ShotSpec]:
         fps=_usage(parse_fps, args.fps) if args.fps is not None else None,  # type: ignore[arg-type]
         mode=args.mode,
         parameterisation=args.parameterisation,
+        dynamics=_usage(parse_dynamics, args.dynamics) if args.dynamics else None,  # type: ignore[arg-type]
         output_dir=output_dir,
     )
     if args.manifest:
@@ -367,6 +369,8 @@ examples:
   stc inspect stroke.json                    what a stroke file holds, and why it is a bounce
   stc convert path.json --rig rig.blend --line tail.007:head --output shot.blend
   stc convert strokes/*.json --rig rig.blend --line root:head --output-dir out/ --jobs 4
+  stc convert path.json --rig rig.blend --line tail.007:head --dynamics 1.5:0.2:3 \\
+      --output shot.blend                    with follow-through (a tail that whips)
   stc convert --manifest shots.csv --output-dir out/ --shard 0/3 --skip-existing \\
       --report report-0.json                 one farm task of three (see docs/farm.md)
   blender -c stc convert ...                 the same commands, from an installed extension
@@ -419,7 +423,7 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
         "--manifest",
         metavar="SHOTS.json|SHOTS.csv",
         help="one row per shot: input, rig, armature, line, camera, frames, fps, mode, "
-        "parameterisation, output "
+        "parameterisation, dynamics, output "
         "(missing columns default to the options below; see docs/manifest.md)",
     )
     p.add_argument("--rig", metavar="RIG.blend", help="the .blend with the rig")
@@ -460,6 +464,14 @@ def build_parser(prog: str = "stc") -> argparse.ArgumentParser:
         default="auto",
         choices=MODES,
         help="how the stroke becomes motion (default: classify it)",
+    )
+    p.add_argument(
+        "--dynamics",
+        metavar="FREQUENCY:DAMPING[:FALLOFF]",
+        help="follow-through: the line of action lags, overshoots and settles like a damped "
+        "spring of this natural frequency (Hz; higher is stiffer) and damping ratio (0 swings, "
+        "1 never overshoots), still meeting every key; FALLOFF > 1 makes the tip looser than the "
+        "root (default 1). Added on top of the primary line's layers (docs/shot-format.md)",
     )
     p.add_argument(
         "--no-stretch",

@@ -32,8 +32,11 @@ import numpy as np
 
 from ...stc_core.dloa.classify import AUTO, MODES
 from ...stc_core.dloa.surface import PLAY_AS_DRAWN
+from ...stc_core.io.manifest import parse_dynamics
 from ...stc_core.io.shot_json import write_shot_file
 from ...stc_core.keys import KEY_MODES, KEY_OUTPUTS
+from ...stc_core.shot.build import with_dynamics
+from ...stc_core.shot.dynamics import DynamicsLayer
 from ...stc_core.shot.model import Shot
 from ...stc_core.solve import Solution, display_strokes, load_shot, shot_frames
 from ...stc_core.strokes.stroke import PARAMETERISATIONS
@@ -60,6 +63,8 @@ class ConvertOptions:
     ``frames`` is ``(start, end)``, ``"drawn"`` (play as drawn: the STC's
     drawing time × fps) or None (the file's range, else the rig scene's).
     ``parameterisation`` overrides the STC's (None: the file's own).
+    ``dynamics`` (frequency Hz, damping ratio, falloff) puts a follow-through
+    layer on top of the primary line's stack (None: the file's layers as they are).
     """
 
     rig: Path
@@ -77,6 +82,7 @@ class ConvertOptions:
     output_as: str = "action"
     camera_pinned: bool = False
     parameterisation: str | None = None
+    dynamics: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -110,12 +116,19 @@ class ConvertOptions:
         for p in self.previews:
             if p.suffix.lower() not in (".png", ".gif"):
                 raise ConvertError(f"--preview: {p}: must end in .png or .gif")
+        if self.dynamics is not None:
+            try:
+                numbers = parse_dynamics(list(self.dynamics))
+            except (TypeError, ValueError) as exc:
+                raise ConvertError(str(exc)) from None
+            object.__setattr__(self, "dynamics", numbers)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON values, for a worker process (:meth:`from_dict` reads them back)."""
         d = {f: getattr(self, f) for f in self.__dataclass_fields__}
         d["rig"] = str(self.rig)
         d["previews"] = [str(p) for p in self.previews]
+        d["dynamics"] = None if self.dynamics is None else list(self.dynamics)
         return d
 
     @staticmethod
@@ -142,6 +155,7 @@ class ConvertOptions:
             output_as=d.get("output_as", "action"),
             camera_pinned=bool(d.get("camera_pinned", False)),
             parameterisation=d.get("parameterisation"),
+            dynamics=None if d.get("dynamics") is None else tuple(d["dynamics"]),
         )
 
 
@@ -407,6 +421,12 @@ def _convert_here(
         if not p.parent.is_dir():
             raise ConvertError(f"--preview: {p.parent}: folder does not exist")
     model = shot if shot is not None else load_shot(src)
+    if options.dynamics is not None:
+        f, d, k = options.dynamics
+        try:
+            model = with_dynamics(model, DynamicsLayer(frequency=f, damping=d, falloff=k))
+        except StcError as exc:
+            raise ConvertError(f"{src}: --dynamics: {exc}") from None
     sf = display_strokes(model, str(src))
 
     _open_rig(options.rig)
@@ -432,6 +452,8 @@ def _convert_here(
         stretch=options.stretch,
         volume=options.volume,
         parameterisation=options.parameterisation,
+        # A dynamics layer simulates in the output scene's seconds (_apply_timing).
+        fps=fps,
     )
     # The keyed bones in merge_solutions' order, without merging the channels here too.
     names = list(dict.fromkeys(n for s in sols for n in s.bone_names))

@@ -57,6 +57,7 @@ def shots_from_inputs(
             fps=defaults.fps,
             mode=defaults.mode,
             parameterisation=defaults.parameterisation,
+            dynamics=defaults.dynamics,
         )
         for i, (src, out) in enumerate(zip(inputs, outs, strict=True))
     ]

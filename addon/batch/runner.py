@@ -81,6 +81,7 @@ def convert_request(shot: ShotSpec, settings: BatchSettings) -> dict[str, Any]:
         "fps": shot.fps,
         "mode": shot.mode,
         "parameterisation": shot.parameterisation,
+        "dynamics": None if shot.dynamics is None else list(shot.dynamics),
         "stretch": settings.stretch,
         "volume": settings.volume,
         "force": settings.force,

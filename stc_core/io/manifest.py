@@ -1,7 +1,8 @@
 """Shot manifests: one row per shot of a batch, read from ``.json`` or ``.csv``.
 
 A manifest lists, for every shot, the stroke or shot file to convert and how:
-``input, rig, armature, line, camera, frames, fps, mode, parameterisation, output`` (see
+``input, rig, armature, line, camera, frames, fps, mode, parameterisation, dynamics,
+output`` (see
 ``docs/manifest.md`` and ``stc_core/data/stc-manifest-1.schema.json``). A
 missing column or an empty cell takes its value from :class:`ShotDefaults`
 (the command line). Everything is validated before anything runs: every error
@@ -24,7 +25,8 @@ from typing import Final
 
 from ..dloa.classify import AUTO, MODES
 from ..dloa.surface import PLAY_AS_DRAWN
-from ..errors import ManifestError, StrokeFileError
+from ..errors import ManifestError, ShotError, StrokeFileError
+from ..shot.dynamics import DEFAULT_FALLOFF, DynamicsLayer
 from ..strokes.stroke import PARAMETERISATIONS
 from ._common import _kind, _read_bytes, parse_json_tree
 
@@ -41,9 +43,13 @@ COLUMNS: Final = (
     "fps",
     "mode",
     "parameterisation",
+    "dynamics",
     "output",
 )
 SUFFIXES: Final = (".json", ".csv")
+
+#: A follow-through layer's numbers: (frequency Hz, damping ratio, falloff).
+Dynamics = tuple[float, float, float]
 
 ERR_MISSING_VALUE = "is missing"
 ERR_UNKNOWN_COLUMN = "unknown column"
@@ -62,6 +68,7 @@ class ShotDefaults:
     fps: float | None = None
     mode: str = AUTO
     parameterisation: str | None = None
+    dynamics: Dynamics | None = None
     output_dir: Path | None = None
 
 
@@ -72,7 +79,9 @@ class ShotSpec:
     ``index`` is the shot's 0-based position in the batch (``--shard I/N`` keeps
     the shots whose index mod N is I); ``row`` is its 1-based row in the manifest.
     ``frames`` is ``(start, end)`` or ``"drawn"`` (play as drawn);
-    ``parameterisation`` None keeps the file's own.
+    ``parameterisation`` None keeps the file's own; ``dynamics`` (frequency Hz,
+    damping ratio, falloff) adds a follow-through layer on top of the primary
+    line's stack (:func:`parse_dynamics`), None adds nothing.
     """
 
     index: int
@@ -87,6 +96,7 @@ class ShotSpec:
     fps: float | None = None
     mode: str = AUTO
     parameterisation: str | None = None
+    dynamics: Dynamics | None = None
 
 
 def parse_line(text: object, where: str = "--line") -> tuple[str, str]:
@@ -171,6 +181,50 @@ def parse_fps(value: object, where: str = "--fps") -> float:
     if not (math.isfinite(fps) and fps > 0):
         raise ValueError(f"{where}: must be a positive number, got {value!r}")
     return fps
+
+
+def parse_dynamics(value: object, where: str = "--dynamics") -> Dynamics:
+    """``"FREQUENCY:DAMPING[:FALLOFF]"`` (or a list of 2 or 3 numbers) -> the three numbers.
+
+    Checked as a :class:`~..shot.dynamics.DynamicsLayer` would check them:
+    frequency in Hz > 0, damping ratio ≥ 0, falloff > 0 (default 1, uniform).
+
+    Examples
+    --------
+    >>> parse_dynamics("1.5:0.2"), parse_dynamics("2:0.3:4")
+    ((1.5, 0.2, 1.0), (2.0, 0.3, 4.0))
+    >>> parse_dynamics("0:0.3")
+    Traceback (most recent call last):
+    ...
+    ValueError: --dynamics: frequency must be a positive number of Hz (at most 1e+06), got 0.0
+    """
+    usage = f"{where}: expected FREQUENCY:DAMPING[:FALLOFF] numbers, got {value!r:.60}"
+    parts: list[object]
+    if isinstance(value, str):
+        parts = list(value.split(":"))
+    elif isinstance(value, list | tuple):
+        parts = list(value)
+    else:
+        raise ValueError(usage)
+    if len(parts) not in (2, 3):
+        raise ValueError(usage)
+    numbers: list[float] = []
+    for x in parts:
+        if isinstance(x, bool) or not isinstance(x, str | int | float):
+            raise ValueError(usage)
+        try:
+            numbers.append(float(x))
+        except ValueError:
+            raise ValueError(usage) from None
+    if len(numbers) == 2:
+        numbers.append(DEFAULT_FALLOFF)
+    if not all(math.isfinite(x) for x in numbers):
+        raise ValueError(usage)
+    try:
+        layer = DynamicsLayer(frequency=numbers[0], damping=numbers[1], falloff=numbers[2])
+    except ShotError as exc:
+        raise ValueError(f"{where}: {str(exc).removeprefix('dynamics layer: ')}") from None
+    return layer.frequency, layer.damping, layer.falloff
 
 
 def parse_mode(value: object, where: str = "--mode") -> str:
@@ -323,6 +377,7 @@ def _resolve_row(
         mode=get("mode", parse_mode) or defaults.mode,  # type: ignore[arg-type]
         parameterisation=get("parameterisation", parse_parameterisation)  # type: ignore[arg-type]
         or defaults.parameterisation,
+        dynamics=get("dynamics", parse_dynamics) or defaults.dynamics,  # type: ignore[arg-type]
     )
 
 

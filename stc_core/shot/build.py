@@ -32,6 +32,7 @@ from ..errors import DloaError, ShotError
 from ..strokes.record import StrokeFile
 from ..strokes.roles import STROKE_FILE_ROLES
 from .common import PRIMARY
+from .dynamics import DynamicsLayer
 from .keys import Keyframe, KeyLayer, SketchedKey
 from .layer import Layer
 from .model import KEY_TIME_MARGIN, Base, KeyframedBase, Shot, StcBase
@@ -39,7 +40,7 @@ from .secondary import SecondaryLine
 from .twist import DEFAULT_CAN_ANGLE, TwistCan, TwistLayer
 from .wave import DEFAULT_CYCLES, DEFAULT_WIDTH, WaveLayer
 
-__all__ = ["CAN_GRID_POINTS", "StrokeParams", "build_shot", "keyframe_by_keys"]
+__all__ = ["CAN_GRID_POINTS", "StrokeParams", "build_shot", "keyframe_by_keys", "with_dynamics"]
 
 #: Samples of s along the line where a twist can is placed, when no grid is given.
 CAN_GRID_POINTS = 65
@@ -201,6 +202,29 @@ def keyframe_by_keys(shot: Shot) -> Shot:
     base = KeyframedBase(tuple(Keyframe(k.stroke, t, k.name) for t, k in timed))
     rest = tuple(x for x in shot.layers if x not in key_layers)
     return dataclasses.replace(shot, base=base, layers=rest)
+
+
+def with_dynamics(shot: Shot, layer: DynamicsLayer) -> Shot:
+    """*shot* with the follow-through *layer* on top of its body line's stack.
+
+    The layer acts on every layer below it (:mod:`.dynamics`), so on top it
+    gives follow-through to all that was drawn for that line: what
+    ``stc convert --dynamics`` and the API's ``dynamics=`` do.
+
+    Raises
+    ------
+    ShotError
+        The shot has no body line named ``layer.body_line``.
+
+    Examples
+    --------
+    >>> from ..io.shot_json import read_shot_file
+    >>> from ..io._common import package_data_path
+    >>> shot = read_shot_file(package_data_path("strokes", "refined.json"))
+    >>> [x.kind for x in with_dynamics(shot, DynamicsLayer(frequency=1.0)).layers]
+    ['keys', 'wave', 'twist', 'dynamics']
+    """
+    return dataclasses.replace(shot, layers=(*shot.layers, layer))
 
 
 def _clamp_key_time(t: float) -> float:

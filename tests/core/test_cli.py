@@ -260,3 +260,50 @@ def test_play_as_drawn_and_an_explicit_range_are_refused_together(
     )  # fmt: skip
     assert rc == 2
     assert err.strip() == "stc: error: give --frames START:END or --play-as-drawn, not both"
+
+
+def test_dynamics_reaches_every_planned_shot_and_the_worker_request(tmp_path: Path) -> None:
+    """``--dynamics F:D[:FALLOFF]`` (falloff 1 when left out) goes into each shot and the
+    request a worker converts from; without it no shot has follow-through."""
+    from space_time_sketch.addon.batch.runner import BatchSettings, convert_request
+
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text("{}")
+    b.write_text("{}")
+    common = ["convert", str(a), str(b), "--rig", "r.blend", "--line", "a:b", "--output-dir"]
+    parser = cli.build_parser()
+    shots = cli._plan(parser.parse_args([*common, str(tmp_path), "--dynamics", "1.5:0.2"]))
+    assert [s.dynamics for s in shots] == [(1.5, 0.2, 1.0)] * 2
+    shots = cli._plan(parser.parse_args([*common, str(tmp_path), "--dynamics", "2:0.3:4"]))
+    assert shots[0].dynamics == (2.0, 0.3, 4.0)
+    request = convert_request(shots[0], BatchSettings())
+    assert request["dynamics"] == [2.0, 0.3, 4.0]
+    assert cli._plan(parser.parse_args([*common, str(tmp_path)]))[0].dynamics is None
+
+
+@pytest.mark.parametrize(
+    ("value", "problem"),
+    [
+        ("0:0.3", "frequency must be a positive number of Hz"),
+        ("-1:0.3", "frequency must be a positive number of Hz"),
+        ("fast:0.3", "expected FREQUENCY:DAMPING[:FALLOFF] numbers"),
+        ("2", "expected FREQUENCY:DAMPING[:FALLOFF] numbers"),
+        ("2:0.3:1:5", "expected FREQUENCY:DAMPING[:FALLOFF] numbers"),
+        ("2:-0.1", "damping must be a ratio ≥ 0"),
+        ("2:0.3:0", "falloff must be a positive ratio"),
+        ("2:nan", "expected FREQUENCY:DAMPING[:FALLOFF] numbers"),
+        ("inf:0.3", "expected FREQUENCY:DAMPING[:FALLOFF] numbers"),
+    ],
+)
+def test_bad_dynamics_is_a_usage_error_naming_the_option(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, value: str, problem: str
+) -> None:
+    src = tmp_path / "a.json"
+    src.write_text("{}")
+    rc, out, err = run(
+        capsys, "convert", str(src), "--rig", "r.blend", "--line", "a:b",
+        "--output-dir", str(tmp_path), f"--dynamics={value}",
+    )  # fmt: skip
+    assert rc == 2 and out == ""
+    assert err.startswith("stc: error: --dynamics: ") and problem in err
+    assert len(err.splitlines()) == 1

@@ -46,6 +46,7 @@ FULL_ROW = {
     "fps": 30,
     "mode": "bounce",
     "parameterisation": "arc_length",
+    "dynamics": "1.5:0.2:3",
     "output": "out/a_final.blend",
 }
 
@@ -69,6 +70,7 @@ def test_json_and_csv_give_the_same_shots(tmp_path: Path) -> None:
     )
     assert (shot.armature, shot.camera, shot.index, shot.row) == ("Hero", "Cam", 0, 1)
     assert shot.parameterisation == "arc_length"
+    assert shot.dynamics == (1.5, 0.2, 3.0)
 
 
 def test_missing_columns_and_empty_cells_take_the_command_line_defaults(tmp_path: Path) -> None:
@@ -245,3 +247,32 @@ def test_frames_drawn_and_the_parameterisation_column(tmp_path: Path) -> None:
     bad = _csv(tmp_path, "input,rig,line,frames\na.json,r.blend,a:b,all\n")
     with pytest.raises(ManifestError, match="expected START:END integers or 'drawn', got 'all'"):
         read_manifest(bad, ShotDefaults(output_dir=tmp_path))
+
+
+def test_dynamics_column_adds_follow_through_and_bad_values_name_the_column(
+    tmp_path: Path,
+) -> None:
+    """``dynamics`` is FREQUENCY:DAMPING[:FALLOFF] (JSON: also a list), else ``--dynamics``."""
+    defaults = ShotDefaults(rig=Path("/r.blend"), line=("a", "b"), dynamics=(2.0, 0.3, 1.0))
+    a, b = read_manifest(
+        _csv(tmp_path, "input,dynamics,output\na.json,1:0.2,a.blend\nb.json,,b.blend\n"),
+        defaults,
+    )
+    assert (a.dynamics, b.dynamics) == ((1.0, 0.2, 1.0), (2.0, 0.3, 1.0))
+    (c,) = read_manifest(
+        _json(tmp_path, [{"input": "c.json", "dynamics": [4, 0.5, 2]}]),
+        ShotDefaults(rig=Path("/r.blend"), line=("a", "b"), output_dir=tmp_path),
+    )
+    assert c.dynamics == (4.0, 0.5, 2.0)
+    for cell, problem in [
+        ("0:0.3", "frequency must be a positive number"),
+        ("2:-1", "damping must be a ratio"),
+        ("2:0.3:0", "falloff must be a positive ratio"),
+        ("fast", "expected FREQUENCY:DAMPING[:FALLOFF]"),
+        ("1:2:3:4", "expected FREQUENCY:DAMPING[:FALLOFF]"),
+    ]:
+        bad = _csv(tmp_path, f"input,rig,line,dynamics\na.json,r.blend,a:b,{cell}\n")
+        with pytest.raises(ManifestError) as err:
+            read_manifest(bad, ShotDefaults(output_dir=tmp_path))
+        assert (err.value.row, err.value.column) == (1, "dynamics"), cell
+        assert problem in str(err.value), cell
