@@ -6,7 +6,9 @@ is saved as a rig file, then each bundled stroke or shot file is converted with
 scratch). Besides the basic strokes, the demo has the three target animations
 of the paper's pilot study (Table 2): the dragon following a path with a lot
 of twisting (``twist.json``), the dragon flying with flapping wings
-(``flight.json``) and a lamp bouncing (``hops.json``).
+(``flight.json``) and a lamp bouncing (``hops.json``). ``whip.json`` shows
+follow-through (issue #18): the torso follows a path with a sharp turn and the
+tail, a secondary line with a dynamics layer, whips after it.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ DEMO_SHOTS: tuple[tuple[str, str], ...] = (
     ("refined.json", "spine"),
     ("twist.json", "spine"),
     ("flight.json", "spine"),
+    ("whip.json", "torso"),
 )
 #: The lamp's shots (its body line runs from the base to the head).
 LAMP_SHOTS: tuple[str, ...] = ("hops.json",)

@@ -120,3 +120,28 @@ def test_malformed_dynamics_layer_names_the_field(field, value, where, problem):
     # The one-line message names the file, the layer and the field (or "body line").
     assert str(info.value).startswith(f"bad.json: {where}")
     assert field in str(info.value) or field.replace("_", " ") in str(info.value)
+
+
+def test_bundled_whip_shot_whips_the_tail_and_leaves_the_torso_on_the_path():
+    """``whip.json`` (the demo's follow-through shot): the tail's dynamics layer meets its
+    keys, swings well off the keyed line after the turn, and does not touch the torso."""
+    shot = read_shot_file(package_data_path("strokes", "whip.json"))
+    (layer,) = shot.layers
+    assert isinstance(layer, DynamicsLayer) and layer.body_line == "tail" and layer.pin_keys
+    plain = dataclasses.replace(shot, layers=())
+    s = np.linspace(0.0, 1.0, 65)
+    t = np.linspace(0.0, 1.0, 97)  # every frame of 1..97
+    dyn, ref = shot.evaluate().dloas, plain.evaluate().dloas
+    np.testing.assert_allclose(
+        dyn["primary"].evaluate(s, t), ref["primary"].evaluate(s, t), rtol=0.0, atol=1e-12
+    )
+    tail, keyed = dyn["tail"].evaluate(s, t), ref["tail"].evaluate(s, t)
+    length = float(np.linalg.norm(np.diff(keyed[0], axis=0), axis=-1).sum())
+    # Both lines root at the same place; compare shapes about the root.
+    off = np.linalg.norm((tail - tail[:, :1]) - (keyed - keyed[:, :1]), axis=-1).max(axis=1)
+    times = np.array([k.time for k in shot.secondaries[0].keys])
+    at_keys = dyn["tail"].evaluate(s, times) - ref["tail"].evaluate(s, times)
+    assert np.abs(at_keys).max() <= 1e-6 * length
+    after = t > times[-1]
+    assert off[after].max() > 0.25 * length  # the whip: a quarter of the tail and more
+    assert off[after][-1] < off[after].max() / 2  # ... and it settles
