@@ -27,6 +27,7 @@ from space_time_sketch.addon.bridge import keys, rig_io
 from space_time_sketch.addon.errors import BakeError
 from space_time_sketch.stc_core.io.readers import read_stroke_file
 from space_time_sketch.stc_core.matching.view import PlaneView
+from space_time_sketch.stc_core.shot.dynamics import DynamicsLayer
 from space_time_sketch.stc_core.solve import Solution, projected_body_length
 
 ANGLE_TOL_DEG = 0.5  # as test_convert.py
@@ -221,5 +222,16 @@ def test_bake_with_dynamics_keys_the_dynamic_line_in_the_scene_fps(tmp_path: Pat
             heads.append([np.array(pb.head) for pb in arm.pose.bones])
         poses[fps] = np.array(heads)
     np.testing.assert_allclose(poses[48], poses[24], rtol=0.0, atol=0.01 * body)
+    # A DynamicsLayer is the same request as its numbers (in the 48 fps scene still open).
+    f, d, k = DYNAMICS
+    layer = DynamicsLayer(frequency=f, damping=d, falloff=k)
+    api.bake(str(stroke_path), arm, line, frames=(1, 97), mode="path", dynamics=layer)
+    heads = []
+    for sec in np.linspace(0.0, 2.0, 9):
+        scene.frame_set(1 + round(float(sec) * 48))
+        heads.append([np.array(pb.head) for pb in arm.pose.bones])
+    np.testing.assert_allclose(np.array(heads), poses[48], rtol=0.0, atol=1e-5 * body)
+    with pytest.raises(BakeError, match="unknown body line 'tail'"):
+        api.bake(str(stroke_path), arm, line, dynamics=DynamicsLayer(body_line="tail"))
     with pytest.raises(BakeError, match=r"^dynamics: frequency must be a positive number"):
         api.bake(str(stroke_path), arm, line, frames=(1, 49), dynamics=(0.0, 0.2))
