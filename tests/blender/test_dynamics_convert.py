@@ -235,3 +235,16 @@ def test_bake_with_dynamics_keys_the_dynamic_line_in_the_scene_fps(tmp_path: Pat
         api.bake(str(stroke_path), arm, line, dynamics=DynamicsLayer(body_line="tail"))
     with pytest.raises(BakeError, match=r"^dynamics: frequency must be a positive number"):
         api.bake(str(stroke_path), arm, line, frames=(1, 49), dynamics=(0.0, 0.2))
+
+
+def test_convert_options_check_and_carry_the_dynamics() -> None:
+    """``ConvertOptions.dynamics`` is checked as ``--dynamics`` is, falloff 1 by default, and
+    survives the trip to a worker (``to_dict`` / ``from_dict``)."""
+    from space_time_sketch.addon.errors import ConvertError
+
+    opts = ConvertOptions(rig=Path("r.blend"), line=("a", "b"), dynamics=(1.5, 0.2))
+    assert opts.dynamics == (1.5, 0.2, 1.0)
+    assert ConvertOptions.from_dict(json.loads(json.dumps(opts.to_dict()))) == opts
+    for bad, problem in (((0.0, 0.2), "frequency"), ((1.0, -1.0), "damping"), ((1.0,), "expected")):
+        with pytest.raises(ConvertError, match=f"^--dynamics: .*{problem}"):
+            ConvertOptions(rig=Path("r.blend"), line=("a", "b"), dynamics=bad)  # type: ignore[arg-type]
