@@ -164,6 +164,10 @@ class DynamicsLayer:
         pin = d.get("pin_keys", True)
         if not isinstance(pin, bool):
             raise r.fail(f"{where}.pin_keys", f"must be true or false, got {pin!r:.40}")
+        # Each number checked alone first, so that a range error names its field.
+        r.build(f"{where}.frequency", lambda: cls(body_line, frequency=num["frequency"]))
+        r.build(f"{where}.damping", lambda: cls(body_line, damping=num["damping"]))
+        r.build(f"{where}.falloff", lambda: cls(body_line, falloff=num["falloff"]))
         return r.build(
             where,
             lambda: cls(body_line, num["frequency"], num["damping"], num["falloff"], pin),

@@ -90,17 +90,16 @@ def test_a_shot_without_a_duration_says_the_layer_needs_one():
     assert np.all(np.isfinite(shot.evaluate(duration=3.0).dloas["primary"].evaluate(S, T)))
 
 
-# Range errors come from the layer's constructor and are reported at the layer
-# (as for a wave's width); type errors at the field itself. Both name the field.
+# Range and type errors are reported at the field itself.
 BAD = [
-    ("frequency", 0, "layers[3]", "frequency must be a positive number"),
-    ("frequency", -2.0, "layers[3]", "frequency must be a positive number"),
+    ("frequency", 0, "layers[3].frequency", "frequency must be a positive number"),
+    ("frequency", -2.0, "layers[3].frequency", "frequency must be a positive number"),
     ("frequency", "2", "layers[3].frequency", "finite number"),
     ("frequency", None, "layers[3].frequency", "finite number"),
-    ("damping", -0.1, "layers[3]", "damping must be a ratio"),
+    ("damping", -0.1, "layers[3].damping", "damping must be a ratio"),
     ("damping", "0.3", "layers[3].damping", "finite number"),
-    ("falloff", 0, "layers[3]", "falloff must be a positive ratio"),
-    ("falloff", -1.0, "layers[3]", "falloff must be a positive ratio"),
+    ("falloff", 0, "layers[3].falloff", "falloff must be a positive ratio"),
+    ("falloff", -1.0, "layers[3].falloff", "falloff must be a positive ratio"),
     ("pin_keys", "yes", "layers[3].pin_keys", "true or false"),
     ("pin_keys", 1, "layers[3].pin_keys", "true or false"),
     ("stiffness", 3.0, "layers[3]", "unknown key(s) 'stiffness'"),
