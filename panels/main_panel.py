@@ -165,6 +165,7 @@ def _follow_through_box(layout: bpy.types.UILayout, box: STC_FollowThrough, line
     sub.prop(box, "damping")
     sub.prop(box, "falloff")
     sub.prop(box, "pin_keys", toggle=True)
+    sub.row(align=True).prop(box, "anchor", expand=True)
 
 
 class STC_PT_main(bpy.types.Panel):

@@ -135,7 +135,8 @@ def signature(shot: STC_Shot) -> tuple[Hashable, ...]:
 def _follow_through(box: STC_FollowThrough) -> tuple[Hashable, ...]:
     if not box.enabled:
         return (False,)
-    return (True, *(round(x, 9) for x in (box.frequency, box.damping, box.falloff)), box.pin_keys)
+    springs = tuple(round(x, 9) for x in (box.frequency, box.damping, box.falloff))
+    return (True, *springs, box.pin_keys, box.anchor)
 
 
 def cached(scene: bpy.types.Scene, shot: STC_Shot) -> CacheEntry | None:

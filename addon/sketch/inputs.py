@@ -90,6 +90,7 @@ def _dynamics(shot: STC_Shot, body_line: str, box: STC_FollowThrough) -> Dynamic
             float(box.damping),
             float(box.falloff),
             bool(box.pin_keys),
+            str(box.anchor).lower(),
         )
     except ShotError as exc:
         line = "the main line" if body_line == PRIMARY else body_line

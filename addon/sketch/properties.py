@@ -27,7 +27,7 @@ import bpy
 
 from ...stc_core.dloa.classify import AUTO, MODE_SPECS
 from ...stc_core.errors import StcError
-from ...stc_core.shot.dynamics import MAX_DAMPING, MAX_FALLOFF
+from ...stc_core.shot.dynamics import ANCHORS, MAX_DAMPING, MAX_FALLOFF
 from ...stc_core.shot.layer import LAYER_KINDS
 from ...stc_core.shot.retime import RETIME_PRESETS
 from ...stc_core.strokes.roles import ROLE_SPECS, ROLES
@@ -77,6 +77,17 @@ DEFAULT_FREQUENCY = float(_DYNAMICS["frequency"])
 DEFAULT_DAMPING = float(_DYNAMICS["damping"])
 DEFAULT_FALLOFF = float(_DYNAMICS["falloff"])
 DEFAULT_PIN_KEYS = bool(_DYNAMICS["pin_keys"])
+DEFAULT_ANCHOR = str(_DYNAMICS["anchor"]).upper()
+_ANCHOR_LABELS = {
+    "root": ("Root", "The line's start (s = 0) stays on the drawn line; the far end swings"),
+    "tip": (
+        "Tip",
+        "The line's end (s = 1) stays on the drawn line: a line drawn from the "
+        "tail to the head whips its tail",
+    ),
+}
+#: Anchor items, one per core anchor (identifier: the core's name in capitals).
+ANCHOR_ITEMS = tuple((a.upper(), *_ANCHOR_LABELS[a]) for a in ANCHORS)
 #: Hard limits of the panel's follow-through frequency (Hz): the core takes any positive one.
 FREQUENCY_RANGE = (0.05, 1000.0)
 #: The smallest falloff the panel offers (the core takes any positive ratio).
@@ -269,6 +280,13 @@ class STC_FollowThrough(bpy.types.PropertyGroup):
         description="Meet every key of the layers below exactly: the line swings through "
         "each key and overshoots after the last one",
     )
+    anchor: bpy.props.EnumProperty(  # type: ignore[valid-type]
+        name="Anchor",
+        items=ANCHOR_ITEMS,
+        default=DEFAULT_ANCHOR,
+        update=_spring_changed,
+        description="The end of the line that stays on the drawn line; the falloff runs from it",
+    )
 
     if TYPE_CHECKING:
         enabled: bool  # type: ignore[no-redef]
@@ -276,6 +294,7 @@ class STC_FollowThrough(bpy.types.PropertyGroup):
         damping: float  # type: ignore[no-redef]
         falloff: float  # type: ignore[no-redef]
         pin_keys: bool  # type: ignore[no-redef]
+        anchor: str  # type: ignore[no-redef]
 
 
 class STC_SecondaryLine(bpy.types.PropertyGroup):

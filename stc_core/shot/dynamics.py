@@ -13,11 +13,14 @@ target shape) through a damped spring, in animation time τ (seconds)::
 
     θ_j'' + 2 ζ ω_j θ_j' + ω_j² θ_j = ω_j² r_j(τ),    ω_j = 2π · frequency · falloff^(-s_j)
 
-with s_j the segment's mid-point: ``falloff`` 1 is uniform, > 1 makes the tip
-(s = 1) looser than the root, as a tail is (the tip's natural frequency is
-``frequency / falloff``). Lengths and the root come from the line below, so
-squash and stretch and the path-following travel are unchanged; only the shape
-lags. The simulation starts at rest on the line below at t = 0.
+with s_j the segment's distance along the line from its *anchor*: ``falloff`` 1
+is uniform, > 1 makes the far end looser than the anchor, as a tail is (the far
+end's natural frequency is ``frequency / falloff``). The anchor (``"root"``,
+s = 0, or ``"tip"``, s = 1) keeps its place on the line below; the lengths come
+from the line below, so squash and stretch and the path-following travel are
+unchanged; only the shape lags. A body line drawn from the tail to the head
+whips its tail with ``anchor="tip"``. The simulation starts at rest on the line
+below at t = 0.
 
 Integration is exact for a target that is linear over each step (the step's
 transition matrix of the linear dynamics, vectorised over segments), on a fixed
@@ -90,6 +93,9 @@ ERR_FREQUENCY = "frequency must be a positive number of Hz"
 ERR_DAMPING = "damping must be a ratio ≥ 0"
 ERR_FALLOFF = "falloff must be a positive ratio (1 = uniform)"
 ERR_PIN = "pin_keys must be true or false"
+ERR_ANCHOR = "anchor must be 'root' or 'tip'"
+#: Which end of the line keeps its place on the line below.
+ANCHORS: Final = ("root", "tip")
 ERR_DURATION = "needs the shot's duration in seconds (a frame range and fps)"
 
 _NUMBERS: Final = ("frequency", "damping", "falloff")
@@ -114,6 +120,8 @@ class DynamicsLayer:
         Root-to-tip ratio of natural frequencies (1 uniform, > 1 looser tip).
     pin_keys : bool
         Meet every key of the layers below exactly (module docstring).
+    anchor : {"root", "tip"}
+        The end (s = 0 or s = 1) that stays on the line below; the falloff runs from it.
     """
 
     body_line: str = PRIMARY
@@ -121,9 +129,10 @@ class DynamicsLayer:
     damping: float = DEFAULT_DAMPING
     falloff: float = DEFAULT_FALLOFF
     pin_keys: bool = True
+    anchor: str = "root"
     kind: ClassVar[str] = "dynamics"
     fields: ClassVar[frozenset[str]] = frozenset(
-        {"type", "body_line", "frequency", "damping", "falloff", "pin_keys"}
+        {"type", "body_line", "frequency", "damping", "falloff", "pin_keys", "anchor"}
     )
     defaults: ClassVar[Mapping[str, float | str]] = MappingProxyType(
         {
@@ -131,6 +140,7 @@ class DynamicsLayer:
             "damping": DEFAULT_DAMPING,
             "falloff": DEFAULT_FALLOFF,
             "pin_keys": True,
+            "anchor": "root",
         }
     )
 
@@ -154,6 +164,8 @@ class DynamicsLayer:
         if not isinstance(self.pin_keys, bool | np.bool_):
             raise ShotError(f"dynamics layer: {ERR_PIN}, got {self.pin_keys!r:.40}")
         object.__setattr__(self, "pin_keys", bool(self.pin_keys))
+        if self.anchor not in ANCHORS:
+            raise ShotError(f"dynamics layer: {ERR_ANCHOR}, got {self.anchor!r:.40}")
 
     @classmethod
     def from_json(
@@ -164,13 +176,16 @@ class DynamicsLayer:
         pin = d.get("pin_keys", True)
         if not isinstance(pin, bool):
             raise r.fail(f"{where}.pin_keys", f"must be true or false, got {pin!r:.40}")
+        anchor = r.string(d.get("anchor", "root"), f"{where}.anchor")
+        if anchor not in ANCHORS:
+            raise r.fail(f"{where}.anchor", f"must be one of {ANCHORS}, got {anchor!r:.40}")
         # Each number checked alone first, so that a range error names its field.
         r.build(f"{where}.frequency", lambda: cls(body_line, frequency=num["frequency"]))
         r.build(f"{where}.damping", lambda: cls(body_line, damping=num["damping"]))
         r.build(f"{where}.falloff", lambda: cls(body_line, falloff=num["falloff"]))
         return r.build(
             where,
-            lambda: cls(body_line, num["frequency"], num["damping"], num["falloff"], pin),
+            lambda: cls(body_line, num["frequency"], num["damping"], num["falloff"], pin, anchor),
         )
 
     def to_json(self, add: StrokeAdder) -> dict[str, Any]:
@@ -187,6 +202,7 @@ class DynamicsLayer:
             "damping": self.damping,
             "falloff": self.falloff,
             "pin_keys": self.pin_keys,
+            "anchor": self.anchor,
         }
 
     @property
@@ -197,7 +213,8 @@ class DynamicsLayer:
     def segment_frequencies(self, n_segments: int) -> FloatArray:
         """Natural frequency (Hz) of each of ``n_segments`` segments, root to tip."""
         s_mid = (np.arange(n_segments) + 0.5) / n_segments
-        return np.asarray(self.frequency * self.falloff ** (-s_mid), dtype=np.float64)
+        away = s_mid if self.anchor == "root" else 1.0 - s_mid
+        return np.asarray(self.frequency * self.falloff ** (-away), dtype=np.float64)
 
     def simulate(
         self,
@@ -225,8 +242,9 @@ class DynamicsLayer:
         target = np.unwrap(below(t_nodes).theta, axis=0)
         theta, rate_s = simulate_angles(target, T / n_steps, 2.0 * np.pi * freq, self.damping)
         pins = np.unique(np.clip(np.asarray(key_times, dtype=np.float64), 0.0, 1.0))
+        tip = self.anchor == "tip"
         if not self.pin_keys or pins.size == 0:
-            return FollowThrough(t_nodes, target, theta, rate_s * T)
+            return FollowThrough(t_nodes, target, theta, rate_s * T, anchored_tip=tip)
         follow = FollowThrough(t_nodes, target, theta, rate_s * T)
         free = follow.free_theta(pins)
         ref = follow.target_theta(pins)
@@ -240,7 +258,7 @@ class DynamicsLayer:
         if anchors[-1] < 1.0:
             anchors = np.concatenate([anchors, [1.0]])
             values = np.concatenate([values, np.zeros((1, n_segments))])
-        return FollowThrough(t_nodes, target, theta, rate_s * T, anchors, values)
+        return FollowThrough(t_nodes, target, theta, rate_s * T, anchors, values, tip)
 
 
 def _wrap(a: FloatArray) -> FloatArray:
@@ -330,7 +348,8 @@ class FollowThrough:
     ``theta``/``rate_t`` (N + 1, n) are the free simulation's angles and rates
     (per unit of t) at the nodes ``t_nodes``; ``target`` the line below there.
     ``anchors`` (A,) and ``corrections`` (A, n) are the pinning term (module
-    docstring); None: unpinned.
+    docstring); None: unpinned. ``anchored_tip``: the line keeps its s = 1 end on
+    the line below (else its root).
     """
 
     def __init__(
@@ -341,6 +360,7 @@ class FollowThrough:
         rate_t: FloatArray,
         anchors: FloatArray | None = None,
         corrections: FloatArray | None = None,
+        anchored_tip: bool = False,
     ) -> None:
         self.t_nodes = t_nodes
         self.target = target
@@ -348,6 +368,7 @@ class FollowThrough:
         self.rate_t = rate_t
         self.anchors = anchors
         self.corrections = corrections
+        self.anchored_tip = anchored_tip
 
     def _locate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         tt = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
@@ -391,5 +412,17 @@ class FollowThrough:
         return self.free_theta(t) + self.correction(t)
 
     def apply(self, polar: PolarLines, t: FloatArray) -> PolarLines:
-        """The lines below at ``t`` with the simulated angles (lengths and root kept)."""
-        return PolarLines(theta=self.angles(t), lengths=polar.lengths, root=polar.root)
+        """The lines below at ``t`` with the simulated angles (lengths and the anchor kept)."""
+        theta = self.angles(t)
+        if not self.anchored_tip:
+            return PolarLines(theta=theta, lengths=polar.lengths, root=polar.root)
+        # The root moves so that the s = 1 end stays where the line below has it.
+        lengths = np.maximum(polar.lengths, 0.0)  # as the lines are integrated
+        span = np.stack(
+            [
+                np.sum(lengths * (np.cos(polar.theta) - np.cos(theta)), axis=-1),
+                np.sum(lengths * (np.sin(polar.theta) - np.sin(theta)), axis=-1),
+            ],
+            axis=-1,
+        )
+        return PolarLines(theta=theta, lengths=polar.lengths, root=polar.root + span)

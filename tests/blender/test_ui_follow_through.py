@@ -184,7 +184,10 @@ def test_frequency_resolves_and_disabling_gives_back_the_keys_without_the_layer(
     looser = _keys(arm)
     assert _largest_change(at_default, looser) > CHANGED
     box.damping = 1.5
-    assert _largest_change(looser, _keys(arm)) > CHANGED
+    damped = _keys(arm)
+    assert _largest_change(looser, damped) > CHANGED
+    box.anchor = "TIP"  # the other end stays on the line: another motion
+    assert _largest_change(damped, _keys(arm)) > CHANGED
     box.enabled = False
     _assert_same(without, _keys(arm))
     # Off, its parameters do not move the line (and do not re-solve).
@@ -199,6 +202,7 @@ def test_the_settings_are_saved_and_reopened(
     arm, _cam, shot = stc_shot(scene)
     box = shot.follow_through
     box.enabled, box.frequency, box.damping, box.falloff, box.pin_keys = True, 1.5, 0.4, 2.0, False
+    box.anchor = "TIP"
     keyed = _keys(arm)
     path = tmp_path / "follow.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
@@ -206,7 +210,7 @@ def test_the_settings_are_saved_and_reopened(
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False, use_scripts=False)
     scene = bpy.context.scene
     box = shots.active_shot(scene).follow_through
-    assert (box.enabled, box.pin_keys) == (True, False)
+    assert (box.enabled, box.pin_keys, box.anchor) == (True, False, "TIP")
     np.testing.assert_allclose(
         [box.frequency, box.damping, box.falloff], [1.5, 0.4, 2.0], atol=1e-6
     )

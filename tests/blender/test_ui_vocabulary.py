@@ -12,6 +12,7 @@ from space_time_sketch.addon.sketch import pickup, properties
 from space_time_sketch.panels.main_panel import ROLE_ICONS
 from space_time_sketch.stc_core.dloa.classify import AUTO, MODE_SPECS, MODES
 from space_time_sketch.stc_core.keys import KEY_MODES
+from space_time_sketch.stc_core.shot.dynamics import ANCHORS
 from space_time_sketch.stc_core.shot.layer import LAYER_KINDS
 from space_time_sketch.stc_core.strokes.roles import ROLE_SPECS, ROLES
 
@@ -51,6 +52,9 @@ def test_follow_through_defaults_are_the_dynamics_layers_defaults(registered: No
     for name in ("frequency", "damping", "falloff"):
         assert rna[name].default == pytest.approx(float(dynamics[name]), abs=F32), name
     assert rna["pin_keys"].default is bool(dynamics["pin_keys"])
+    assert rna["anchor"].default == str(dynamics["anchor"]).upper()
+    items = [i.identifier.lower() for i in rna["anchor"].enum_items]
+    assert items == list(ANCHORS)
 
 
 def test_every_role_has_an_icon_and_a_pick_up_choice(registered: None) -> None:

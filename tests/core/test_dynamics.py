@@ -298,6 +298,38 @@ def test_a_falloff_above_one_loosens_the_tip() -> None:
     assert np.all(np.diff(lag) >= -1e-12)  # looser all the way to the tip
 
 
+@pytest.mark.parametrize("pin", [True, False])
+def test_a_tip_anchor_keeps_the_far_end_on_the_line_below(pin: bool) -> None:
+    """anchor="tip": the s = 1 end stays on the line below, the root swings, the falloff
+    runs from the tip (so a line drawn tail to head whips its tail)."""
+    layer = DynamicsLayer(frequency=2.0, damping=0.2, falloff=4.0, pin_keys=pin, anchor="tip")
+    shot = keyed_shot((layer,))
+    below = keyed_shot().evaluate().dloas["primary"]
+    t = np.linspace(0.0, 1.0, 97)
+    got = shot.evaluate().dloas["primary"].evaluate(S_EVAL, t)
+    want = below.evaluate(S_EVAL, t)
+    np.testing.assert_allclose(got[:, -1], want[:, -1], atol=1e-12)
+    assert np.linalg.norm(got[:, 0] - want[:, 0], axis=-1).max() > 0.01
+    # Every segment turned alike by a step: the loose end, slowest to settle, is now s = 0.
+    step = LayeredDloa(StepDloa(0.2, 0.5), (layer,), 16, duration=SECONDS)
+    tt = np.linspace(0.0, 1.0, 4001)
+    lag = np.abs(step.psi(tt).theta - step.base.polar(tt, 16).theta).sum(axis=0)
+    assert lag[0] > 2.0 * lag[-1]
+    assert np.all(np.diff(lag) <= 1e-9)
+    np.testing.assert_allclose(
+        layer.segment_frequencies(4), DynamicsLayer(falloff=4.0).segment_frequencies(4)[::-1]
+    )
+    if pin:  # keys still met
+        keys = np.array([0.0, 0.5, 1.0])
+        assert (
+            max_distance(
+                shot.evaluate().dloas["primary"].evaluate(S_EVAL, keys),
+                below.evaluate(S_EVAL, keys),
+            ).max()
+            <= 1e-6
+        )
+
+
 def test_the_same_motion_at_24_and_60_fps() -> None:
     layer = DynamicsLayer(frequency=1.0, damping=0.2)
     t24, l24 = frame_lines(keyed_shot((layer,), fps=24.0))
@@ -343,6 +375,7 @@ def test_lengths_root_and_travel_come_from_the_line_below() -> None:
         ({"damping": float("inf")}, "damping"),
         ({"falloff": 0.0}, "falloff"),
         ({"pin_keys": "yes"}, "pin_keys"),
+        ({"anchor": "middle"}, "anchor"),
         ({"body_line": ""}, "body line"),
     ],
 )

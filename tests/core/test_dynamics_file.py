@@ -37,7 +37,11 @@ def _doc() -> dict:
 
 @pytest.mark.parametrize(
     "fields",
-    [{}, {"frequency": 1.5, "damping": 0.2, "falloff": 3.0, "pin_keys": False}],
+    [
+        {},
+        {"frequency": 1.5, "damping": 0.2, "falloff": 3.0, "pin_keys": False},
+        {"falloff": 2.0, "anchor": "tip"},
+    ],
 )
 def test_written_and_read_layer_is_equal_and_evaluates_within_1e_12(fields, tmp_path):
     shot = _dynamic_shot(**fields)
@@ -64,11 +68,18 @@ def test_file_object_has_every_field_and_omitted_fields_take_the_defaults():
         "damping": 0.2,
         "falloff": 3.0,
         "pin_keys": True,
+        "anchor": "root",
     }
     doc["layers"][-1] = {"type": "dynamics"}
     read = loads_shot_json(json.dumps(doc)).layers[-1]
     assert read == DynamicsLayer()
-    assert (read.frequency, read.damping, read.falloff, read.pin_keys) == (2.0, 0.3, 1.0, True)
+    assert (read.frequency, read.damping, read.falloff, read.pin_keys, read.anchor) == (
+        2.0,
+        0.3,
+        1.0,
+        True,
+        "root",
+    )
 
 
 def test_dynamic_shot_validates_against_the_schema():
@@ -102,6 +113,8 @@ BAD = [
     ("falloff", -1.0, "layers[3].falloff", "falloff must be a positive ratio"),
     ("pin_keys", "yes", "layers[3].pin_keys", "true or false"),
     ("pin_keys", 1, "layers[3].pin_keys", "true or false"),
+    ("anchor", "middle", "layers[3].anchor", "must be one of"),
+    ("anchor", 1, "layers[3].anchor", "string"),
     ("stiffness", 3.0, "layers[3]", "unknown key(s) 'stiffness'"),
     ("body_line", "tail", "", "unknown body line 'tail'"),
 ]
