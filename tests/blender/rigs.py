@@ -10,6 +10,7 @@ import importlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import addon_utils
 import bpy
@@ -194,6 +195,25 @@ def rigify_metarig(scene: bpy.types.Scene, which: str) -> bpy.types.Object:
     if ob.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
     return ob
+
+
+def generate_rigify_rig(which: str, path: Path) -> None:
+    """Save to *path* a new file holding the rig Rigify generates from metarig *which*.
+
+    The generated armature is named ``rig`` and left in object mode; the metarig
+    is removed, so the file holds one armature.
+    """
+    bpy.ops.wm.read_homefile(use_empty=True)
+    meta = rigify_metarig(bpy.context.scene, which)
+    bpy.context.view_layer.objects.active = meta
+    bpy.ops.pose.rigify_generate()
+    bpy.data.objects.remove(meta)
+    rig = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
+    rig.name = "rig"
+    bpy.context.view_layer.objects.active = rig
+    if rig.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
 
 
 OWN_RIGS = {"straight_chain": straight_chain, "offset_chain": offset_chain, "midroot": midroot_rig}

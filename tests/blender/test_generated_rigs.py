@@ -20,7 +20,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from rigs import make_rig, rigify_metarig
+from rigs import generate_rigify_rig, make_rig
 from space_time_sketch.addon.batch import api
 from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
 from space_time_sketch.addon.bridge import compat, rig_io, view_io
@@ -54,20 +54,6 @@ CASES: dict[str, tuple[str, tuple[str, str], str]] = {
 }
 
 
-def _generate(which: str, path: Path) -> None:
-    bpy.ops.wm.read_homefile(use_empty=True)
-    meta = rigify_metarig(bpy.context.scene, which)
-    bpy.context.view_layer.objects.active = meta
-    bpy.ops.pose.rigify_generate()
-    bpy.data.objects.remove(meta)
-    rig = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
-    rig.name = "rig"
-    bpy.context.view_layer.objects.active = rig
-    if rig.mode != "OBJECT":
-        bpy.ops.object.mode_set(mode="OBJECT")
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
-
-
 @pytest.fixture(scope="session")
 def generated(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
     """Rigify-generated rig files, each generated once per session on first use."""
@@ -77,7 +63,7 @@ def generated(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]
     def get(which: str) -> Path:
         if which not in made:
             path = folder / f"{which}.blend"
-            _generate(which, path)
+            generate_rigify_rig(which, path)
             made[which] = path
         return made[which]
 

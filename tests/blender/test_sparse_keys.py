@@ -19,7 +19,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from rigs import rigify_metarig
+from rigs import generate_rigify_rig
 from space_time_sketch.addon.batch import api, demo, demo_rig
 from space_time_sketch.addon.bridge import compat, rig_io
 from space_time_sketch.stc_core.io._common import package_data_path
@@ -121,20 +121,6 @@ def test_demo_shot_sparse_keys_stay_within_tolerance(
 PICKED = ("tail.004", "tail.001")
 
 
-def _generated_cat(path: Path) -> None:
-    bpy.ops.wm.read_homefile(use_empty=True)
-    meta = rigify_metarig(bpy.context.scene, "cat")
-    bpy.context.view_layer.objects.active = meta
-    bpy.ops.pose.rigify_generate()
-    bpy.data.objects.remove(meta)
-    rig = next(ob for ob in bpy.data.objects if ob.type == "ARMATURE")
-    rig.name = "rig"
-    bpy.context.view_layer.objects.active = rig
-    if rig.mode != "OBJECT":
-        bpy.ops.object.mode_set(mode="OBJECT")
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), check_existing=False)
-
-
 def _stroke(tmp: Path, body_length: float) -> Path:
     n = 240
     u = np.linspace(0.0, 1.0, n)
@@ -154,7 +140,7 @@ def _stroke(tmp: Path, body_length: float) -> Path:
 
 def test_control_line_sparse_keys_hold_on_the_deform_bones(tmp_path: Path) -> None:
     rig_path = tmp_path / "cat.blend"
-    _generated_cat(rig_path)
+    generate_rigify_rig("cat", rig_path)
     ob = _open(rig_path, "rig")
     rest = rig_io.rest_pose_from_armature(ob)
     line = resolve_control_line(rig_io.rig_graph_from_armature(ob, rest), *PICKED)

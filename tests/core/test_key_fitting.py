@@ -384,6 +384,47 @@ def test_drop_tests_refit_each_window_by_least_squares() -> None:
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)
 
 
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_batched_drop_tests_equal_one_at_a_time(seed: int) -> None:
+    # All candidate drops are tested in one pass (windows stacked, one error call):
+    # each key's verdict and refit must be what testing that key alone gives, on
+    # random channels judged by a whole-group (non-separable) error.
+    from space_time_sketch.stc_core.keys.fitting import (  # lazy: private helpers under test
+        _drop_tests,
+        _hermite_basis,
+        _solve_fit,
+    )
+
+    rng = np.random.default_rng(seed)
+    n = 160
+    x = np.cumsum(rng.uniform(0.5, 1.5, n))  # uneven frame spacing
+    y = np.cumsum(rng.normal(0.0, 0.05, (3, n)), axis=1) + np.sin(x / 11.0)
+    knots = np.unique(np.r_[0, rng.choice(np.arange(1, n - 1), 30, replace=False), n - 1])
+    seg, w = _hermite_basis(x, knots)
+    coef = _solve_fit(seg, w, y, knots.shape[0], np.gradient(y, x, axis=1)[:, knots])
+    calls: list[int] = []
+    tol = [1.0]
+
+    def group_error(fit: np.ndarray, at: np.ndarray) -> np.ndarray:
+        calls.append(at.shape[0])
+        d = fit - y[:, at]
+        return np.sqrt(np.sum(d * d, axis=0)) * (1.0 + 0.01 * x[at]) / tol[0]
+
+    test = np.arange(1, knots.shape[0] - 1)
+    # The loosest tolerance at which some drops fail: some pass, some fail (a real check).
+    for tol[0] in (0.5, 0.2, 0.1, 0.05, 0.02, 0.01):
+        calls.clear()
+        ok, refit = _drop_tests(x, y, knots, coef, test, group_error)
+        if not ok.all():
+            break
+    assert len(calls) == 1  # one error call judges every window
+    assert 0 < int(ok.sum()) < test.shape[0], (tol[0], int(ok.sum()))
+    for t, p in enumerate(test):
+        ok_1, refit_1 = _drop_tests(x, y, knots, coef, np.array([p]), group_error)
+        assert bool(ok_1[0]) == bool(ok[t]), f"key {p}: batched {ok[t]}, alone {ok_1[0]}"
+        np.testing.assert_allclose(refit[t], refit_1[0], rtol=1e-12, atol=1e-14)
+
+
 def test_small_spd_solve_matches_lapack() -> None:
     from space_time_sketch.stc_core.keys.fitting import _solve_small_spd  # lazy: private
 
