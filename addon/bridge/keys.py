@@ -227,8 +227,48 @@ def _empty_in_place(act: bpy.types.Action) -> None:
 
 
 def _check_channels(ob: bpy.types.Object, channels: Sequence[Channel]) -> None:
+    """Raise :class:`KeyWriteError` naming the first channel that cannot be keyed.
+
+    Valid channels (every re-solve) pass one check over all their keys at once;
+    only a failing set is walked channel by channel, for the message.
+    """
     if not channels:
         raise KeyWriteError(f"{ob.name}: no channels to key")
+    if not _channels_ok(ob, channels):
+        _name_bad_channel(ob, channels)
+        # Both checks test the same conditions; this is only reached if they disagree.
+        raise KeyWriteError(f"{ob.name}: the channels cannot be keyed")
+
+
+def _channels_ok(ob: bpy.types.Object, channels: Sequence[Channel]) -> bool:
+    """True if every channel can be keyed: the checks of :func:`_name_bad_channel`, batched."""
+    bones = set(ob.pose.bones.keys())
+    seen = {(ch.bone, ch.prop, ch.index) for ch in channels}
+    if len(seen) != len(channels):
+        return False
+    arrays: list[NDArray[Any]] = []
+    for ch in channels:
+        if ch.bone not in bones or ch.prop not in CHANNEL_PROPS:
+            return False
+        if not 0 <= ch.index < CHANNEL_PROPS[ch.prop]:
+            return False
+        n = ch.n_keys
+        for arr in (ch.co,) if ch.handle_left is None else (ch.co, ch.handle_left, ch.handle_right):
+            if arr is None or arr.ndim != 2 or arr.shape != (n, 2) or n == 0:
+                return False
+            arrays.append(arr)
+    if not np.all(np.isfinite(np.concatenate(arrays))):
+        return False
+    # Frames increase within each channel: every step but those across two channels.
+    frames = np.concatenate([ch.co[:, 0] for ch in channels])
+    step = np.diff(frames)
+    across = np.cumsum([ch.n_keys for ch in channels])[:-1] - 1
+    step[across] = 1.0
+    return bool(np.all(step > 0))
+
+
+def _name_bad_channel(ob: bpy.types.Object, channels: Sequence[Channel]) -> None:
+    """Raise :class:`KeyWriteError` for the first channel that cannot be keyed, if any."""
     seen: set[tuple[str, str, int]] = set()
     bones = set(ob.pose.bones.keys())  # one RNA walk, not a lookup per channel
     for ch in channels:

@@ -23,6 +23,7 @@ model and file reader, the Blender enum) is read from it.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from itertools import pairwise
@@ -30,6 +31,7 @@ from types import MappingProxyType
 from typing import Any, Final, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._typing import FloatArray
 from ..errors import DloaError
@@ -392,6 +394,13 @@ def synthesise(
         Bad b/body length, unknown mode, ``roll`` forced on a stroke with
         no loop, or a coordinate beyond :data:`MAX_COORDINATE`.
 
+    Notes
+    -----
+    The last :data:`SYNTHESIS_CACHE_SIZE` results are kept, by the stroke's
+    content and the options: re-solving a shot after an edit that left its
+    space-time curve as it was (a new key line) does not classify it again.
+    The DLOA and classification returned are shared then; both are read-only.
+
     Examples
     --------
     >>> d, c = synthesise(Stroke([[0, 0], [1, 0.5], [2, 0], [3, 0.5]]), b=0.5)
@@ -402,10 +411,55 @@ def synthesise(
     if parameterisation not in PARAMETERISATIONS:
         raise DloaError(f"{stroke.label}: unknown parameterisation {parameterisation!r}")
     bb = resolve_b(stroke, b, body_length)
+    key = _synthesis_key(stroke, bb, mode, parameterisation)
+    hit = _SYNTHESISED.get(key)
+    if hit is not None:
+        _SYNTHESISED.move_to_end(key)
+        return hit
     c = classify(stroke, mode=mode)
     synthesiser = MODE_SPECS[c.kind].synthesise
     assert synthesiser is not None  # classify returns a kind, never "auto"
-    return synthesiser(stroke, c, bb, parameterisation), c
+    out = synthesiser(stroke, c, bb, parameterisation), c
+    _SYNTHESISED[key] = out
+    if len(_SYNTHESISED) > SYNTHESIS_CACHE_SIZE:
+        _SYNTHESISED.popitem(last=False)
+    return out
+
+
+#: How many recent (stroke, options) results :func:`synthesise` keeps: a sketching
+#: session re-solves its shot after every edit, mostly with the same curve.
+SYNTHESIS_CACHE_SIZE = 8
+_SYNTHESISED: OrderedDict[tuple[Any, ...], tuple[Dloa, Classification]] = OrderedDict()
+
+
+def _synthesis_key(
+    stroke: Stroke, b: float, mode: str, parameterisation: Parameterisation
+) -> tuple[Any, ...]:
+    """Everything :func:`synthesise` reads, by value: equal keys give equal results.
+
+    The stroke's arrays are compared as bytes (not by identity: each solve reads
+    the strokes afresh), its label too (it is in the error messages a DLOA raises).
+    """
+
+    def raw(a: NDArray[Any] | None) -> tuple[Any, ...] | None:
+        return None if a is None else (a.dtype.str, a.shape, a.tobytes())
+
+    return (
+        raw(stroke.points),
+        raw(stroke.times),
+        raw(stroke.pressure),
+        raw(stroke.dwell),
+        raw(stroke.multiplicity),
+        stroke.label,
+        float(b),
+        mode,
+        parameterisation,
+    )
+
+
+def clear_synthesis_cache() -> None:
+    """Forget every cached :func:`synthesise` result (tests; nothing else needs it)."""
+    _SYNTHESISED.clear()
 
 
 # -- the modes -----------------------------------------------------------------------------

@@ -17,6 +17,7 @@ Time outside [0, 1] is clamped (the line holds its first/last pose); so is ``s``
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -36,6 +37,9 @@ ERR_FRAME_RANGE = "frame_end must differ from frame_start"
 ERR_N_SEGMENTS = "n_segments must be an integer >= 1"
 ERR_GRID_SHAPE = "points must have shape (F, S, 2) matching the t and s grids"
 ERR_GRID_ORDER = "grid must be strictly increasing"
+#: How many results :meth:`Dloa.polar` keeps per DLOA, and the largest (frames × segments).
+POLAR_MEMO_SIZE = 8
+POLAR_MEMO_CELLS = 32_768
 
 
 def frames_to_t(frames: ArrayLike, frame_start: float, frame_end: float) -> FloatArray:
@@ -135,11 +139,32 @@ class Dloa(ABC):
         Angles are unwrapped along s, then each frame is shifted by a multiple
         of 2π to stay closest to the previous frame, so they are continuous in
         t when the frames are dense enough.
+
+        The last :data:`POLAR_MEMO_SIZE` small results (up to
+        :data:`POLAR_MEMO_CELLS` frames × segments) are kept, read-only, by
+        their times: a DLOA reused across re-solves (see
+        :func:`~.classify.synthesise`) is read at the same frames each time.
         """
         n = _check_n_segments(n_segments)
-        pts = self.evaluate(np.linspace(0.0, 1.0, n + 1), t)
+        tt = as_param(t, "t", ndim=1)
+        memo: OrderedDict[tuple[int, bytes], PolarLines] = self.__dict__.setdefault(
+            "_polar_memo", OrderedDict()
+        )
+        key = (n, tt.tobytes())
+        hit = memo.get(key)
+        if hit is not None:
+            memo.move_to_end(key)
+            return hit
+        pts = self.evaluate(np.linspace(0.0, 1.0, n + 1), tt)
         theta, lengths, root = polar_decompose(pts)
-        return PolarLines(theta=align_turns(theta), lengths=lengths, root=root)
+        out = PolarLines(theta=align_turns(theta), lengths=lengths, root=root)
+        if tt.size * n <= POLAR_MEMO_CELLS:
+            for a in (out.theta, out.lengths, out.root):
+                a.flags.writeable = False  # shared by later calls
+            memo[key] = out
+            if len(memo) > POLAR_MEMO_SIZE:
+                memo.popitem(last=False)
+        return out
 
     def line(self, t: float, n_points: int = 65) -> FloatArray:
         """One line x(s, t) at ``n_points`` uniform s values, shape (n_points, 2)."""
