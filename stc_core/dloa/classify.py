@@ -438,7 +438,8 @@ def _synthesis_key(
     """Everything :func:`synthesise` reads, by value: equal keys give equal results.
 
     The stroke's arrays are compared as bytes (not by identity: each solve reads
-    the strokes afresh), its label too (it is in the error messages a DLOA raises).
+    the strokes afresh). Not its label: that only names the stroke in the errors
+    a synthesis raises, and a raising synthesis is not kept.
     """
 
     def raw(a: NDArray[Any] | None) -> tuple[Any, ...] | None:
@@ -450,7 +451,6 @@ def _synthesis_key(
         raw(stroke.pressure),
         raw(stroke.dwell),
         raw(stroke.multiplicity),
-        stroke.label,
         float(b),
         mode,
         parameterisation,

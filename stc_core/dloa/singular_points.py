@@ -400,7 +400,42 @@ def _time_in_ball(stroke: Stroke, j: int, radius: float) -> float:
     return float(stroke.times[last] + stroke.dwell[last] - stroke.times[first])
 
 
+def _times_in_ball(stroke: Stroke, js: IntArray, radius: float) -> FloatArray:
+    """:func:`_time_in_ball` of every sample in *js*, the neighbourhoods searched together.
+
+    The same windows as there (64 samples each side, doubled for the samples not
+    yet seen leaving the disc), as one array per round; samples still unresolved
+    when a window is wider than :data:`_BATCH_WINDOW` are done one by one.
+    """
+    assert stroke.times is not None
+    pts, n = stroke.points, stroke.n_points
+    out = np.empty(js.size)
+    todo = np.arange(js.size)
+    m = 64
+    while todo.size and 2 * m + 1 <= _BATCH_WINDOW:
+        j = js[todo]
+        off = np.arange(-m, m + 1)
+        idx = j[:, None] + off
+        inside_stroke = (idx >= 0) & (idx <= n - 1)
+        rel = pts[idx.clip(0, n - 1)] - pts[j][:, None, :]
+        outside = inside_stroke & (np.hypot(rel[..., 0], rel[..., 1]) > radius)
+        left = np.where(outside & (off < 0), idx, -1).max(axis=1)
+        right = np.where(outside & (off > 0), idx, n).min(axis=1)
+        done = ((left >= 0) | (j - m <= 0)) & ((right < n) | (j + m >= n - 1))
+        first, last = left[done] + 1, right[done] - 1
+        out[todo[done]] = stroke.times[last] + stroke.dwell[last] - stroke.times[first]
+        todo = todo[~done]
+        m *= 2
+    for i in todo:
+        out[i] = _time_in_ball(stroke, int(js[i]), radius)
+    return out
+
+
+#: Widest neighbourhood (samples) :func:`_times_in_ball` searches as one array.
+_BATCH_WINDOW = 1025
+
+
 def _typical_time_in_ball(stroke: Stroke, u: FloatArray, radius: float, n: int = 48) -> float:
     """Median time in the disc over samples spread evenly in arc length (ends excluded)."""
     probes = np.unique(np.searchsorted(u, np.linspace(0.1, 0.9, n)).clip(0, u.size - 1))
-    return float(np.median([_time_in_ball(stroke, int(k), radius) for k in probes]))
+    return float(np.median(_times_in_ball(stroke, probes, radius)))
