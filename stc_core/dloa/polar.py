@@ -143,7 +143,10 @@ def _unwrap_to_chords(pts: FloatArray, theta: FloatArray) -> FloatArray:
     n = theta.shape[-1]
     k = max(2, n // 16)
     j = np.arange(n)
-    chord = pts[..., np.minimum(j + 1 + k, n), :] - pts[..., np.maximum(j - k, 0), :]
+    # take, not fancy indexing: the same gather, several times faster on (F, n, 2).
+    chord = np.take(pts, np.minimum(j + 1 + k, n), axis=-2) - np.take(
+        pts, np.maximum(j - k, 0), axis=-2
+    )
     ref = np.arctan2(chord[..., 1], chord[..., 0])
     flat = (chord[..., 0] == 0.0) & (chord[..., 1] == 0.0)
     if np.any(flat):
