@@ -30,7 +30,7 @@ from space_time_sketch.addon.batch import session
 from space_time_sketch.addon.batch.capture import BlenderLog
 from space_time_sketch.addon.batch.convert import ConvertOptions, convert_file
 from space_time_sketch.addon.bridge import keys, rig_io, view_io
-from space_time_sketch.stc_core.dloa.classify import classify
+from space_time_sketch.stc_core.dloa.classify import classify, clear_synthesis_cache
 from space_time_sketch.stc_core.io.stroke_json import write_stroke_file
 from space_time_sketch.stc_core.keys.fitting import every_frame_channels, sparse_channels
 from space_time_sketch.stc_core.solve import BakeSettings, Solution, solve_stroke_file
@@ -144,6 +144,8 @@ def our_solve_and_write(
 
     def solve() -> None:
         nonlocal sol
+        # A conversion analyses its stroke once: no repeat may reuse the last one's.
+        clear_synthesis_cache()
         sol = solve_stroke_file(sf, rest, (names[0], names[-1]), view, settings)
 
     t_solve = best_of(solve)

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from space_time_sketch.stc_core.dloa.classify import classify, synthesise
+from space_time_sketch.stc_core.dloa.classify import classify, clear_synthesis_cache, synthesise
 from space_time_sketch.stc_core.dloa.keyframed import KeyframedDloa
 from space_time_sketch.stc_core.strokes.stroke import Stroke
 
@@ -46,6 +46,12 @@ def best_of(fn: Callable[[], object], repeat: int = 5) -> float:
     return float(best)
 
 
+def _uncached_synthesise(s: Stroke) -> None:
+    """Synthesis of a stroke not seen before (the cache of recent strokes emptied first)."""
+    clear_synthesis_cache()
+    synthesise(s)
+
+
 def main() -> None:
     print("analysis (best of 3)")
     prev = None
@@ -53,10 +59,13 @@ def main() -> None:
         s = hand_drawn(n)
         c = classify(s)
         t_cls = best_of(lambda s=s: classify(s), 3)
-        t_syn = best_of(lambda s=s: synthesise(s), 3)
+        t_syn = best_of(lambda s=s: _uncached_synthesise(s), 3)
+        synthesise(s)
+        t_hit = best_of(lambda s=s: synthesise(s), 3)
         growth = "" if prev is None else f"  x{t_cls / prev:.1f} for x10 samples"
         print(
             f"  N={n:>7}: classify {t_cls * 1e3:8.1f} ms, synthesise {t_syn * 1e3:8.1f} ms"
+            f" (again, cached: {t_hit * 1e3:.2f} ms)"
             f"  ({c.kind}, {len(c.singular_points)} singular, {len(c.intersections)} crossings,"
             f" {len(c.loops)} loops){growth}"
         )
