@@ -172,13 +172,23 @@ def key_writer_vs_floor(
     values = values.reshape(-1, sol.frames.shape[0])
     best = [float("inf")] * 3
     for _ in range(repeat):
-        ob.animation_data_clear()
+        _drop_action(ob)
         t0 = time.perf_counter()
         keys.write_pose_action(ob, sol.bone_names, sol.frames, sol.rotations, sol.scales)
         best[0] = min(best[0], time.perf_counter() - t0)
+        _drop_action(ob)
         best[1] = min(best[1], foreach_set_floor(values))
         best[2] = min(best[2], foreach_set_floor(values, linear=True, groups=7))
     return best[0], best[1], best[2]
+
+
+def _drop_action(ob: bpy.types.Object) -> None:
+    """Clear *ob*'s animation and remove its action: orphaned repeats of 7 M keys add up
+    (the bench process peaked at 19 GiB when every repeat's actions were kept)."""
+    act = ob.animation_data.action if ob.animation_data is not None else None
+    ob.animation_data_clear()
+    if act is not None and act.users == 0:
+        bpy.data.actions.remove(act)
 
 
 def interpolation_at_creation() -> str:
@@ -248,7 +258,10 @@ def foreach_set_floor(values: np.ndarray, *, linear: bool = False, groups: int =
         if linear:
             fc.keyframe_points.foreach_set("interpolation", lin)
         fc.update()
-    return time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    bpy.data.objects.remove(ob)
+    bpy.data.actions.remove(act)
+    return seconds
 
 
 def analysis_growth() -> list[tuple[int, float]]:
