@@ -214,6 +214,9 @@ class _Pool:
         self.workers = []
 
     def close(self) -> None:
+        # Every worker told first: they shut Blender down side by side, not one after another.
+        for w in self.workers:
+            w.end_input()
         for w in self.workers:
             w.close()
         self.workers = []

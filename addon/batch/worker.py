@@ -86,11 +86,15 @@ class Worker:
             raise WorkerError(f"worker process {self.pid} answered {line[:80]!r}")
         return answer
 
-    def close(self) -> None:
-        """Let the worker finish: end its input and wait."""
+    def end_input(self) -> None:
+        """Tell the worker there is no more work: it exits once its last answer is out."""
         if self.proc.stdin is not None and not self.proc.stdin.closed:
             with contextlib.suppress(OSError):
                 self.proc.stdin.close()
+
+    def close(self) -> None:
+        """Let the worker finish: end its input and wait."""
+        self.end_input()
         try:
             self.proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
