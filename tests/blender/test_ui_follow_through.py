@@ -30,8 +30,8 @@ from test_ui_support import (
     ctx,
     draw_into_shot,
     draw_stroke,
+    new_shot_on_rig,
     pose_key_values,
-    scene_with_rig,
     stc_shot,
 )
 
@@ -256,13 +256,7 @@ def test_a_secondary_lines_box_acts_on_that_line_only(
 ) -> None:
     """A plane shot for the chain, a wing keyed from the Right view at frames 1 and 48."""
     scene = empty_scene
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        assert bpy.ops.stc.new_shot(view="PLANE") == {"FINISHED"}
-    shot = shots.active_shot(scene)
+    arm, _cam, shot = new_shot_on_rig(scene, "PLANE")
     pts, t = arc_stroke_2d()
     draw_into_shot(scene, shot, (pts - [0.5, 0.45]) * 6.0 + [0.0, 1.0], t)
     with ctx(scene):

@@ -13,8 +13,8 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon.sketch import cache, overlay, shots
-from test_ui_support import ctx, draw_into_shot, scene_with_rig, stc_shot
+from space_time_sketch.addon.sketch import cache, overlay
+from test_ui_support import ctx, draw_into_shot, new_shot_on_rig, stc_shot
 
 W, H = 160, 120  # same aspect as the 320×240 render of scene_with_rig
 
@@ -161,13 +161,7 @@ def test_curve_marks_are_the_classifier_evidence(
     from space_time_sketch.stc_core.io.readers import read_stroke_file
 
     scene = empty_scene
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        bpy.ops.stc.new_shot(view="PLANE")  # faces the camera: the front (X-Z) plane
-    shot = shots.active_shot(scene)
+    _arm, _cam, shot = new_shot_on_rig(scene, "PLANE")  # faces the camera: the front (X-Z) plane
     stroke = read_stroke_file(package_data_path("strokes", f"{name}.json")).strokes[0].stroke
     draw_into_shot(scene, shot, stroke.points, stroke.times)
     with ctx(scene):

@@ -10,7 +10,7 @@ import pytest
 from rigs import straight_chain
 from space_time_sketch.addon.bridge import keys
 from space_time_sketch.addon.errors import SketchError
-from space_time_sketch.addon.sketch import cache, pickup, shots, solving
+from space_time_sketch.addon.sketch import cache, pickup, solving
 from space_time_sketch.addon.sketch.canvas import secondary_canvas, shot_view
 from space_time_sketch.stc_core.dloa.polar import resample_line
 from test_ui_support import (
@@ -19,8 +19,8 @@ from test_ui_support import (
     draw_into_shot,
     draw_stroke,
     key_stroke_2d,
+    new_shot_on_rig,
     pose_key_values,
-    scene_with_rig,
     stc_action,
     stc_shot,
 )
@@ -191,13 +191,7 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
     """A plane shot for the chain, a second chain sticking out sideways keyed from the Right view:
     its root snaps onto the main line of action where the side plane cuts it (§7.1)."""
     scene = empty_scene
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        assert bpy.ops.stc.new_shot(view="PLANE") == {"FINISHED"}
-    shot = shots.active_shot(scene)
+    arm, _cam, shot = new_shot_on_rig(scene, "PLANE")
     pts, t = arc_stroke_2d()
     draw_into_shot(scene, shot, (pts - [0.5, 0.45]) * 6.0 + [0.0, 1.0], t)  # metres on the plane
     with ctx(scene):

@@ -158,8 +158,9 @@ def ctx(scene: bpy.types.Scene, active: Any = None) -> Any:
     return bpy.context.temp_override(**kw)
 
 
-def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
-    """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot)."""
+def new_shot_on_rig(scene: bpy.types.Scene, view: str = "CAMERA") -> tuple[Any, Any, Any]:
+    """A new, empty shot (*view* ``CAMERA`` or ``PLANE``) driving the whole test chain of
+    :func:`scene_with_rig`: (rig, camera, shot)."""
     from space_time_sketch.addon.sketch import shots
 
     arm, cam = scene_with_rig(scene)
@@ -167,8 +168,13 @@ def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
     st.armature = arm
     st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
     with ctx(scene, arm):
-        bpy.ops.stc.new_shot(view="CAMERA")
-    shot = shots.active_shot(scene)
+        assert bpy.ops.stc.new_shot(view=view) == {"FINISHED"}
+    return arm, cam, shots.active_shot(scene)
+
+
+def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
+    """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot)."""
+    arm, cam, shot = new_shot_on_rig(scene)
     draw_into_shot(scene, shot, *arc_stroke_2d())
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}

@@ -12,9 +12,9 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon.sketch import properties, shots, solving
+from space_time_sketch.addon.sketch import properties, solving
 from space_time_sketch.stc_core.strokes.stroke import PARAMETERISATIONS
-from test_ui_support import ctx, draw_into_shot, pose_key_values, scene_with_rig
+from test_ui_support import ctx, draw_into_shot, new_shot_on_rig, pose_key_values
 
 HZ = 120.0
 
@@ -27,13 +27,7 @@ def _drawn(seconds: float = 6.0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _path_shot(scene: bpy.types.Scene) -> Any:
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        assert bpy.ops.stc.new_shot(view="PLANE") == {"FINISHED"}
-    shot = shots.active_shot(scene)
+    _arm, _cam, shot = new_shot_on_rig(scene, "PLANE")
     shot.frame_end = 145
     shot.mode = "path"
     pts, t = _drawn()
