@@ -16,20 +16,20 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from rigs import straight_chain
 from space_time_sketch.addon.bridge import rig_io
 from space_time_sketch.addon.sketch import cache, pickup, shots, solving
-from space_time_sketch.addon.sketch.canvas import secondary_canvas, shot_view
+from space_time_sketch.addon.sketch.canvas import shot_view
 from space_time_sketch.addon.sketch.properties import STC_FollowThrough
 from space_time_sketch.stc_core import solve
 from space_time_sketch.stc_core.shot.common import PRIMARY
 from space_time_sketch.stc_core.shot.dynamics import DynamicsLayer
 from space_time_sketch.stc_core.shot.layer import LAYER_KINDS
 from test_ui_support import (
+    add_wing,
     arc_stroke_2d,
     ctx,
     draw_into_shot,
-    draw_stroke,
+    draw_wing_key,
     new_shot_on_rig,
     pose_key_values,
     stc_shot,
@@ -261,18 +261,9 @@ def test_a_secondary_lines_box_acts_on_that_line_only(
     draw_into_shot(scene, shot, (pts - [0.5, 0.45]) * 6.0 + [0.0, 1.0], t)
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
-    wing = straight_chain(scene, n=4, name="Wing")
-    wing.location = (0.3, 0.0, 0.5)
-    bones = {"from_bone": wing.data.bones[0].name, "to_bone": wing.data.bones[-1].name}
-    with ctx(scene, wing):
-        assert bpy.ops.stc.add_secondary(axis="RIGHT", armature=wing.name, **bones) == {"FINISHED"}
-    sec = shot.secondaries[0]
-    canvas = secondary_canvas(shot, sec)
+    wing, sec = add_wing(scene)
     for frame, bend in ((1, -0.3), (48, 0.3)):
-        scene.frame_set(frame)
-        v = np.linspace(0.0, 1.0, 30)
-        pts = np.c_[bend * np.sin(np.pi * v), 0.5 + 0.8 * v]
-        draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view, sec.plane_origin)
+        draw_wing_key(scene, shot, sec, frame, bend)
         if frame == 1:
             pickup.pick_up_stroke(scene, shot, "secondary", check=False)
         else:

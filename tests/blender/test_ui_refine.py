@@ -7,17 +7,17 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from rigs import straight_chain
 from space_time_sketch.addon.bridge import keys
 from space_time_sketch.addon.errors import SketchError
 from space_time_sketch.addon.sketch import cache, pickup, solving
 from space_time_sketch.addon.sketch.canvas import secondary_canvas, shot_view
 from space_time_sketch.stc_core.dloa.polar import resample_line
 from test_ui_support import (
+    add_wing,
     arc_stroke_2d,
     ctx,
     draw_into_shot,
-    draw_stroke,
+    draw_wing_key,
     key_stroke_2d,
     new_shot_on_rig,
     pose_key_values,
@@ -198,19 +198,10 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
     main_keys = pose_key_values(arm)
 
-    wing = straight_chain(scene, n=4, name="Wing")
-    wing.location = (0.3, 0.0, 0.5)
-    bones = {"from_bone": wing.data.bones[0].name, "to_bone": wing.data.bones[-1].name}
-    with ctx(scene, wing):
-        assert bpy.ops.stc.add_secondary(axis="RIGHT", armature=wing.name, **bones) == {"FINISHED"}
-    sec = shot.secondaries[0]
+    wing, sec = add_wing(scene)
     np.testing.assert_allclose(np.cross(sec.plane_u, sec.plane_v), [1.0, 0.0, 0.0], atol=1e-9)
-    canvas = secondary_canvas(shot, sec)
     for frame, bend in ((1, -0.3), (48, 0.3)):
-        scene.frame_set(frame)
-        v = np.linspace(0.0, 1.0, 30)
-        pts = np.c_[bend * np.sin(np.pi * v), 0.5 + 0.8 * v]  # (y, z) on the side plane
-        draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view, sec.plane_origin)
+        draw_wing_key(scene, shot, sec, frame, bend)  # (y, z) on the side plane
         if frame == 1:  # one key alone does not solve yet
             pickup.pick_up_stroke(scene, shot, "secondary", check=False)
         else:
@@ -227,6 +218,7 @@ def test_secondary_line_from_a_side_view(empty_scene: bpy.types.Scene, registere
     main, side = entry.solutions
     # Snapped: the secondary root lies on the main DLOA in 3D, every frame.
     main_3d = shot_plane_world(shot, main.dloa_points)
+    canvas = secondary_canvas(shot, sec)
     side_root = (
         canvas.view.origin
         + side.dloa_points[:, 0, :1] * canvas.view.u

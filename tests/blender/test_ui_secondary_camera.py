@@ -12,11 +12,10 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from rigs import straight_chain
 from space_time_sketch.addon.bridge import shot_strips
 from space_time_sketch.addon.sketch import cache, pickup, solving
-from space_time_sketch.addon.sketch.canvas import secondary_canvas, shot_view
-from test_ui_support import ctx, draw_stroke, stc_shot
+from space_time_sketch.addon.sketch.canvas import shot_view
+from test_ui_support import add_wing, ctx, draw_wing_key, stc_shot
 
 #: Snapped roots lie on the main line within this (metres; the body is 2 m long).
 GAP = 0.02
@@ -24,18 +23,9 @@ GAP = 0.02
 
 def _wing_line(scene: bpy.types.Scene, shot: Any, axis: str) -> Any:
     """A four-bone chain at x = 0.3 as a secondary line keyed from *axis*, with two keys."""
-    wing = straight_chain(scene, n=4, name="Wing")
-    wing.location = (0.3, 0.0, 0.5)
-    bones = {"from_bone": wing.data.bones[0].name, "to_bone": wing.data.bones[-1].name}
-    with ctx(scene, wing):
-        assert bpy.ops.stc.add_secondary(axis=axis, armature=wing.name, **bones) == {"FINISHED"}
-    sec = shot.secondaries[-1]
-    canvas = secondary_canvas(shot, sec)
+    _wing, sec = add_wing(scene, axis)
     for frame, bend in ((1, -0.3), (48, 0.3)):
-        scene.frame_set(frame)
-        v = np.linspace(0.0, 1.0, 30)
-        pts = np.c_[bend * np.sin(np.pi * v), 0.5 + 0.8 * v]
-        draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view, sec.plane_origin)
+        draw_wing_key(scene, shot, sec, frame, bend)
         pickup.pick_up_stroke(scene, shot, "secondary", check=False)
     return sec
 

@@ -179,3 +179,27 @@ def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
     return arm, cam, shot
+
+
+def add_wing(scene: bpy.types.Scene, axis: str = "RIGHT") -> tuple[Any, Any]:
+    """A four-bone chain "Wing" at x = 0.3 added to the active shot as a secondary line
+    keyed from *axis*: (wing armature, secondary line)."""
+    from space_time_sketch.addon.sketch import shots
+
+    wing = straight_chain(scene, n=4, name="Wing")
+    wing.location = (0.3, 0.0, 0.5)
+    bones = {"from_bone": wing.data.bones[0].name, "to_bone": wing.data.bones[-1].name}
+    with ctx(scene, wing):
+        assert bpy.ops.stc.add_secondary(axis=axis, armature=wing.name, **bones) == {"FINISHED"}
+    return wing, shots.active_shot(scene).secondaries[-1]
+
+
+def draw_wing_key(scene: bpy.types.Scene, shot: Any, sec: Any, frame: int, bend: float) -> None:
+    """Draw on *sec*'s canvas at *frame* a key line of the wing bent by *bend* (plane (y, z))."""
+    from space_time_sketch.addon.sketch.canvas import secondary_canvas
+
+    canvas = secondary_canvas(shot, sec)
+    scene.frame_set(frame)
+    v = np.linspace(0.0, 1.0, 30)
+    pts = np.c_[bend * np.sin(np.pi * v), 0.5 + 0.8 * v]
+    draw_stroke(scene, canvas.sketch, pts, np.arange(30) / 120.0, canvas.view, sec.plane_origin)
