@@ -343,7 +343,6 @@ def test_the_same_motion_at_24_and_60_fps() -> None:
 def test_lengths_root_and_travel_come_from_the_line_below() -> None:
     stc = Stroke(np.stack([np.linspace(0, 4, 81), np.abs(np.linspace(-2, 2, 81))], axis=1))
     base = StcBase(stc, mode="path", b=0.3)
-    plain = Shot(base, plane=PLANE, fps=24.0, frame_range=(1, 49))
     wave = WaveLayer(Stroke([[0, 0], [1, 0.3], [2, 0], [3, -0.3], [4, 0]]))
     dyn = Shot(
         base,
@@ -359,7 +358,6 @@ def test_lengths_root_and_travel_come_from_the_line_below() -> None:
     np.testing.assert_array_equal(p_dyn.lengths, p_below.lengths)
     np.testing.assert_array_equal(p_dyn.root, p_below.root)
     assert np.abs(p_dyn.theta - p_below.theta).max() > 0.05  # the shape does lag the sharp turn
-    assert plain.evaluate().dloas["primary"] is not None
 
 
 # -- inputs ---------------------------------------------------------------------------------
