@@ -23,6 +23,7 @@ model and file reader, the Blender enum) is read from it.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -412,17 +413,19 @@ def synthesise(
         raise DloaError(f"{stroke.label}: unknown parameterisation {parameterisation!r}")
     bb = resolve_b(stroke, b, body_length)
     key = _synthesis_key(stroke, bb, mode, parameterisation)
-    hit = _SYNTHESISED.get(key)
-    if hit is not None:
-        _SYNTHESISED.move_to_end(key)
-        return hit
+    with _SYNTHESIS_LOCK:
+        hit = _SYNTHESISED.get(key)
+        if hit is not None:
+            _SYNTHESISED.move_to_end(key)
+            return hit
     c = classify(stroke, mode=mode)
     synthesiser = MODE_SPECS[c.kind].synthesise
     assert synthesiser is not None  # classify returns a kind, never "auto"
     out = synthesiser(stroke, c, bb, parameterisation), c
-    _SYNTHESISED[key] = out
-    if len(_SYNTHESISED) > SYNTHESIS_CACHE_SIZE:
-        _SYNTHESISED.popitem(last=False)
+    with _SYNTHESIS_LOCK:
+        _SYNTHESISED[key] = out
+        if len(_SYNTHESISED) > SYNTHESIS_CACHE_SIZE:
+            _SYNTHESISED.popitem(last=False)
     return out
 
 
@@ -430,6 +433,8 @@ def synthesise(
 #: session re-solves its shot after every edit, mostly with the same curve.
 SYNTHESIS_CACHE_SIZE = 8
 _SYNTHESISED: OrderedDict[tuple[Any, ...], tuple[Dloa, Classification]] = OrderedDict()
+# A library caller may solve from several threads: the cache's reads and writes are atomic.
+_SYNTHESIS_LOCK = threading.Lock()
 
 
 def _synthesis_key(
@@ -459,7 +464,8 @@ def _synthesis_key(
 
 def clear_synthesis_cache() -> None:
     """Forget every cached :func:`synthesise` result (tests; nothing else needs it)."""
-    _SYNTHESISED.clear()
+    with _SYNTHESIS_LOCK:
+        _SYNTHESISED.clear()
 
 
 # -- the modes -----------------------------------------------------------------------------
