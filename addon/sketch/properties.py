@@ -243,7 +243,7 @@ class STC_FollowThrough(bpy.types.PropertyGroup):
     )
     frequency: bpy.props.FloatProperty(  # type: ignore[valid-type]
         name="Frequency (Hz)",
-        description="Natural frequency of the line's springs at its root, in Hz: "
+        description="Natural frequency of the line's springs at its anchored end, in Hz: "
         "higher is stiffer, closer to the drawn line",
         default=DEFAULT_FREQUENCY,
         min=FREQUENCY_RANGE[0],
@@ -264,8 +264,8 @@ class STC_FollowThrough(bpy.types.PropertyGroup):
     )
     falloff: bpy.props.FloatProperty(  # type: ignore[valid-type]
         name="Falloff",
-        description="Root-to-tip ratio of the springs' frequencies along the line: "
-        "1 is uniform, above 1 the tip is looser, as a tail is",
+        description="Ratio of the springs' frequencies from the anchored end to the far end: "
+        "1 is uniform, above 1 the far end is looser, as a tail is",
         default=DEFAULT_FALLOFF,
         min=MIN_FALLOFF,
         max=MAX_FALLOFF,
