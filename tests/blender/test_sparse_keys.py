@@ -29,8 +29,6 @@ from space_time_sketch.stc_core.solve import SPARSE_TOLERANCE
 
 #: The issue's goal: sparse keys are at least this many times fewer than every-frame.
 GOAL_RATIO = 5.0
-#: Shots that miss the goal, with why (measured; see the README's key table).
-SHORT_OF_GOAL: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")
@@ -111,8 +109,6 @@ def test_demo_shot_sparse_keys_stay_within_tolerance(
     ratio = n_dense / n_sparse
     print(f"{shot}: {n_dense} -> {n_sparse} keys ({ratio:.2f}x), worst joint {100 * worst:.3f} %")
     assert worst <= SPARSE_TOLERANCE, f"{shot}: a joint is {100 * worst:.3f} % of body length off"
-    if shot in SHORT_OF_GOAL:
-        pytest.xfail(f"{shot}: {ratio:.2f}x fewer keys: {SHORT_OF_GOAL[shot]}")
     assert ratio >= GOAL_RATIO, f"{shot}: only {ratio:.2f}x fewer keys"
 
 

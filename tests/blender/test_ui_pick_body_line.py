@@ -11,10 +11,15 @@ import pytest
 from bpy_extras import view3d_utils
 from rigs import straight_chain
 from space_time_sketch.addon.bridge import compat
-from space_time_sketch.addon.sketch import cache, shots
+from space_time_sketch.addon.sketch import cache
 from space_time_sketch.operators.pick_body_line import STC_OT_pick_body_line
 from space_time_sketch.operators.sketch import STC_OT_add_secondary
-from test_ui_support import arc_stroke_2d, ctx, draw_into_shot, pose_key_values, scene_with_rig
+from test_ui_support import (
+    ctx,
+    pose_key_values,
+    scene_with_rig,
+    stc_shot,
+)
 
 
 class _Pick:
@@ -55,16 +60,7 @@ def _event(kind: str, x: int = 0, y: int = 0) -> SimpleNamespace:
 
 
 def _solved_shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = "bone.000", "bone.007"
-    with ctx(scene, arm):
-        assert bpy.ops.stc.new_shot(view="CAMERA") == {"FINISHED"}
-    shot = shots.active_shot(scene)
-    draw_into_shot(scene, shot, *arc_stroke_2d())
-    with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
+    arm, _cam, shot = stc_shot(scene)  # bone.000 to bone.007: the whole chain
     return arm, shot
 
 

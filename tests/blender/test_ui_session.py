@@ -31,6 +31,7 @@ from test_ui_support import (
     key_stroke_2d,
     pose_key_values,
     scene_with_rig,
+    stc_shot,
 )
 
 #: Relative size change allowed between a file after one solve and after many.
@@ -38,17 +39,7 @@ SIZE_RTOL = 0.01
 
 
 def _shot(scene: bpy.types.Scene, n_bones: int = 8, frames: int = 48) -> tuple[Any, Any]:
-    arm, _cam = scene_with_rig(scene, n_bones=n_bones)
-    scene.frame_end = frames
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        assert bpy.ops.stc.new_shot(view="CAMERA") == {"FINISHED"}
-    shot = shots.active_shot(scene)
-    draw_into_shot(scene, shot, *arc_stroke_2d())
-    with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
+    arm, _cam, shot = stc_shot(scene, n_bones=n_bones, frames=frames)
     return arm, shot
 
 

@@ -158,12 +158,15 @@ def ctx(scene: bpy.types.Scene, active: Any = None) -> Any:
     return bpy.context.temp_override(**kw)
 
 
-def new_shot_on_rig(scene: bpy.types.Scene, view: str = "CAMERA") -> tuple[Any, Any, Any]:
+def new_shot_on_rig(
+    scene: bpy.types.Scene, view: str = "CAMERA", n_bones: int = 8, frames: int = 48
+) -> tuple[Any, Any, Any]:
     """A new, empty shot (*view* ``CAMERA`` or ``PLANE``) driving the whole test chain of
-    :func:`scene_with_rig`: (rig, camera, shot)."""
+    :func:`scene_with_rig` over frames 1..*frames*: (rig, camera, shot)."""
     from space_time_sketch.addon.sketch import shots
 
-    arm, cam = scene_with_rig(scene)
+    arm, cam = scene_with_rig(scene, n_bones=n_bones)
+    scene.frame_end = frames
     st = scene.stc
     st.armature = arm
     st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
@@ -172,9 +175,16 @@ def new_shot_on_rig(scene: bpy.types.Scene, view: str = "CAMERA") -> tuple[Any, 
     return arm, cam, shots.active_shot(scene)
 
 
-def stc_shot(scene: bpy.types.Scene) -> tuple[Any, Any, Any]:
-    """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot)."""
-    arm, cam, shot = new_shot_on_rig(scene)
+def stc_shot(
+    scene: bpy.types.Scene, n_bones: int = 8, frames: int = 48, mode: str | None = None
+) -> tuple[Any, Any, Any]:
+    """A camera shot on a test rig with an arc drawn as its STC and solved: (rig, camera, shot).
+
+    *mode* (``path``, ...) is set on the shot before the curve is drawn; None: automatic.
+    """
+    arm, cam, shot = new_shot_on_rig(scene, n_bones=n_bones, frames=frames)
+    if mode is not None:
+        shot.mode = mode
     draw_into_shot(scene, shot, *arc_stroke_2d())
     with ctx(scene):
         assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}

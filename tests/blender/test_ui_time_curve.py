@@ -8,26 +8,20 @@ from typing import Any
 import bpy
 import numpy as np
 import pytest
-from space_time_sketch.addon.sketch import cache, handlers, shots, solving, timing
+from space_time_sketch.addon.sketch import cache, handlers, solving, timing
 from space_time_sketch.stc_core.shot.retime import PRESET_HANDLES, stroke_time
-from test_ui_support import arc_stroke_2d, ctx, draw_into_shot, pose_key_values, scene_with_rig
+from test_ui_support import (
+    ctx,
+    pose_key_values,
+    stc_shot,
+)
 
 #: F-curves evaluate in single precision.
 FCURVE_ATOL = 1e-5
 
 
 def _shot(scene: bpy.types.Scene) -> tuple[Any, Any]:
-    arm, _cam = scene_with_rig(scene)
-    st = scene.stc
-    st.armature = arm
-    st.from_bone, st.to_bone = arm.data.bones[0].name, arm.data.bones[-1].name
-    with ctx(scene, arm):
-        assert bpy.ops.stc.new_shot(view="CAMERA") == {"FINISHED"}
-    shot = shots.active_shot(scene)
-    shot.mode = "path"
-    draw_into_shot(scene, shot, *arc_stroke_2d())
-    with ctx(scene):
-        assert bpy.ops.stc.use_last_stroke(role="stc") == {"FINISHED"}
+    arm, _cam, shot = stc_shot(scene, mode="path")
     return arm, shot
 
 
