@@ -334,14 +334,19 @@ def test_rigify_rig_parented_to_an_animated_empty_stays_on_the_line(
 
 
 def _camera_scene(
-    tmp_path: Path, rig: Path | None = None, direction: str = "along"
+    tmp_path: Path,
+    rig: Path | None = None,
+    direction: str = "along",
+    resolution: tuple[int, int] = (640, 480),
+    jitter: float = 0.0,
 ) -> tuple[bpy.types.Object, bpy.types.Object, Path]:
     """An animated camera filming a rig and a stroke drawn through it.
 
     Without *rig*: the straight chain, filmed from the front. With the rig file
     *rig* (a generated character facing -Y): filmed from its side (+X) as a
     tail or spine is drawn, at 3 units; *direction* ``along`` draws across the
-    frame, ``up`` up it.
+    frame, ``up`` up it. *jitter* adds pen noise (normalised frame units, seeded)
+    to a stroke drawn at a steady speed.
     """
     if rig is None:
         bpy.ops.wm.read_homefile(use_empty=True)
@@ -349,7 +354,7 @@ def _camera_scene(
     else:
         ob = _open(rig)
     scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 640, 480
+    scene.render.resolution_x, scene.render.resolution_y = resolution
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
     scene.collection.objects.link(cam)
     for f, x, yaw in ((1, -1.0, -0.15), (24, 1.5, 0.2)):
@@ -364,6 +369,7 @@ def _camera_scene(
     u = np.linspace(0.0, 1.0, 200)
     a, b = 0.1 + 0.8 * u, 0.5 + 0.15 * np.sin(2 * math.pi * u)
     pts = np.c_[a, b] if direction == "along" else np.c_[b, a]
+    pts = pts + np.random.default_rng(3).normal(0.0, jitter, pts.shape) if jitter else pts
     data = {
         "format": "stc-stroke",
         "version": 1,
@@ -435,3 +441,28 @@ def test_from_to_search_lists_controls_first(generated: Callable[[str], Path]) -
     assert not any(n.startswith(("ORG-", "MCH-")) for n in items[:first_mech])
     assert items.index("DEF-tail.001") < items.index("ORG-tail.001")
     assert rig_io.bone_search_items(None, "") == []
+
+
+@pytest.mark.parametrize("case", ["cat tail controls", "human spine FK controls"])
+def test_follow_through_on_a_generated_rig_through_a_16_9_camera(
+    tmp_path: Path, generated: Callable[[str], Path], case: str
+) -> None:
+    """Follow-through (#18) where animators use it: Rigify controls and constraints, a
+    1920 × 1080 animated camera, a jittery stroke drawn at a steady speed. The DEF chain
+    follows the dynamic line as closely as a plain shot follows its own line, and that
+    line is not the plain one."""
+    which, picked, direction = CASES[case]
+    ob, cam, stroke = _camera_scene(tmp_path, generated(which), direction, (1920, 1080), 0.002)
+    kw = {"camera": cam, "frames": FRAMES, "mode": "path"}
+    dynamics = (1.0, 0.2, 3.0)
+    api.bake(stroke, ob, picked, dynamics=dynamics, **kw)
+    sol = api.solve(stroke, ob, picked, dynamics=dynamics, **kw)[0]
+    plain = api.solve(stroke, ob, picked, **kw)[0]
+    views = _camera_views(cam, sol.frames)
+    joint, angle = _line_errors(ob, sol, views)
+    assert joint <= JOINT_TOL, f"{case}: joints {100 * joint:.3f} % of body length off"
+    assert angle <= ANGLE_TOL_DEG, f"{case}: bones {angle:.3f}° off in the camera"
+    extent = float(np.linalg.norm(np.diff(plain.dloa_points[0], axis=0), axis=1).sum())
+    apart = float(np.linalg.norm(sol.dloa_points - plain.dloa_points, axis=-1).max()) / extent
+    print(f"{case}: joints {100 * joint:.3f} %, bones {angle:.3f}°, apart {100 * apart:.1f} %")
+    assert apart > 10 * JOINT_TOL, f"{case}: the dynamic line is only {100 * apart:.2f} % off"
